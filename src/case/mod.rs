@@ -1,0 +1,365 @@
+//! Case files: the TOML schema, `--set` overrides, validation into a [`Case`], and the particle
+//! setups. Everything is checked here, before any output is created, so that the solver proper
+//! cannot fail on its input.
+
+pub mod schema;
+pub mod taylor_green;
+
+use crate::error::{Error, Result};
+use crate::geometry::Domain;
+use crate::particles::{Fluid, State};
+use crate::physics::Morris1997;
+use crate::semidiscretization::{LimiterKind, RiemannKind, Scheme};
+use crate::shifting::Transport;
+use crate::time::Integrator;
+use crate::Vec2;
+use schema::*;
+use std::path::{Path, PathBuf};
+use taylor_green::TaylorGreen;
+
+/// A validated case: every value concrete and in range.
+#[derive(Clone, Debug)]
+pub struct Case {
+    pub name: String,
+    pub source: PathBuf,
+    /// The raw `--set` overrides, as given.
+    pub overrides: Vec<String>,
+    pub file: CaseFile,
+    pub dx: f64,
+    pub h: f64,
+    pub t_end: f64,
+    pub cfl: f64,
+    pub integrator: Integrator,
+    pub scheme: Scheme,
+    pub setup: Setup,
+    pub output_dir: PathBuf,
+    pub output_dt: f64,
+    pub diagnostics_every: u64,
+    pub density_band: f64,
+}
+
+/// The particle setup and, where one exists, the exact solution.
+#[derive(Clone, Copy, Debug)]
+pub enum Setup {
+    TaylorGreen { field: TaylorGreen, perturbation: f64, seed: u64 },
+}
+
+impl Case {
+    /// Reads `path`, applies `overrides` (`key.path=value`, the value in TOML syntax, a bare word
+    /// taken as a string) and validates the result.
+    pub fn load(path: &Path, overrides: &[String]) -> Result<Case> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| Error::Input(format!("{}: cannot read case file: {e}", path.display())))?;
+        Self::from_str(&text, path, overrides)
+    }
+
+    pub fn from_str(text: &str, path: &Path, overrides: &[String]) -> Result<Case> {
+        let origin = path.display().to_string();
+        // Parse the file alone first, so that its errors carry its own line numbers.
+        let file: CaseFile = toml::from_str(text).map_err(|e| parse_error(&origin, &e.to_string()))?;
+        let mut overridden = Vec::new();
+        let file = if overrides.is_empty() {
+            file
+        } else {
+            let mut table: toml::Table = toml::from_str(text).map_err(|e| parse_error(&origin, &e.to_string()))?;
+            for o in overrides {
+                let key = apply_override(&mut table, o)?;
+                overridden.push(key);
+            }
+            CaseFile::deserialize_table(table).map_err(|e| parse_error(&format!("--set {}", overrides.join(" --set ")), &e))?
+        };
+        let name = file
+            .name
+            .clone()
+            .unwrap_or_else(|| path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "case".into()));
+        validate(file, name, path, overrides, &overridden, &origin)
+    }
+
+    /// The computational box.
+    pub fn domain(&self) -> Domain {
+        match self.setup {
+            Setup::TaylorGreen { field, .. } => {
+                Domain { lo: Vec2::zeros(), hi: Vec2::new(field.length, field.length), periodic: [true, true] }
+            }
+        }
+    }
+
+    /// The exact solution, for analytic cases.
+    pub fn exact(&self) -> Option<TaylorGreen> {
+        match self.setup {
+            Setup::TaylorGreen { field, .. } => Some(field),
+        }
+    }
+
+    /// Builds the initial fluid particles (method.md §2.2): lattice of spacing Δ, ω = Δ², ρ from
+    /// the initial pressure through the EOS, m = ρω, q = m v.
+    pub fn particles(&self, eos: &crate::eos::Tait) -> Fluid {
+        match self.setup {
+            Setup::TaylorGreen { field, perturbation, seed } => {
+                let n = (field.length / self.dx).round() as usize;
+                let mut rng = SplitMix64(seed);
+                let mut st = State::default();
+                let dom = self.domain();
+                for j in 0..n {
+                    for i in 0..n {
+                        let mut x = Vec2::new((i as f64 + 0.5) * self.dx, (j as f64 + 0.5) * self.dx);
+                        if perturbation > 0.0 {
+                            x += Vec2::new(rng.uniform_pm1(), rng.uniform_pm1()) * (perturbation * self.dx);
+                            x = dom.wrap(x);
+                        }
+                        let (v, p) = field.field(x, 0.0);
+                        let rho = eos.density(p);
+                        let vol = self.dx * self.dx;
+                        st.x.push(x);
+                        st.vol.push(vol);
+                        st.mass.push(rho * vol);
+                        st.mom.push(v * (rho * vol));
+                    }
+                }
+                let id = (0..st.len() as u64).collect();
+                Fluid { state: st, id }
+            }
+        }
+    }
+
+    pub fn eos(&self) -> crate::eos::Tait {
+        let f = &self.file.fluid;
+        crate::eos::Tait::new(f.rho0, f.c0, f.gamma, f.p0)
+    }
+}
+
+/// A small deterministic generator for lattice perturbations (SplitMix64).
+pub struct SplitMix64(pub u64);
+impl SplitMix64 {
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E3779B97F4A7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58476D1CE4E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D049BB133111EB);
+        z ^ (z >> 31)
+    }
+    /// Uniform in [−1, 1).
+    pub fn uniform_pm1(&mut self) -> f64 {
+        2.0 * ((self.next_u64() >> 11) as f64 / (1u64 << 53) as f64) - 1.0
+    }
+}
+
+fn parse_error(origin: &str, msg: &str) -> Error {
+    let mut m = format!("{origin}: {}", msg.trim_end());
+    if let Some(hint) = did_you_mean(msg) {
+        m.push_str(&format!("\n  did you mean `{hint}`?"));
+    }
+    Error::Input(m)
+}
+
+/// From serde's "unknown field `x`, expected one of `a`, `b`", the nearest expected name.
+fn did_you_mean(msg: &str) -> Option<String> {
+    let rest = msg.split("unknown field `").nth(1)?;
+    let (unknown, rest) = rest.split_once('`')?;
+    let expected: Vec<&str> = rest.split('`').skip(1).step_by(2).collect();
+    expected
+        .into_iter()
+        .map(|e| (strsim::jaro_winkler(unknown, e), e))
+        .filter(|(s, _)| *s > 0.7)
+        .max_by(|a, b| a.0.total_cmp(&b.0))
+        .map(|(_, e)| e.to_string())
+}
+
+/// Applies one `key.path=value` to the table; returns the key path.
+fn apply_override(table: &mut toml::Table, o: &str) -> Result<String> {
+    let (key, raw) = o
+        .split_once('=')
+        .ok_or_else(|| Error::Input(format!("--set {o}: expected key.path=value, e.g. --set resolution.dx=0.025")))?;
+    let key = key.trim();
+    let raw = raw.trim();
+    if key.is_empty() || key.split('.').any(|p| p.is_empty()) {
+        return Err(Error::Input(format!("--set {o}: the key path `{key}` is malformed")));
+    }
+    // The value in TOML syntax; a bare word (no quotes) is taken as a string.
+    let value = match toml::from_str::<toml::Table>(&format!("v = {raw}")) {
+        Ok(mut t) => t.remove("v").unwrap(),
+        Err(_) => toml::Value::String(raw.to_string()),
+    };
+    let parts: Vec<&str> = key.split('.').collect();
+    let mut cur = table;
+    for (k, part) in parts.iter().enumerate() {
+        if k + 1 == parts.len() {
+            cur.insert(part.to_string(), value);
+            break;
+        }
+        let entry = cur.entry(part.to_string()).or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        cur = entry.as_table_mut().ok_or_else(|| {
+            Error::Input(format!("--set {o}: `{}` is a value, not a section", parts[..=k].join(".")))
+        })?;
+    }
+    Ok(key.to_string())
+}
+
+fn validate(
+    file: CaseFile,
+    name: String,
+    path: &Path,
+    overrides: &[String],
+    overridden: &[String],
+    file_origin: &str,
+) -> Result<Case> {
+    let origin = |key: &str| -> String {
+        if overridden.iter().any(|k| k == key) {
+            format!("--set {key}")
+        } else {
+            file_origin.to_string()
+        }
+    };
+    let bad = |key: &str, value: String, allowed: &str| Error::InvalidValue {
+        origin: origin(key),
+        key: key.to_string(),
+        value,
+        allowed: allowed.to_string(),
+    };
+    let pos = |key: &str, v: f64| -> Result<f64> {
+        if v.is_finite() && v > 0.0 {
+            Ok(v)
+        } else {
+            Err(bad(key, v.to_string(), "must be a finite number > 0"))
+        }
+    };
+    let nonneg = |key: &str, v: f64| -> Result<f64> {
+        if v.is_finite() && v >= 0.0 {
+            Ok(v)
+        } else {
+            Err(bad(key, v.to_string(), "must be a finite number ≥ 0"))
+        }
+    };
+
+    let dx = pos("resolution.dx", file.resolution.dx)?;
+    let hdx = file.resolution.h_over_dx;
+    if !(1.0..=3.0).contains(&hdx) {
+        return Err(bad("resolution.h_over_dx", hdx.to_string(), "must lie in [1, 3]"));
+    }
+    let h = hdx * dx;
+    let f = &file.fluid;
+    pos("fluid.rho0", f.rho0)?;
+    pos("fluid.c0", f.c0)?;
+    nonneg("fluid.nu", f.nu)?;
+    if !(f.gamma.is_finite() && f.gamma >= 1.0 && f.gamma <= 10.0) {
+        return Err(bad("fluid.gamma", f.gamma.to_string(), "must lie in [1, 10]"));
+    }
+    if !f.p0.is_finite() {
+        return Err(bad("fluid.p0", f.p0.to_string(), "must be finite"));
+    }
+    let t_end = pos("time.t_end", file.time.t_end)?;
+    let integrator = match file.time.integrator {
+        IntegratorKey::SspRk3 => Integrator::SspRk3,
+        IntegratorKey::Rk2 => Integrator::Rk2,
+        IntegratorKey::Rk4 => Integrator::Rk4,
+    };
+    let cfl = match file.time.cfl {
+        Some(c) if c.is_finite() && c > 0.0 && c <= 1.0 => c,
+        Some(c) => return Err(bad("time.cfl", c.to_string(), "must lie in (0, 1]")),
+        None => integrator.default_cfl(),
+    };
+
+    let setup = match &file.setup {
+        SetupSection::TaylorGreen(tg) => {
+            let length = pos("setup.length", tg.length)?;
+            let velocity = pos("setup.velocity", tg.velocity)?;
+            let cells = length / dx;
+            if (cells - cells.round()).abs() > 1e-9 * cells || cells.round() < 1.0 {
+                return Err(bad(
+                    "resolution.dx",
+                    dx.to_string(),
+                    &format!("the periodic length setup.length = {length} must be a whole multiple of dx (length/dx = {cells})"),
+                ));
+            }
+            if length < 3.0 * 2.0 * h {
+                return Err(bad(
+                    "resolution.dx",
+                    dx.to_string(),
+                    &format!(
+                        "the periodic box (setup.length = {length}) must be at least 3 kernel supports (3·2h = {}) wide",
+                        6.0 * h
+                    ),
+                ));
+            }
+            if !(0.0..0.5).contains(&tg.perturbation) {
+                return Err(bad("setup.perturbation", tg.perturbation.to_string(), "must lie in [0, 0.5) (fraction of dx)"));
+            }
+            Setup::TaylorGreen {
+                field: TaylorGreen { length, velocity, nu: f.nu, rho0: f.rho0 },
+                perturbation: tg.perturbation,
+                seed: tg.seed,
+            }
+        }
+    };
+    let u_scale = match &setup {
+        Setup::TaylorGreen { field, .. } => field.velocity,
+    };
+
+    let riemann = match (file.riemann.solver, file.riemann.dissipation) {
+        (RiemannSolverKey::Acoustic, Dissipation::Limited) => RiemannKind::AcousticLimited,
+        (RiemannSolverKey::Acoustic, Dissipation::Full) => RiemannKind::AcousticFull,
+        (RiemannSolverKey::Exact, _) => RiemannKind::Exact,
+    };
+    let limiter = match (file.reconstruction.scheme, file.reconstruction.limiter) {
+        (ReconstructionKey::FirstOrder, _) => LimiterKind::FirstOrder,
+        (ReconstructionKey::Muscl, LimiterKey::VanLeer) => LimiterKind::VanLeer,
+        (ReconstructionKey::Muscl, LimiterKey::Minmod) => LimiterKind::Minmod,
+        (ReconstructionKey::Muscl, LimiterKey::None) => LimiterKind::Unlimited,
+    };
+    let eta2 = nonneg("viscosity.eta2_over_h2", file.viscosity.eta2_over_h2)?;
+    let viscosity = (f.nu > 0.0).then_some(Morris1997 { nu: f.nu, eta2: eta2 * h * h });
+    let sh = &file.shifting;
+    let transport = match sh.kind {
+        ShiftingKind::None => Transport::Lagrangian,
+        ShiftingKind::Explicit => {
+            let u_ref = match sh.u_ref {
+                Some(u) => pos("shifting.u_ref", u)?,
+                None => u_scale,
+            };
+            Transport::Oger2016 { u_ref, h }
+        }
+    };
+    if let Some(t) = sh.threshold {
+        pos("shifting.threshold", t)?;
+    }
+    let g = file.body_force.gravity;
+    if !(g[0].is_finite() && g[1].is_finite()) {
+        return Err(bad("body_force.gravity", format!("{g:?}"), "must be two finite numbers [m/s²]"));
+    }
+    let gravity = (g != [0.0, 0.0]).then_some(Vec2::new(g[0], g[1]));
+
+    let o = &file.output;
+    let output_dt = match o.dt {
+        Some(d) => pos("output.dt", d)?,
+        None => t_end / 10.0,
+    };
+    if output_dt > t_end * (1.0 + 1e-12) {
+        return Err(bad("output.dt", output_dt.to_string(), &format!("must not exceed time.t_end = {t_end}")));
+    }
+    if o.diagnostics_every == 0 {
+        return Err(bad("output.diagnostics_every", "0".into(), "must be an integer ≥ 1 (steps)"));
+    }
+    let output_dir = o.dir.clone().map(PathBuf::from).unwrap_or_else(|| PathBuf::from("out").join(&name));
+    let band = file.guard.density_band;
+    if !(band.is_finite() && band > 0.0 && band < 1.0) {
+        return Err(bad("guard.density_band", band.to_string(), "must lie in (0, 1) (fraction of rho0)"));
+    }
+
+    Ok(Case {
+        name,
+        source: path.to_path_buf(),
+        overrides: overrides.to_vec(),
+        dx,
+        h,
+        t_end,
+        cfl,
+        integrator,
+        scheme: Scheme { riemann, limiter, viscosity, transport, gravity },
+        setup,
+        output_dir,
+        output_dt,
+        diagnostics_every: o.diagnostics_every,
+        density_band: band,
+        file,
+    })
+}

@@ -1,0 +1,246 @@
+//! The TOML schema of a case file. Every section and key is documented in README.md ("Case
+//! reference"); unknown keys are errors (`deny_unknown_fields`).
+
+use serde::{Deserialize, Serialize};
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct CaseFile {
+    /// Case name (output folder `out/<name>`); default: the file stem.
+    pub name: Option<String>,
+    pub setup: SetupSection,
+    pub resolution: Resolution,
+    pub fluid: Fluid,
+    pub time: Time,
+    #[serde(default)]
+    pub riemann: Riemann,
+    #[serde(default)]
+    pub reconstruction: Reconstruction,
+    #[serde(default)]
+    pub viscosity: ViscositySection,
+    #[serde(default)]
+    pub shifting: Shifting,
+    #[serde(default)]
+    pub body_force: BodyForce,
+    #[serde(default)]
+    pub output: Output,
+    #[serde(default)]
+    pub guard: Guard,
+}
+
+impl CaseFile {
+    pub fn deserialize_table(t: toml::Table) -> Result<CaseFile, String> {
+        toml::Value::Table(t).try_into::<CaseFile>().map_err(|e| e.to_string())
+    }
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum SetupSection {
+    TaylorGreen(TaylorGreenSetup),
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct TaylorGreenSetup {
+    /// Periodic box side L [m].
+    #[serde(default = "one")]
+    pub length: f64,
+    /// Velocity scale U [m/s].
+    #[serde(default = "one")]
+    pub velocity: f64,
+    /// Random lattice jitter, uniform in ±perturbation·Δ per axis.
+    #[serde(default)]
+    pub perturbation: f64,
+    #[serde(default = "seed")]
+    pub seed: u64,
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Resolution {
+    /// Initial particle spacing Δ [m].
+    pub dx: f64,
+    /// h/Δ, in [1, 3].
+    #[serde(default = "two")]
+    pub h_over_dx: f64,
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Fluid {
+    #[serde(default = "one")]
+    pub rho0: f64,
+    /// Artificial sound speed c0 [m/s].
+    pub c0: f64,
+    /// Kinematic viscosity ν [m²/s]; 0 = inviscid.
+    #[serde(default)]
+    pub nu: f64,
+    #[serde(default = "seven")]
+    pub gamma: f64,
+    /// Background pressure p0 [Pa].
+    #[serde(default)]
+    pub p0: f64,
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Time {
+    pub t_end: f64,
+    /// Acoustic Courant number C_a of (S-10); default 0.4 (0.25 for rk2).
+    pub cfl: Option<f64>,
+    #[serde(default)]
+    pub integrator: IntegratorKey,
+}
+
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum IntegratorKey {
+    #[default]
+    SspRk3,
+    Rk2,
+    Rk4,
+}
+
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Riemann {
+    #[serde(default)]
+    pub solver: RiemannSolverKey,
+    #[serde(default)]
+    pub dissipation: Dissipation,
+}
+
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum RiemannSolverKey {
+    #[default]
+    Acoustic,
+    Exact,
+}
+
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum Dissipation {
+    #[default]
+    Limited,
+    Full,
+}
+
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Reconstruction {
+    #[serde(default)]
+    pub scheme: ReconstructionKey,
+    #[serde(default)]
+    pub limiter: LimiterKey,
+}
+
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum ReconstructionKey {
+    #[default]
+    Muscl,
+    FirstOrder,
+}
+
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum LimiterKey {
+    #[default]
+    VanLeer,
+    Minmod,
+    None,
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct ViscositySection {
+    /// η²/h² in the Morris term (S-9).
+    #[serde(default = "eta2")]
+    pub eta2_over_h2: f64,
+}
+impl Default for ViscositySection {
+    fn default() -> Self {
+        Self { eta2_over_h2: eta2() }
+    }
+}
+
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Shifting {
+    #[serde(default)]
+    pub kind: ShiftingKind,
+    /// IIPS trigger h·L∞(∇C) (used by the IIPS kinds).
+    pub threshold: Option<f64>,
+    /// U_ref of the Oger 2016 law [m/s]; default: the setup's velocity scale.
+    pub u_ref: Option<f64>,
+}
+
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum ShiftingKind {
+    #[default]
+    None,
+    Explicit,
+}
+
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct BodyForce {
+    /// Gravity [m/s²].
+    #[serde(default)]
+    pub gravity: [f64; 2],
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Output {
+    /// Output folder; default out/<name>.
+    pub dir: Option<String>,
+    /// Snapshot interval [s]; default t_end/10.
+    pub dt: Option<f64>,
+    /// A diagnostics row every this many steps.
+    #[serde(default = "one_u64")]
+    pub diagnostics_every: u64,
+}
+impl Default for Output {
+    fn default() -> Self {
+        Self { dir: None, dt: None, diagnostics_every: 1 }
+    }
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Guard {
+    /// The run stops if |ρ/ρ0 − 1| exceeds this anywhere.
+    #[serde(default = "half")]
+    pub density_band: f64,
+}
+impl Default for Guard {
+    fn default() -> Self {
+        Self { density_band: half() }
+    }
+}
+
+fn one() -> f64 {
+    1.0
+}
+fn two() -> f64 {
+    2.0
+}
+fn seven() -> f64 {
+    7.0
+}
+fn half() -> f64 {
+    0.5
+}
+fn eta2() -> f64 {
+    1e-4
+}
+fn seed() -> u64 {
+    1
+}
+fn one_u64() -> u64 {
+    1
+}

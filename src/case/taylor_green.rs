@@ -1,0 +1,81 @@
+//! The bi-periodic Taylor–Green vortex (method.md §11.1, (S-16) with the paper's signs corrected).
+//! The same field serves as the initial condition and as the exact solution for the error norms.
+
+use crate::Vec2;
+use std::f64::consts::PI;
+
+#[derive(Clone, Copy, Debug)]
+pub struct TaylorGreen {
+    /// Box side L [m].
+    pub length: f64,
+    /// Velocity scale U [m/s].
+    pub velocity: f64,
+    /// Kinematic viscosity ν [m²/s].
+    pub nu: f64,
+    /// Reference density ρ0 [kg/m³].
+    pub rho0: f64,
+}
+
+impl TaylorGreen {
+    /// Velocity and pressure at x, t (S-16):
+    /// u = −U e^{−8π²νt/L²} cos(2πx/L) sin(2πy/L), v = +U e^{…} sin(2πx/L) cos(2πy/L),
+    /// p = −(ρ0U²/4) e^{−16π²νt/L²} [cos(4πx/L) + cos(4πy/L)].
+    pub fn field(&self, x: Vec2, t: f64) -> (Vec2, f64) {
+        let k = 2.0 * PI / self.length;
+        let e = (-2.0 * k * k * self.nu * t).exp();
+        let (sx, cx) = (k * x[0]).sin_cos();
+        let (sy, cy) = (k * x[1]).sin_cos();
+        let u = Vec2::new(-self.velocity * e * cx * sy, self.velocity * e * sx * cy);
+        let p = -(self.rho0 * self.velocity * self.velocity / 4.0)
+            * e
+            * e
+            * ((2.0 * k * x[0]).cos() + (2.0 * k * x[1]).cos());
+        (u, p)
+    }
+}
+
+/// Error norms of v_x against the exact field (§11.1, ambiguity A14: both reported).
+#[derive(Clone, Copy, Debug, Default, serde::Serialize)]
+pub struct ErrorNorms {
+    /// sqrt(Σ ω (v_x − u)² / Σ ω).
+    pub l2_vx: f64,
+    /// l2_vx / sqrt(Σ ω u² / Σ ω).
+    pub l2_vx_rel: f64,
+    /// max |v_x − u|.
+    pub linf_vx: f64,
+}
+
+impl TaylorGreen {
+    pub fn errors(&self, x: &[Vec2], vol: &[f64], vel: &[Vec2], t: f64) -> ErrorNorms {
+        let (mut se, mut su, mut sw, mut linf) = (0.0, 0.0, 0.0, 0.0f64);
+        for i in 0..x.len() {
+            let (u, _) = self.field(x[i], t);
+            let d = vel[i][0] - u[0];
+            se += vol[i] * d * d;
+            su += vol[i] * u[0] * u[0];
+            sw += vol[i];
+            linf = linf.max(d.abs());
+        }
+        let l2 = (se / sw).sqrt();
+        ErrorNorms { l2_vx: l2, l2_vx_rel: l2 / (su / sw).sqrt(), linf_vx: linf }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    /// The corrected field is divergence-free and its pressure is lowest at the vortex centres.
+    #[test]
+    fn divergence_free_and_pressure_sign() {
+        let tg = TaylorGreen { length: 1.0, velocity: 1.0, nu: 0.01, rho0: 1.0 };
+        let e = 1e-6;
+        for &(x, y) in &[(0.1, 0.3), (0.77, 0.41), (0.5, 0.9)] {
+            let d = |dx: f64, dy: f64| tg.field(Vec2::new(x + dx, y + dy), 0.3).0;
+            let div = (d(e, 0.0)[0] - d(-e, 0.0)[0] + d(0.0, e)[1] - d(0.0, -e)[1]) / (2.0 * e);
+            assert!(div.abs() < 1e-8);
+        }
+        // vortex centre at (L/4, L/4): pressure −ρU²/2, the minimum
+        let (_, pc) = tg.field(Vec2::new(0.25, 0.25), 0.0);
+        assert!((pc + 0.5).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,98 @@
+//! Command line: `asphodel run` and `asphodel check`.
+
+use crate::case::Case;
+use crate::driver::{self, RunOptions, Simulation};
+use crate::error::Error;
+use clap::{Args, Parser, Subcommand};
+use std::path::PathBuf;
+
+#[derive(Parser, Debug)]
+#[command(name = "asphodel", version, about = "SPH-ALE solver with implicit iterative particle shifting")]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Run a case to its end time.
+    Run(RunArgs),
+    /// Validate a case and print its summary; runs nothing and creates nothing.
+    Check(CaseArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct CaseArgs {
+    /// The case file (TOML).
+    pub case: PathBuf,
+    /// Override a case key, e.g. --set resolution.dx=0.025 (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+}
+
+#[derive(Args, Debug)]
+pub struct RunArgs {
+    #[command(flatten)]
+    pub case: CaseArgs,
+    /// Output folder (default: output.dir, or out/<case name>).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// No start-up box and no progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+fn load(a: &CaseArgs) -> Result<Case, Error> {
+    Case::load(&a.case, &a.set)
+}
+
+/// Runs the command; returns the process exit code.
+pub fn main_with(cli: Cli) -> i32 {
+    let res = match cli.command {
+        Command::Check(a) => load(&a).map(|case| {
+            let mut sim = Simulation::new(case);
+            println!("{}", driver::describe(&mut sim));
+        }),
+        Command::Run(a) => (|| {
+            if a.threads == Some(0) {
+                return Err(Error::InvalidValue {
+                    origin: "command line".into(),
+                    key: "--threads".into(),
+                    value: "0".into(),
+                    allowed: "must be an integer ≥ 1".into(),
+                });
+            }
+            let mut case = load(&a.case)?;
+            if let Some(o) = &a.out {
+                case.output_dir = o.clone();
+            }
+            let opts = RunOptions { quiet: a.quiet };
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(a.threads.unwrap_or(0))
+                .build()
+                .map_err(|e| Error::Input(format!("--threads: {e}")))?;
+            let report = pool.install(|| driver::run(case, &opts))?;
+            if !a.quiet {
+                let s = &report.summary;
+                eprintln!(
+                    "done: {} steps, {:.2} s wall{} → {}",
+                    s["steps"],
+                    s["wall_time_s"].as_f64().unwrap_or(0.0),
+                    s.get("errors").map(|e| format!(", l2_vx = {:.4e}", e["l2_vx"].as_f64().unwrap_or(f64::NAN))).unwrap_or_default(),
+                    report.out_dir.display()
+                );
+            }
+            Ok(())
+        })(),
+    };
+    match res {
+        Ok(()) => 0,
+        Err(e) => {
+            eprintln!("error: {e}");
+            e.exit_code()
+        }
+    }
+}

@@ -1,0 +1,75 @@
+//! Tait equation of state (method.md §2.1, (S-4)).
+
+/// p(ρ) = (ρ0 c0²/γ)[(ρ/ρ0)^γ − 1] + p0,  c(ρ) = c0 (ρ/ρ0)^((γ−1)/2)   (S-4).
+#[derive(Clone, Copy, Debug)]
+pub struct Tait {
+    pub rho0: f64,
+    pub c0: f64,
+    pub gamma: f64,
+    pub p0: f64,
+    b: f64,
+    /// γ when it is an odd integer (γ = 7 in every case here): then p(ρ) and c(ρ) use powi.
+    odd_gamma: Option<i32>,
+}
+
+/// The base of ρ(p) is clamped at this value: the cavitation limit of (S-4).
+const CAVITATION_BASE: f64 = 1e-6;
+
+impl Tait {
+    pub fn new(rho0: f64, c0: f64, gamma: f64, p0: f64) -> Self {
+        Self {
+            rho0,
+            c0,
+            gamma,
+            p0,
+            b: rho0 * c0 * c0 / gamma,
+            odd_gamma: (gamma.fract() == 0.0 && gamma >= 1.0 && gamma <= 15.0 && (gamma as i32) % 2 == 1)
+                .then_some(gamma as i32),
+        }
+    }
+    #[inline]
+    pub fn pressure(&self, rho: f64) -> f64 {
+        let r = rho / self.rho0;
+        let rg = match self.odd_gamma {
+            Some(g) => r.powi(g),
+            None => r.powf(self.gamma),
+        };
+        self.b * (rg - 1.0) + self.p0
+    }
+    #[inline]
+    pub fn sound_speed(&self, rho: f64) -> f64 {
+        let r = rho / self.rho0;
+        let e = match self.odd_gamma {
+            Some(g) => r.powi((g - 1) / 2),
+            None => r.powf(0.5 * (self.gamma - 1.0)),
+        };
+        self.c0 * e
+    }
+    /// ρ(p) = ρ0 [1 + (p − p0)/B]^(1/γ), base clamped at 1e-6 (cavitation).
+    #[inline]
+    pub fn density(&self, p: f64) -> f64 {
+        self.rho0 * (1.0 + (p - self.p0) / self.b).max(CAVITATION_BASE).powf(1.0 / self.gamma)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    #[test]
+    fn inverse_and_sound_speed() {
+        let e = Tait::new(1000.0, 12.0, 7.0, 0.0);
+        for &rho in &[950.0, 1000.0, 1003.0, 1100.0] {
+            let p = e.pressure(rho);
+            assert!((e.density(p) - rho).abs() < 1e-10 * rho);
+            // c² = dp/dρ, checked by central difference (relative 1e-7 from truncation)
+            let d = 1e-4;
+            let c2 = (e.pressure(rho + d) - e.pressure(rho - d)) / (2.0 * d);
+            assert!((c2 / e.sound_speed(rho).powi(2) - 1.0).abs() < 1e-7);
+        }
+        assert_eq!(e.pressure(1000.0), 0.0);
+        // the powi fast path agrees with powf
+        let f = Tait::new(1000.0, 12.0, 7.000000001, 0.0);
+        assert!((e.pressure(1010.0) / f.pressure(1010.0) - 1.0).abs() < 1e-7);
+        assert!((e.sound_speed(990.0) / f.sound_speed(990.0) - 1.0).abs() < 1e-8);
+    }
+}

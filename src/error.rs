@@ -1,0 +1,37 @@
+//! Typed errors. Input errors (exit 2) are found while the case loads, before anything is
+//! written; numerical failures (exit 3) are found by the per-step guard.
+
+use std::path::PathBuf;
+
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// A case file or override that cannot be read, parsed or validated.
+    #[error("{0}")]
+    Input(String),
+    /// A value out of its allowed range.
+    #[error("{origin}: key `{key}` = {value}: {allowed}")]
+    InvalidValue { origin: String, key: String, value: String, allowed: String },
+    /// The state left the admissible set (non-finite value, density outside its band).
+    #[error("numerical failure at step {step} (t = {time:.6e} s): particle {id}: {quantity} = {value:e} ({why}); last good snapshot kept{snapshot}")]
+    Numerical { step: u64, time: f64, id: u64, quantity: String, value: f64, why: String, snapshot: String },
+    #[error("{path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+    #[error("{path}: HDF5: {source}")]
+    Hdf5 { path: PathBuf, source: hdf5::Error },
+}
+
+impl Error {
+    /// Process exit code: 2 invalid input, 3 numerical failure, 1 anything else.
+    pub fn exit_code(&self) -> i32 {
+        match self {
+            Error::Input(_) | Error::InvalidValue { .. } => 2,
+            Error::Numerical { .. } => 3,
+            _ => 1,
+        }
+    }
+    pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+        Error::Io { path: path.into(), source }
+    }
+}
+
+pub type Result<T> = std::result::Result<T, Error>;

@@ -1,0 +1,46 @@
+//! # asphodel — SPH-ALE with implicit iterative particle shifting
+//!
+//! A weakly-compressible SPH-ALE solver (Vila 1999): Riemann fluxes between particle pairs,
+//! MUSCL reconstruction, explicit Runge–Kutta, after Rastelli, Vacondio & Marongiu (CMAME 2023).
+//! The numerical method is specified in `shared/method.md`; equation tags (S-n) refer to it.
+//!
+//! Data flows one way: **case → particles → neighbours → right-hand side → time step →
+//! shifting → output**.
+//!
+//! | module | stage |
+//! |---|---|
+//! | [`case`] | TOML schema, overrides, validation, particle setups, analytic fields |
+//! | [`particles`] | struct-of-arrays state (x, ω, m, q) |
+//! | [`neighbors`] | cell list → CSR neighbour list and unordered pairs |
+//! | [`kernel`], [`eos`] | Wendland C2, Tait |
+//! | [`riemann`] | acoustic (limited / full) and exact Tait solvers |
+//! | [`reconstruction`] | renormalised gradients, limiters |
+//! | [`physics`] | viscosity; body forces |
+//! | [`semidiscretization`] | the right-hand side L(U) |
+//! | [`time`] | Runge–Kutta schemes, CFL step |
+//! | [`shifting`] | transport-velocity laws |
+//! | [`output`] | HDF5 + XDMF, diagnostics, summary |
+//! | [`driver`] | the time loop |
+
+pub mod case;
+pub mod cli;
+pub mod driver;
+pub mod eos;
+pub mod error;
+pub mod geometry;
+pub mod kernel;
+pub mod neighbors;
+pub mod output;
+pub mod particles;
+pub mod physics;
+pub mod reconstruction;
+pub mod riemann;
+pub mod semidiscretization;
+pub mod shifting;
+pub mod time;
+pub mod timing;
+
+/// A 2-D vector.
+pub type Vec2 = nalgebra::Vector2<f64>;
+/// A 2×2 matrix.
+pub type Mat2 = nalgebra::Matrix2<f64>;

@@ -1,0 +1,315 @@
+//! Neighbour search: a cell list (periodic minimum image) that produces a flat CSR list.
+//!
+//! Contract:
+//! * `rows`: for every particle i, the sorted indices j ≠ i with r_ij < R (strictly), where
+//!   r_ij is the minimum-image distance.
+//! * `pairs`: every unordered pair {i, j} once, as (i, j) with i < j, in row order of i.
+//! * `pair_of[e]`: for CSR entry e = (i, j), the index of the pair {i, j}; `sign_of(e)` is +1 if
+//!   i is the first member of that pair and −1 otherwise. Pair quantities computed once are thus
+//!   gathered by both particles, which makes fluxes exactly antisymmetric (method.md §2.3).
+//!
+//! The build is O(N) for a bounded neighbour count; rows are built in parallel and sorted, so
+//! the result does not depend on the number of threads.
+
+use crate::geometry::Domain;
+use crate::Vec2;
+use rayon::prelude::*;
+
+#[derive(Default, Clone, Debug)]
+pub struct NeighborList {
+    pub row_ptr: Vec<usize>,
+    pub col: Vec<u32>,
+    pub pair_of: Vec<u32>,
+    pub pairs: Vec<[u32; 2]>,
+    /// Per particle: number of row entries with j < i (entries with j > i follow them).
+    lower: Vec<u32>,
+    cells: CellGrid,
+}
+
+#[derive(Default, Clone, Debug)]
+struct CellGrid {
+    n: [usize; 2],
+    origin: Vec2,
+    size: Vec2,
+    start: Vec<usize>,
+    items: Vec<u32>,
+    cell_of: Vec<u32>,
+    periodic: [bool; 2],
+}
+
+impl NeighborList {
+    pub fn len(&self) -> usize {
+        self.row_ptr.len().saturating_sub(1)
+    }
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    #[inline]
+    pub fn row(&self, i: usize) -> std::ops::Range<usize> {
+        self.row_ptr[i]..self.row_ptr[i + 1]
+    }
+    /// +1 if the CSR entry e of row i is the pair (i, j) with i < j, −1 otherwise.
+    #[inline]
+    pub fn sign_of(&self, i: usize, e: usize) -> f64 {
+        if (self.col[e] as usize) > i {
+            1.0
+        } else {
+            -1.0
+        }
+    }
+
+    /// Smallest number of cells per periodic axis for which the 3×3 stencil never visits a
+    /// cell twice (the minimum-image convention needs the box to be ≥ 3 support radii wide).
+    pub const MIN_PERIODIC_CELLS: usize = 3;
+
+    /// Rebuilds the list for positions `x` and cut-off radius `radius`.
+    pub fn build(&mut self, x: &[Vec2], domain: &Domain, radius: f64) {
+        let n = x.len();
+        self.bin(x, domain, radius);
+        let grid = &self.cells;
+
+        // Pass 1: count neighbours per particle.
+        let counts: Vec<usize> = (0..n)
+            .into_par_iter()
+            .map(|i| {
+                let mut c = 0;
+                grid.for_each_candidate(i, |j| {
+                    if j != i && domain.min_image(x[i] - x[j]).norm_squared() < radius * radius {
+                        c += 1;
+                    }
+                });
+                c
+            })
+            .collect();
+        self.row_ptr.clear();
+        self.row_ptr.reserve(n + 1);
+        self.row_ptr.push(0);
+        let mut acc = 0;
+        for c in &counts {
+            acc += c;
+            self.row_ptr.push(acc);
+        }
+        self.col.clear();
+        self.col.resize(acc, 0);
+
+        // Pass 2: fill and sort each row.
+        let mut rows: Vec<&mut [u32]> = Vec::with_capacity(n);
+        let mut rest: &mut [u32] = &mut self.col;
+        for c in &counts {
+            let (a, b) = rest.split_at_mut(*c);
+            rows.push(a);
+            rest = b;
+        }
+        self.lower.clear();
+        self.lower.resize(n, 0);
+        rows.into_par_iter()
+            .zip(self.lower.par_iter_mut())
+            .enumerate()
+            .for_each(|(i, (row, low))| {
+                let mut k = 0;
+                grid.for_each_candidate(i, |j| {
+                    if j != i && domain.min_image(x[i] - x[j]).norm_squared() < radius * radius {
+                        row[k] = j as u32;
+                        k += 1;
+                    }
+                });
+                row.sort_unstable();
+                *low = row.partition_point(|&j| (j as usize) < i) as u32;
+            });
+
+        // Pair numbering: pairs (i, j > i) in row order.
+        let mut pair_start = Vec::with_capacity(n + 1);
+        let mut np = 0usize;
+        for i in 0..n {
+            pair_start.push(np);
+            np += self.row_ptr[i + 1] - self.row_ptr[i] - self.lower[i] as usize;
+        }
+        self.pairs.clear();
+        self.pairs.resize(np, [0, 0]);
+        self.pair_of.clear();
+        self.pair_of.resize(acc, 0);
+        let (row_ptr, col, lower) = (&self.row_ptr, &self.col, &self.lower);
+        for i in 0..n {
+            let r = row_ptr[i]..row_ptr[i + 1];
+            let lo = lower[i] as usize;
+            for (k, e) in (r.start + lo..r.end).enumerate() {
+                self.pairs[pair_start[i] + k] = [i as u32, col[e]];
+            }
+        }
+        self.pair_of
+            .par_iter_mut()
+            .enumerate()
+            .for_each(|(e, p)| {
+                // Row of entry e: binary search in row_ptr.
+                let i = row_ptr.partition_point(|&s| s <= e) - 1;
+                let j = col[e] as usize;
+                *p = if j > i {
+                    (pair_start[i] + (e - row_ptr[i] - lower[i] as usize)) as u32
+                } else {
+                    let rj = &col[row_ptr[j]..row_ptr[j + 1]];
+                    let k = rj.binary_search(&(i as u32)).expect("neighbour rows are symmetric");
+                    (pair_start[j] + (k - lower[j] as usize)) as u32
+                };
+            });
+    }
+
+    fn bin(&mut self, x: &[Vec2], domain: &Domain, radius: f64) {
+        let g = &mut self.cells;
+        let mut lo = domain.lo;
+        let mut hi = domain.hi;
+        for a in 0..2 {
+            if !domain.periodic[a] {
+                // Non-periodic axis: the grid spans the particles.
+                lo[a] = x.iter().map(|p| p[a]).fold(f64::INFINITY, f64::min);
+                hi[a] = x.iter().map(|p| p[a]).fold(f64::NEG_INFINITY, f64::max) + 1e-12;
+            }
+            let len = (hi[a] - lo[a]).max(radius);
+            g.n[a] = ((len / radius).floor() as usize).max(1);
+            if domain.periodic[a] {
+                assert!(
+                    g.n[a] >= Self::MIN_PERIODIC_CELLS,
+                    "periodic box narrower than 3 support radii (validated at case load)"
+                );
+            }
+            g.size[a] = len / g.n[a] as f64;
+        }
+        g.origin = lo;
+        let ncell = g.n[0] * g.n[1];
+        g.cell_of.clear();
+        g.cell_of.extend(x.iter().map(|p| {
+            let p = domain.wrap(*p);
+            let cx = (((p[0] - lo[0]) / g.size[0]).floor().max(0.0) as usize).min(g.n[0] - 1);
+            let cy = (((p[1] - lo[1]) / g.size[1]).floor().max(0.0) as usize).min(g.n[1] - 1);
+            (cx + g.n[0] * cy) as u32
+        }));
+        // Counting sort into cells.
+        g.start.clear();
+        g.start.resize(ncell + 1, 0);
+        for &c in &g.cell_of {
+            g.start[c as usize + 1] += 1;
+        }
+        for c in 0..ncell {
+            g.start[c + 1] += g.start[c];
+        }
+        g.items.clear();
+        g.items.resize(x.len(), 0);
+        let mut fill = g.start.clone();
+        for (i, &c) in g.cell_of.iter().enumerate() {
+            g.items[fill[c as usize]] = i as u32;
+            fill[c as usize] += 1;
+        }
+        g.periodic = domain.periodic;
+    }
+}
+
+impl CellGrid {
+    #[inline]
+    fn for_each_candidate(&self, i: usize, mut f: impl FnMut(usize)) {
+        let c = self.cell_of[i] as usize;
+        let (cx, cy) = ((c % self.n[0]) as isize, (c / self.n[0]) as isize);
+        for dy in -1isize..=1 {
+            let Some(yy) = self.axis(1, cy + dy) else { continue };
+            for dx in -1isize..=1 {
+                let Some(xx) = self.axis(0, cx + dx) else { continue };
+                let cell = xx + self.n[0] * yy;
+                for &j in &self.items[self.start[cell]..self.start[cell + 1]] {
+                    f(j as usize);
+                }
+            }
+        }
+    }
+
+    #[inline]
+    fn axis(&self, a: usize, k: isize) -> Option<usize> {
+        let n = self.n[a] as isize;
+        if self.periodic[a] {
+            Some(k.rem_euclid(n) as usize)
+        } else if k < 0 || k >= n {
+            None
+        } else {
+            Some(k as usize)
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn brute(x: &[Vec2], d: &Domain, r: f64) -> Vec<Vec<u32>> {
+        (0..x.len())
+            .map(|i| {
+                (0..x.len())
+                    .filter(|&j| j != i && d.min_image(x[i] - x[j]).norm_squared() < r * r)
+                    .map(|j| j as u32)
+                    .collect()
+            })
+            .collect()
+    }
+
+    fn lcg(seed: &mut u64) -> f64 {
+        *seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        ((*seed >> 11) as f64) / ((1u64 << 53) as f64)
+    }
+
+    fn check(x: &[Vec2], d: &Domain, r: f64) {
+        let mut nl = NeighborList::default();
+        nl.build(x, d, r);
+        let b = brute(x, d, r);
+        for i in 0..x.len() {
+            assert_eq!(&nl.col[nl.row(i)], &b[i][..], "row {i}");
+        }
+        // Every pair appears once, and pair_of/sign_of are consistent.
+        let mut seen = vec![0u8; nl.pairs.len()];
+        for i in 0..x.len() {
+            for e in nl.row(i) {
+                let p = nl.pairs[nl.pair_of[e] as usize];
+                let j = nl.col[e];
+                if nl.sign_of(i, e) > 0.0 {
+                    assert_eq!(p, [i as u32, j]);
+                } else {
+                    assert_eq!(p, [j, i as u32]);
+                }
+                seen[nl.pair_of[e] as usize] += 1;
+            }
+        }
+        assert!(seen.iter().all(|&s| s == 2));
+    }
+
+    #[test]
+    fn equals_brute_force_periodic_random() {
+        let d = Domain { lo: Vec2::new(0.0, 0.0), hi: Vec2::new(1.0, 0.7), periodic: [true, true] };
+        let mut s = 7;
+        let x: Vec<Vec2> = (0..500).map(|_| Vec2::new(lcg(&mut s), 0.7 * lcg(&mut s))).collect();
+        check(&x, &d, 0.21);
+        let d2 = Domain { periodic: [true, false], ..d };
+        check(&x, &d2, 0.13);
+        let d3 = Domain { periodic: [false, false], ..d };
+        check(&x, &d3, 0.3);
+    }
+
+    /// Lattice points at exactly the cut-off distance are excluded (r < R strictly), also across
+    /// periodic edges; points just inside are included.
+    #[test]
+    fn cutoff_and_periodic_edges() {
+        let d = Domain { lo: Vec2::new(0.0, 0.0), hi: Vec2::new(1.0, 1.0), periodic: [true, true] };
+        let dx = 0.125; // binary-exact spacing: r = 2dx is exactly representable
+        let mut x = Vec::new();
+        for i in 0..8 {
+            for j in 0..8 {
+                x.push(Vec2::new(i as f64 * dx, j as f64 * dx));
+            }
+        }
+        let r = 2.0 * dx;
+        let mut nl = NeighborList::default();
+        nl.build(&x, &d, r);
+        // In a square lattice, neighbours with r < 2dx are the 8 of the 3x3 block (r = dx, √2 dx).
+        for i in 0..x.len() {
+            assert_eq!(nl.row(i).len(), 8, "particle {i}");
+        }
+        check(&x, &d, r);
+        check(&x, &d, r * (1.0 + 1e-12));
+        // Particle 0 at the corner sees particle at (7dx, 7dx) across both edges.
+        assert!(nl.col[nl.row(0)].contains(&63));
+    }
+}

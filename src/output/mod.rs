@@ -1,0 +1,83 @@
+//! Output: HDF5 snapshots with an XDMF index, the diagnostics CSV and the run summary JSON.
+//! Every file that a reader might open while the run goes on is written under a temporary name
+//! and renamed into place, so an interrupted run never leaves a half-written file.
+
+pub mod snapshot;
+
+use crate::error::{Error, Result};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// Writes `bytes` to `path` atomically (temporary file in the same folder, then rename).
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let tmp = tmp_path(path);
+    let mut f = std::fs::File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
+    f.write_all(bytes).map_err(|e| Error::io(&tmp, e))?;
+    f.sync_all().map_err(|e| Error::io(&tmp, e))?;
+    std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))
+}
+
+pub fn tmp_path(path: &Path) -> PathBuf {
+    let mut s = path.as_os_str().to_owned();
+    s.push(".tmp");
+    PathBuf::from(s)
+}
+
+/// One entry of the XDMF temporal collection.
+#[derive(Clone, Debug)]
+pub struct XdmfEntry {
+    pub file: String,
+    pub time: f64,
+    pub n: usize,
+}
+
+/// The XDMF index `snapshots.xmf`: a temporal collection of Polyvertex grids whose
+/// connectivity is the `id` array (ids are 0..N−1 in storage order in the periodic cases), with
+/// every snapshot field as a node attribute. ParaView's Xdmf3 reader opens it directly.
+pub fn xdmf(entries: &[XdmfEntry]) -> String {
+    let mut s = String::from(
+        "<?xml version=\"1.0\" ?>\n<!DOCTYPE Xdmf SYSTEM \"Xdmf.dtd\" []>\n<Xdmf Version=\"3.0\">\n <Domain>\n  <Grid Name=\"particles\" GridType=\"Collection\" CollectionType=\"Temporal\">\n",
+    );
+    for e in entries {
+        let (f, n) = (&e.file, e.n);
+        s.push_str(&format!(
+            "   <Grid Name=\"t{:.6e}\" GridType=\"Uniform\">\n    <Time Value=\"{:.17e}\"/>\n    <Topology TopologyType=\"Polyvertex\" NumberOfElements=\"{n}\" NodesPerElement=\"1\">\n     <DataItem Dimensions=\"{n}\" NumberType=\"UInt\" Precision=\"8\" Format=\"HDF\">{f}:/id</DataItem>\n    </Topology>\n    <Geometry GeometryType=\"XY\">\n     <DataItem Dimensions=\"{n} 2\" NumberType=\"Float\" Precision=\"8\" Format=\"HDF\">{f}:/position</DataItem>\n    </Geometry>\n",
+            e.time, e.time
+        ));
+        for (name, vector) in snapshot::FIELDS {
+            let (ty, dims) = if *vector { ("Vector", format!("{n} 2")) } else { ("Scalar", format!("{n}")) };
+            s.push_str(&format!(
+                "    <Attribute Name=\"{name}\" AttributeType=\"{ty}\" Center=\"Node\">\n     <DataItem Dimensions=\"{dims}\" NumberType=\"Float\" Precision=\"8\" Format=\"HDF\">{f}:/{name}</DataItem>\n    </Attribute>\n"
+            ));
+        }
+        s.push_str("   </Grid>\n");
+    }
+    s.push_str("  </Grid>\n </Domain>\n</Xdmf>\n");
+    s
+}
+
+/// The per-step diagnostics table.
+pub struct Diagnostics {
+    w: std::io::BufWriter<std::fs::File>,
+    path: PathBuf,
+}
+
+pub const DIAGNOSTICS_HEADER: &str =
+    "t,dt,step,kinetic_energy,total_mass,momentum_x,momentum_y,h_linf_grad_c,max_density_deviation,l2_vx,l2_vx_rel,linf_vx";
+
+impl Diagnostics {
+    pub fn create(path: &Path) -> Result<Self> {
+        let f = std::fs::File::create(path).map_err(|e| Error::io(path, e))?;
+        let mut d = Self { w: std::io::BufWriter::new(f), path: path.to_path_buf() };
+        writeln!(d.w, "{DIAGNOSTICS_HEADER}").map_err(|e| Error::io(path, e))?;
+        Ok(d)
+    }
+    /// Appends one row (values in the header's order; NaN where a norm does not apply).
+    pub fn row(&mut self, values: &[f64]) -> Result<()> {
+        let line: Vec<String> = values.iter().map(|v| format!("{v:.10e}")).collect();
+        writeln!(self.w, "{}", line.join(",")).map_err(|e| Error::io(&self.path, e))
+    }
+    pub fn flush(&mut self) -> Result<()> {
+        self.w.flush().map_err(|e| Error::io(&self.path, e))
+    }
+}

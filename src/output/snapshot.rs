@@ -1,0 +1,106 @@
+//! One HDF5 file per output time: the full integrated state plus derived fields.
+//!
+//! Datasets: `position` (N×2), `velocity` (N×2), `density`, `pressure`, `volume`, `mass`,
+//! `momentum` (N×2, q = m v as integrated, so that a restart is exact), `grad_c` (N×2), `id` (u64). Attributes: `time`, `step`, `dx`, `h`, `case`, `version`.
+
+use crate::error::{Error, Result};
+use crate::output::tmp_path;
+use crate::Vec2;
+use hdf5::types::VarLenUnicode;
+use std::path::Path;
+
+/// Node fields written as XDMF attributes: (name, is a 2-vector).
+pub const FIELDS: &[(&str, bool)] = &[
+    ("velocity", true),
+    ("density", false),
+    ("pressure", false),
+    ("volume", false),
+    ("mass", false),
+    ("grad_c", true),
+];
+
+pub struct SnapshotData<'a> {
+    pub position: &'a [Vec2],
+    pub velocity: &'a [Vec2],
+    pub density: &'a [f64],
+    pub pressure: &'a [f64],
+    pub volume: &'a [f64],
+    pub mass: &'a [f64],
+    pub momentum: &'a [Vec2],
+    pub grad_c: &'a [Vec2],
+    pub id: &'a [u64],
+    pub time: f64,
+    pub step: u64,
+    pub dx: f64,
+    pub h: f64,
+    pub case: &'a str,
+}
+
+fn flat(v: &[Vec2]) -> Vec<f64> {
+    v.iter().flat_map(|p| [p[0], p[1]]).collect()
+}
+
+/// Writes the snapshot to `path` atomically.
+pub fn write(path: &Path, d: &SnapshotData) -> Result<()> {
+    let tmp = tmp_path(path);
+    write_inner(&tmp, d).map_err(|source| Error::Hdf5 { path: tmp.clone(), source })?;
+    std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))
+}
+
+fn write_inner(path: &Path, d: &SnapshotData) -> hdf5::Result<()> {
+    let n = d.position.len();
+    let f = hdf5::File::create(path)?;
+    let vec2 = |name: &str, v: &[Vec2]| -> hdf5::Result<()> {
+        f.new_dataset::<f64>().shape((n, 2)).create(name)?.write_raw(&flat(v)[..])
+    };
+    let scalar = |name: &str, v: &[f64]| -> hdf5::Result<()> { f.new_dataset::<f64>().shape(n).create(name)?.write_raw(v) };
+    vec2("position", d.position)?;
+    vec2("velocity", d.velocity)?;
+    scalar("density", d.density)?;
+    scalar("pressure", d.pressure)?;
+    scalar("volume", d.volume)?;
+    scalar("mass", d.mass)?;
+    vec2("momentum", d.momentum)?;
+    vec2("grad_c", d.grad_c)?;
+    f.new_dataset::<u64>().shape(n).create("id")?.write_raw(d.id)?;
+    f.new_attr::<f64>().create("time")?.write_scalar(&d.time)?;
+    f.new_attr::<u64>().create("step")?.write_scalar(&d.step)?;
+    f.new_attr::<f64>().create("dx")?.write_scalar(&d.dx)?;
+    f.new_attr::<f64>().create("h")?.write_scalar(&d.h)?;
+    let s = |v: &str| v.parse::<VarLenUnicode>().unwrap_or_default();
+    f.new_attr::<VarLenUnicode>().create("case")?.write_scalar(&s(d.case))?;
+    f.new_attr::<VarLenUnicode>().create("version")?.write_scalar(&s(env!("CARGO_PKG_VERSION")))?;
+    f.close()?;
+    Ok(())
+}
+
+/// The integrated state read back from a snapshot: (x, ω, m, q, id, time, step).
+pub struct ReadBack {
+    pub position: Vec<Vec2>,
+    pub volume: Vec<f64>,
+    pub mass: Vec<f64>,
+    pub momentum: Vec<Vec2>,
+    pub id: Vec<u64>,
+    pub time: f64,
+    pub step: u64,
+}
+
+pub fn read(path: &Path) -> Result<ReadBack> {
+    (|| -> hdf5::Result<ReadBack> {
+        let f = hdf5::File::open(path)?;
+        let v2 = |name: &str| -> hdf5::Result<Vec<Vec2>> {
+            let raw: Vec<f64> = f.dataset(name)?.read_raw()?;
+            Ok(raw.chunks_exact(2).map(|c| Vec2::new(c[0], c[1])).collect())
+        };
+        Ok(ReadBack {
+            position: v2("position")?,
+            volume: f.dataset("volume")?.read_raw()?,
+            mass: f.dataset("mass")?.read_raw()?,
+            momentum: v2("momentum")?,
+            id: f.dataset("id")?.read_raw()?,
+            time: f.attr("time")?.read_scalar()?,
+            step: f.attr("step")?.read_scalar()?,
+        })
+    })()
+    .map_err(|source| Error::Hdf5 { path: path.to_path_buf(), source })
+}

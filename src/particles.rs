@@ -1,0 +1,88 @@
+//! Struct-of-arrays particle state (method.md §2.1).
+//!
+//! The integrated state of a fluid particle is (x, ω, m, q); ρ = m/ω, v = q/m and p = p(ρ) are
+//! derived. Later particle sets (walls, bodies, inlet buffers) arrive as their own sets beside
+//! [`Fluid`].
+
+use crate::Vec2;
+
+/// The integrated state U = (x, ω, m, q) advanced by the Runge–Kutta schemes.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct State {
+    pub x: Vec<Vec2>,
+    pub vol: Vec<f64>,
+    pub mass: Vec<f64>,
+    pub mom: Vec<Vec2>,
+}
+
+/// dU/dt = L(U): (v0, dω/dt, dm/dt, dq/dt), (S-5a)–(S-5d).
+#[derive(Clone, Debug, Default)]
+pub struct Rates {
+    pub x: Vec<Vec2>,
+    pub vol: Vec<f64>,
+    pub mass: Vec<f64>,
+    pub mom: Vec<Vec2>,
+}
+
+impl State {
+    pub fn len(&self) -> usize {
+        self.x.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.x.is_empty()
+    }
+    pub fn density(&self, i: usize) -> f64 {
+        self.mass[i] / self.vol[i]
+    }
+    pub fn velocity(&self, i: usize) -> Vec2 {
+        self.mom[i] / self.mass[i]
+    }
+
+    /// self = a·A + b·(B + c·K): the one update every Runge–Kutta stage is written in.
+    pub fn combine(&mut self, a: f64, sa: &State, b: f64, sb: &State, c: f64, k: &Rates) {
+        use rayon::prelude::*;
+        let n = sa.len();
+        self.x.resize(n, Vec2::zeros());
+        self.vol.resize(n, 0.0);
+        self.mass.resize(n, 0.0);
+        self.mom.resize(n, Vec2::zeros());
+        self.x.par_iter_mut().enumerate().for_each(|(i, o)| *o = sa.x[i] * a + (sb.x[i] + k.x[i] * c) * b);
+        self.vol.par_iter_mut().enumerate().for_each(|(i, o)| *o = a * sa.vol[i] + b * (sb.vol[i] + c * k.vol[i]));
+        self.mass.par_iter_mut().enumerate().for_each(|(i, o)| *o = a * sa.mass[i] + b * (sb.mass[i] + c * k.mass[i]));
+        self.mom.par_iter_mut().enumerate().for_each(|(i, o)| *o = sa.mom[i] * a + (sb.mom[i] + k.mom[i] * c) * b);
+    }
+}
+
+impl Rates {
+    pub fn resize(&mut self, n: usize) {
+        self.x.resize(n, Vec2::zeros());
+        self.vol.resize(n, 0.0);
+        self.mass.resize(n, 0.0);
+        self.mom.resize(n, Vec2::zeros());
+    }
+    /// self += w·k (accumulates the RK4 average).
+    pub fn add_scaled(&mut self, w: f64, k: &Rates) {
+        for i in 0..self.x.len() {
+            self.x[i] += k.x[i] * w;
+            self.vol[i] += w * k.vol[i];
+            self.mass[i] += w * k.mass[i];
+            self.mom[i] += k.mom[i] * w;
+        }
+    }
+    pub fn assign_scaled(&mut self, w: f64, k: &Rates) {
+        self.resize(k.x.len());
+        for i in 0..self.x.len() {
+            self.x[i] = k.x[i] * w;
+            self.vol[i] = w * k.vol[i];
+            self.mass[i] = w * k.mass[i];
+            self.mom[i] = k.mom[i] * w;
+        }
+    }
+}
+
+/// The fluid particle set: its state and stable particle ids.
+#[derive(Clone, Debug, Default)]
+pub struct Fluid {
+    pub state: State,
+    pub id: Vec<u64>,
+}

@@ -1,0 +1,409 @@
+//! The right-hand side L(U) of the SPH-ALE equations (S-5), as an ordered list of timed passes:
+//!
+//! 1. neighbours (cell list → CSR, unordered pairs);
+//! 2. pair geometry x_ij, r_ij, W'/r;
+//! 3. primitives ρ, v, p, c;
+//! 4. ∇C (eq. 6) and, for MUSCL, the renormalised gradients ∇ρ, ∇v (S-7);
+//! 5. transport velocity v0 (§2.5);
+//! 6. pair fluxes: MUSCL (S-8) → Riemann (S-6) → ALE fluxes (S-5b–d) + viscosity (S-9), once per
+//!    unordered pair;
+//! 7. gather ± into each particle; body force m g.
+//!
+//! The scheme's runtime choices become concrete types once, in [`SemiDiscretization::evaluate`];
+//! the pair loop is generic over them, so an effect that is off costs nothing.
+
+use crate::eos::Tait;
+use crate::geometry::Domain;
+use crate::kernel::{Kernel, WendlandC2};
+use crate::neighbors::NeighborList;
+use crate::particles::{Rates, State};
+use crate::physics::{Inviscid, Morris1997, Viscosity};
+use crate::reconstruction::{renormalisation_inverse, FirstOrder, Limiter, Minmod, Unlimited, VanLeer};
+use crate::riemann::acoustic::{AcousticFull, AcousticLimited};
+use crate::riemann::exact::ExactTait;
+use crate::riemann::{RiemannSolver, Side};
+use crate::shifting::Transport;
+use crate::timing::{Phase, PhaseTimers};
+use crate::{Mat2, Vec2};
+use rayon::prelude::*;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RiemannKind {
+    AcousticLimited,
+    AcousticFull,
+    Exact,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LimiterKind {
+    VanLeer,
+    Minmod,
+    Unlimited,
+    FirstOrder,
+}
+
+/// Every numerical choice of the right-hand side.
+#[derive(Clone, Copy, Debug)]
+pub struct Scheme {
+    pub riemann: RiemannKind,
+    pub limiter: LimiterKind,
+    /// Morris viscosity, or `None` for an inviscid fluid.
+    pub viscosity: Option<Morris1997>,
+    pub transport: Transport,
+    /// Body force per unit mass; `None` when the case has none.
+    pub gravity: Option<Vec2>,
+}
+
+impl Scheme {
+    /// Names of the active effects, for the start-up box and the run summary.
+    pub fn effects(&self) -> Vec<String> {
+        let mut e = vec![format!(
+            "ale-flux(riemann={}, reconstruction={})",
+            match self.riemann {
+                RiemannKind::AcousticLimited => "acoustic-limited",
+                RiemannKind::AcousticFull => "acoustic-full",
+                RiemannKind::Exact => "exact-tait",
+            },
+            match self.limiter {
+                LimiterKind::VanLeer => "muscl-van-leer",
+                LimiterKind::Minmod => "muscl-minmod",
+                LimiterKind::Unlimited => "muscl-unlimited",
+                LimiterKind::FirstOrder => "first-order",
+            }
+        )];
+        if let Some(v) = self.viscosity {
+            e.push(format!("viscosity(morris1997, nu={})", v.nu));
+        }
+        if let Some(g) = self.gravity {
+            e.push(format!("gravity({}, {})", g[0], g[1]));
+        }
+        match self.transport {
+            Transport::Lagrangian => e.push("transport(v0=v)".into()),
+            Transport::Oger2016 { u_ref, .. } => e.push(format!("shifting(explicit oger2016, u_ref={u_ref})")),
+        }
+        e.push("periodic-boundaries".into());
+        e
+    }
+}
+
+/// Per-particle quantities derived during an evaluation; valid for the state last evaluated.
+#[derive(Clone, Debug, Default)]
+pub struct Aux {
+    pub rho: Vec<f64>,
+    pub vel: Vec<Vec2>,
+    pub p: Vec<f64>,
+    pub c: Vec<f64>,
+    /// ∇C_i = Σ_j ω_j ∇W_ij (eq. 6).
+    pub grad_c: Vec<Vec2>,
+    pub grad_rho: Vec<Vec2>,
+    /// ∇v_i, entry (a, b) = ∂v_a/∂x_b.
+    pub grad_v: Vec<Mat2>,
+    pub v0: Vec<Vec2>,
+}
+
+#[derive(Clone, Debug, Default)]
+struct PairBuffers {
+    x: Vec<Vec2>,
+    r: Vec<f64>,
+    fw: Vec<f64>,
+    /// ω_iω_j 2 ρE (vE − v0_ij)·∇W_ij: leaves i, enters j.
+    mass: Vec<f64>,
+    /// Inviscid momentum flux minus the viscous force: leaves i, enters j.
+    mom: Vec<Vec2>,
+    /// ω_iω_j (v0_j − v0_i)·∇W_ij: added to both.
+    vol: Vec<f64>,
+}
+
+/// The right-hand side with its workspace (reused between calls: no allocation after warm-up).
+pub struct SemiDiscretization {
+    pub kernel: WendlandC2,
+    pub eos: Tait,
+    pub domain: Domain,
+    pub scheme: Scheme,
+    pub neighbors: NeighborList,
+    pub aux: Aux,
+    pub timers: PhaseTimers,
+    pairs: PairBuffers,
+    det_b_ref: Option<f64>,
+}
+
+impl SemiDiscretization {
+    pub fn new(kernel: WendlandC2, eos: Tait, domain: Domain, scheme: Scheme) -> Self {
+        Self {
+            kernel,
+            eos,
+            domain,
+            scheme,
+            neighbors: NeighborList::default(),
+            aux: Aux::default(),
+            timers: PhaseTimers::default(),
+            pairs: PairBuffers::default(),
+            det_b_ref: None,
+        }
+    }
+
+    /// Reference det B for the first-order fallback of §4.1: the median over the first state
+    /// evaluated (the initial lattice). Fixed afterwards so that it never depends on the flow.
+    pub fn det_b_ref(&self) -> Option<f64> {
+        self.det_b_ref
+    }
+
+    /// Evaluates dU/dt = L(U) into `out`; fills `self.aux` for the state `s`.
+    pub fn evaluate(&mut self, s: &State, out: &mut Rates) {
+        match self.scheme.riemann {
+            RiemannKind::AcousticLimited => self.with_limiter(AcousticLimited, s, out),
+            RiemannKind::AcousticFull => self.with_limiter(AcousticFull, s, out),
+            RiemannKind::Exact => self.with_limiter(ExactTait::default(), s, out),
+        }
+    }
+
+    fn with_limiter<R: RiemannSolver>(&mut self, r: R, s: &State, out: &mut Rates) {
+        match self.scheme.limiter {
+            LimiterKind::VanLeer => self.with_viscosity::<R, VanLeer>(r, s, out),
+            LimiterKind::Minmod => self.with_viscosity::<R, Minmod>(r, s, out),
+            LimiterKind::Unlimited => self.with_viscosity::<R, Unlimited>(r, s, out),
+            LimiterKind::FirstOrder => self.with_viscosity::<R, FirstOrder>(r, s, out),
+        }
+    }
+
+    fn with_viscosity<R: RiemannSolver, L: Limiter>(&mut self, r: R, s: &State, out: &mut Rates) {
+        match self.scheme.viscosity {
+            Some(m) => self.evaluate_with::<R, L, Morris1997>(r, m, s, out),
+            None => self.evaluate_with::<R, L, Inviscid>(r, Inviscid, s, out),
+        }
+    }
+
+    /// Neighbours, pair geometry, primitives and ∇C for state `s` (passes 1–4 without the MUSCL
+    /// gradients). Public so that diagnostics and the shifting passes can reuse it.
+    pub fn prepare(&mut self, s: &State) {
+        let n = s.len();
+        let t = self.timers.start();
+        self.neighbors.build(&s.x, &self.domain, self.kernel.support());
+        self.timers.stop(Phase::Neighbours, t);
+
+        let t = self.timers.start();
+        let np = self.neighbors.pairs.len();
+        let pb = &mut self.pairs;
+        pb.x.resize(np, Vec2::zeros());
+        pb.r.resize(np, 0.0);
+        pb.fw.resize(np, 0.0);
+        let (dom, ker, pairs) = (&self.domain, &self.kernel, &self.neighbors.pairs);
+        pb.x.par_iter_mut()
+            .zip(pb.r.par_iter_mut())
+            .zip(pb.fw.par_iter_mut())
+            .zip(pairs.par_iter())
+            .for_each(|(((xp, rp), fp), &[a, b])| {
+                let x_ij = dom.min_image(s.x[a as usize] - s.x[b as usize]);
+                let r = x_ij.norm();
+                *xp = x_ij;
+                *rp = r;
+                *fp = ker.dw_over_r(r);
+            });
+
+        let aux = &mut self.aux;
+        aux.rho.resize(n, 0.0);
+        aux.vel.resize(n, Vec2::zeros());
+        aux.p.resize(n, 0.0);
+        aux.c.resize(n, 0.0);
+        aux.grad_c.resize(n, Vec2::zeros());
+        let eos = &self.eos;
+        aux.rho
+            .par_iter_mut()
+            .zip(aux.vel.par_iter_mut())
+            .zip(aux.p.par_iter_mut().zip(aux.c.par_iter_mut()))
+            .enumerate()
+            .for_each(|(i, ((rho, v), (p, c)))| {
+                *rho = s.mass[i] / s.vol[i];
+                *v = s.mom[i] / s.mass[i];
+                *p = eos.pressure(*rho);
+                *c = eos.sound_speed(*rho);
+            });
+        let nl = &self.neighbors;
+        aux.grad_c.par_iter_mut().enumerate().for_each(|(i, g)| {
+            let mut acc = Vec2::zeros();
+            for e in nl.row(i) {
+                let p = nl.pair_of[e] as usize;
+                let j = nl.col[e] as usize;
+                acc += pb.x[p] * (nl.sign_of(i, e) * pb.fw[p] * s.vol[j]);
+            }
+            *g = acc;
+        });
+        self.timers.stop(Phase::Gradients, t);
+    }
+
+    fn evaluate_with<R: RiemannSolver, L: Limiter, V: Viscosity>(&mut self, riemann: R, visc: V, s: &State, out: &mut Rates) {
+        let n = s.len();
+        self.prepare(s);
+
+        // Renormalised gradients (S-7), only for MUSCL.
+        let t = self.timers.start();
+        let nl = &self.neighbors;
+        let pb = &mut self.pairs;
+        let aux = &mut self.aux;
+        aux.grad_rho.resize(n, Vec2::zeros());
+        aux.grad_v.resize(n, Mat2::zeros());
+        if !L::FIRST_ORDER {
+            if self.det_b_ref.is_none() {
+                let mut dets: Vec<f64> = (0..n)
+                    .into_par_iter()
+                    .map(|i| renormalisation_matrix(nl, &pb.x, &pb.fw, &s.vol, i).determinant())
+                    .collect();
+                dets.sort_by(f64::total_cmp);
+                self.det_b_ref = Some(dets[n / 2]);
+            }
+            let det_ref = self.det_b_ref.unwrap();
+            let (rho, vel) = (&aux.rho, &aux.vel);
+            aux.grad_rho
+                .par_iter_mut()
+                .zip(aux.grad_v.par_iter_mut())
+                .enumerate()
+                .for_each(|(i, (gr, gv))| {
+                    let binv = renormalisation_inverse(&renormalisation_matrix(nl, &pb.x, &pb.fw, &s.vol, i), det_ref);
+                    let mut g_rho = Vec2::zeros();
+                    let mut g_v = Mat2::zeros();
+                    for e in nl.row(i) {
+                        let p = nl.pair_of[e] as usize;
+                        let j = nl.col[e] as usize;
+                        let gw_ij = pb.x[p] * (nl.sign_of(i, e) * pb.fw[p] * s.vol[j]);
+                        g_rho += gw_ij * (rho[j] - rho[i]);
+                        g_v += (vel[j] - vel[i]) * gw_ij.transpose();
+                    }
+                    *gr = binv * g_rho;
+                    // row a of ∇v is B⁻¹ G(v_a):  ∇v = G_v B⁻ᵀ
+                    *gv = g_v * binv.transpose();
+                });
+        }
+        self.timers.stop(Phase::Gradients, t);
+
+        // Transport velocity.
+        aux.v0.resize(n, Vec2::zeros());
+        let tr = self.scheme.transport;
+        aux.v0
+            .par_iter_mut()
+            .enumerate()
+            .for_each(|(i, v0)| *v0 = tr.transport_velocity(aux.vel[i], aux.grad_c[i]));
+
+        // Pair fluxes, once per unordered pair.
+        let t = self.timers.start();
+        let np = nl.pairs.len();
+        pb.mass.resize(np, 0.0);
+        pb.mom.resize(np, Vec2::zeros());
+        pb.vol.resize(np, 0.0);
+        let eos = &self.eos;
+        let aux_r = &*aux;
+        let (px, pr, pfw) = (&pb.x, &pb.r, &pb.fw);
+        pb.mass
+            .par_iter_mut()
+            .zip(pb.mom.par_iter_mut())
+            .zip(pb.vol.par_iter_mut())
+            .zip(nl.pairs.par_iter())
+            .enumerate()
+            .for_each(|(p, (((fm, fq), fv), &[a, b]))| {
+                let (i, j) = (a as usize, b as usize);
+                let (f_m, f_q, f_v) =
+                    pair_flux::<R, L, V>(&riemann, &visc, eos, aux_r, s, i, j, px[p], pr[p], pfw[p]);
+                *fm = f_m;
+                *fq = f_q;
+                *fv = f_v;
+            });
+        self.timers.stop(Phase::Fluxes, t);
+
+        // Gather.
+        let t = self.timers.start();
+        out.resize(n);
+        let g = self.scheme.gravity;
+        out.x.copy_from_slice(&aux.v0);
+        out.vol
+            .par_iter_mut()
+            .zip(out.mass.par_iter_mut())
+            .zip(out.mom.par_iter_mut())
+            .enumerate()
+            .for_each(|(i, ((dv, dm), dq))| {
+                let (mut a_v, mut a_m, mut a_q) = (0.0, 0.0, Vec2::zeros());
+                for e in nl.row(i) {
+                    let p = nl.pair_of[e] as usize;
+                    let sg = nl.sign_of(i, e);
+                    a_v += pb.vol[p];
+                    a_m -= sg * pb.mass[p];
+                    a_q -= pb.mom[p] * sg;
+                }
+                *dv = a_v;
+                *dm = a_m;
+                *dq = match g {
+                    Some(g) => a_q + g * s.mass[i],
+                    None => a_q,
+                };
+            });
+        self.timers.stop(Phase::Fluxes, t);
+    }
+}
+
+/// B_i = Σ_j ω_j ∇W_ij ⊗ (x_j − x_i) (S-7a). With x_j − x_i = −x_ij and ∇W_ij = (W'/r) x_ij the
+/// entry does not depend on the pair's orientation.
+#[inline]
+fn renormalisation_matrix(nl: &NeighborList, px: &[Vec2], pfw: &[f64], vol: &[f64], i: usize) -> Mat2 {
+    let mut b = Mat2::zeros();
+    for e in nl.row(i) {
+        let p = nl.pair_of[e] as usize;
+        let j = nl.col[e] as usize;
+        b -= (px[p] * px[p].transpose()) * (pfw[p] * vol[j]);
+    }
+    b
+}
+
+/// The fluxes of one unordered pair (i, j), i the left state (S-5b–d, S-6, S-8, S-9).
+/// Returns (mass flux leaving i, momentum flux leaving i, volume term added to both).
+#[allow(clippy::too_many_arguments)]
+#[inline]
+fn pair_flux<R: RiemannSolver, L: Limiter, V: Viscosity>(
+    riemann: &R,
+    visc: &V,
+    eos: &Tait,
+    aux: &Aux,
+    s: &State,
+    i: usize,
+    j: usize,
+    x_ij: Vec2,
+    r_ij: f64,
+    fw: f64,
+) -> (f64, Vec2, f64) {
+    let grad_w_ij = x_ij * fw;
+    let n_ij = -x_ij / r_ij;
+    let t_ij = Vec2::new(-n_ij[1], n_ij[0]);
+    let w2 = s.vol[i] * s.vol[j];
+    let (rho_i, rho_j) = (aux.rho[i], aux.rho[j]);
+    let (v_i, v_j) = (aux.vel[i], aux.vel[j]);
+
+    // MUSCL to the midpoint (S-8); velocity limited in the pair frame.
+    let (rho_l, rho_r, u_l, u_r, ut_l, ut_r);
+    let (vi_n, vj_n, vi_t, vj_t) = (v_i.dot(&n_ij), v_j.dot(&n_ij), v_i.dot(&t_ij), v_j.dot(&t_ij));
+    if L::FIRST_ORDER {
+        (rho_l, rho_r, u_l, u_r, ut_l, ut_r) = (rho_i, rho_j, vi_n, vj_n, vi_t, vj_t);
+    } else {
+        let d = -x_ij;
+        let dc = rho_j - rho_i;
+        rho_l = rho_i + 0.5 * L::lim(aux.grad_rho[i].dot(&d), dc);
+        rho_r = rho_j - 0.5 * L::lim(aux.grad_rho[j].dot(&d), dc);
+        let gd_i = aux.grad_v[i] * d;
+        let gd_j = aux.grad_v[j] * d;
+        let dn = vj_n - vi_n;
+        let dt = vj_t - vi_t;
+        u_l = vi_n + 0.5 * L::lim(gd_i.dot(&n_ij), dn);
+        u_r = vj_n - 0.5 * L::lim(gd_j.dot(&n_ij), dn);
+        ut_l = vi_t + 0.5 * L::lim(gd_i.dot(&t_ij), dt);
+        ut_r = vj_t - 0.5 * L::lim(gd_j.dot(&t_ij), dt);
+    }
+    let left = Side::new(rho_l, u_l, ut_l, eos);
+    let right = Side::new(rho_r, u_r, ut_r, eos);
+    let v0_ij = (aux.v0[i] + aux.v0[j]) * 0.5;
+    let sol = riemann.solve(&left, &right, v0_ij.dot(&n_ij), eos);
+    let v_e = n_ij * sol.un + t_ij * sol.ut;
+    let rel = (v_e - v0_ij).dot(&grad_w_ij);
+    let f_m = w2 * 2.0 * sol.rho * rel;
+    let mut f_q = (v_e * (sol.rho * rel) + grad_w_ij * sol.p) * (2.0 * w2);
+    if V::ACTIVE {
+        f_q -= visc.pair(w2, rho_i, rho_j, x_ij, r_ij, grad_w_ij, v_i - v_j);
+    }
+    let f_v = w2 * (aux.v0[j] - aux.v0[i]).dot(&grad_w_ij);
+    (f_m, f_q, f_v)
+}

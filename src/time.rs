@@ -1,0 +1,103 @@
+//! Explicit Runge–Kutta schemes on U = (x, ω, m, q) and the CFL time step (method.md §6).
+
+use crate::particles::{Rates, State};
+use crate::semidiscretization::{Aux, SemiDiscretization};
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Integrator {
+    /// Shu–Osher SSP-RK3 (default).
+    SspRk3,
+    /// Heun's RK2 (SSP-RK2).
+    Rk2,
+    /// Classical RK4.
+    Rk4,
+}
+
+impl Integrator {
+    pub fn name(self) -> &'static str {
+        match self {
+            Integrator::SspRk3 => "ssp-rk3",
+            Integrator::Rk2 => "rk2",
+            Integrator::Rk4 => "rk4",
+        }
+    }
+    /// Default acoustic Courant number C_a of (S-10).
+    pub fn default_cfl(self) -> f64 {
+        match self {
+            Integrator::Rk2 => 0.25,
+            _ => 0.4,
+        }
+    }
+    pub fn stages(self) -> usize {
+        match self {
+            Integrator::SspRk3 => 3,
+            Integrator::Rk2 => 2,
+            Integrator::Rk4 => 4,
+        }
+    }
+}
+
+/// Scratch states reused between steps.
+#[derive(Default)]
+pub struct RkWorkspace {
+    u1: State,
+    u2: State,
+    k: Rates,
+    acc: Rates,
+}
+
+/// Δt of (S-10): min(C_a min_i h/(c_i + |v_i − v0_i|), 0.125 h²/ν, 0.25 sqrt(h/max|a_i|)), with
+/// a_i = (dq/dt)_i/m_i from the rates of the current state.
+pub fn stable_dt(cfl: f64, h: f64, nu: f64, aux: &Aux, k0: &Rates, u0: &State) -> f64 {
+    let mut dt_c = f64::INFINITY;
+    let mut amax: f64 = 0.0;
+    for i in 0..u0.len() {
+        let s = aux.c[i] + (aux.vel[i] - aux.v0[i]).norm();
+        dt_c = dt_c.min(h / s);
+        amax = amax.max((k0.mom[i] / u0.mass[i]).norm());
+    }
+    let mut dt = cfl * dt_c;
+    if nu > 0.0 {
+        dt = dt.min(0.125 * h * h / nu);
+    }
+    if amax > 0.0 {
+        dt = dt.min(0.25 * (h / amax).sqrt());
+    }
+    dt
+}
+
+/// Advances `u` by one step of size `dt`. `k0` must hold L(u) (evaluated by the caller, which
+/// also needed it for the time step and the diagnostics). Positions are not wrapped here.
+pub fn step(integrator: Integrator, rhs: &mut SemiDiscretization, u: &mut State, k0: &Rates, dt: f64, ws: &mut RkWorkspace) {
+    let RkWorkspace { u1, u2, k, acc } = ws;
+    match integrator {
+        Integrator::SspRk3 => {
+            u1.combine(0.0, u, 1.0, u, dt, k0); // U1 = U + dt L(U)
+            rhs.evaluate(u1, k);
+            u2.combine(0.75, u, 0.25, u1, dt, k);
+            rhs.evaluate(u2, k);
+            let u0 = std::mem::take(u);
+            u.combine(1.0 / 3.0, &u0, 2.0 / 3.0, u2, dt, k);
+        }
+        Integrator::Rk2 => {
+            u1.combine(0.0, u, 1.0, u, dt, k0);
+            rhs.evaluate(u1, k);
+            let u0 = std::mem::take(u);
+            u.combine(0.5, &u0, 0.5, u1, dt, k);
+        }
+        Integrator::Rk4 => {
+            acc.assign_scaled(1.0 / 6.0, k0);
+            u1.combine(0.0, u, 1.0, u, 0.5 * dt, k0);
+            rhs.evaluate(u1, k);
+            acc.add_scaled(1.0 / 3.0, k);
+            u2.combine(0.0, u, 1.0, u, 0.5 * dt, k);
+            rhs.evaluate(u2, k);
+            acc.add_scaled(1.0 / 3.0, k);
+            u1.combine(0.0, u, 1.0, u, dt, k);
+            rhs.evaluate(u1, k);
+            acc.add_scaled(1.0 / 6.0, k);
+            let u0 = std::mem::take(u);
+            u.combine(0.0, &u0, 1.0, &u0, dt, acc);
+        }
+    }
+}

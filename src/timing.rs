@@ -1,0 +1,64 @@
+//! Per-phase wall-clock timers (a handful of `Instant::now()` calls per right-hand side).
+
+use std::time::{Duration, Instant};
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Phase {
+    Neighbours,
+    Gradients,
+    Fluxes,
+    Integration,
+    Diagnostics,
+    Output,
+}
+
+impl Phase {
+    pub const ALL: [Phase; 6] =
+        [Phase::Neighbours, Phase::Gradients, Phase::Fluxes, Phase::Integration, Phase::Diagnostics, Phase::Output];
+    pub fn name(self) -> &'static str {
+        match self {
+            Phase::Neighbours => "neighbours",
+            Phase::Gradients => "gradients",
+            Phase::Fluxes => "fluxes",
+            Phase::Integration => "integration",
+            Phase::Diagnostics => "diagnostics",
+            Phase::Output => "output",
+        }
+    }
+}
+
+#[derive(Clone, Debug, Default)]
+pub struct PhaseTimers {
+    acc: [Duration; 6],
+}
+
+impl PhaseTimers {
+    #[inline]
+    pub fn start(&self) -> Instant {
+        Instant::now()
+    }
+    #[inline]
+    pub fn stop(&mut self, phase: Phase, t: Instant) {
+        self.acc[phase as usize] += t.elapsed();
+    }
+    pub fn seconds(&self, phase: Phase) -> f64 {
+        self.acc[phase as usize].as_secs_f64()
+    }
+    pub fn merge(&mut self, other: &PhaseTimers) {
+        for k in 0..6 {
+            self.acc[k] += other.acc[k];
+        }
+    }
+}
+
+impl PhaseTimers {
+    /// Adds (or, with a negative value, removes) seconds from a phase.
+    pub fn add_seconds(&mut self, phase: Phase, s: f64) {
+        let d = &mut self.acc[phase as usize];
+        if s >= 0.0 {
+            *d += Duration::from_secs_f64(s);
+        } else {
+            *d = d.saturating_sub(Duration::from_secs_f64(-s));
+        }
+    }
+}
