@@ -10,6 +10,10 @@
 //!
 //! The build is O(N) for a bounded neighbour count; rows are built in parallel and sorted, so
 //! the result does not depend on the number of threads.
+//!
+//! [`VerletList`] keeps a candidate list of radius R + skin from a cell-list build and filters it
+//! at each call; the cell list is rebuilt only when some particle has moved more than skin/2
+//! since, so the result is always exactly the list of a fresh build.
 
 use crate::geometry::Domain;
 use crate::Vec2;
@@ -62,18 +66,33 @@ impl NeighborList {
     /// cell twice (the minimum-image convention needs the box to be ≥ 3 support radii wide).
     pub const MIN_PERIODIC_CELLS: usize = 3;
 
-    /// Rebuilds the list for positions `x` and cut-off radius `radius`.
+    /// Rebuilds the list for positions `x` and cut-off radius `radius` from a cell list.
     pub fn build(&mut self, x: &[Vec2], domain: &Domain, radius: f64) {
-        let n = x.len();
         self.bin(x, domain, radius);
-        let grid = &self.cells;
+        let grid = std::mem::take(&mut self.cells);
+        self.fill(x.len(), domain, radius, x, |i, f| grid.for_each_candidate(i, f));
+        self.cells = grid;
+    }
 
+    /// Rebuilds the list from the rows of `cand` (a list of a larger radius).
+    pub fn filter_from(&mut self, cand: &NeighborList, x: &[Vec2], domain: &Domain, radius: f64) {
+        self.fill(x.len(), domain, radius, x, |i, f| {
+            for &j in &cand.col[cand.row(i)] {
+                f(j as usize)
+            }
+        });
+    }
+
+    fn fill<C>(&mut self, n: usize, domain: &Domain, radius: f64, x: &[Vec2], candidates: C)
+    where
+        C: Fn(usize, &mut dyn FnMut(usize)) + Sync,
+    {
         // Pass 1: count neighbours per particle.
         let counts: Vec<usize> = (0..n)
             .into_par_iter()
             .map(|i| {
                 let mut c = 0;
-                grid.for_each_candidate(i, |j| {
+                candidates(i, &mut |j| {
                     if j != i && domain.min_image(x[i] - x[j]).norm_squared() < radius * radius {
                         c += 1;
                     }
@@ -107,7 +126,7 @@ impl NeighborList {
             .enumerate()
             .for_each(|(i, (row, low))| {
                 let mut k = 0;
-                grid.for_each_candidate(i, |j| {
+                candidates(i, &mut |j| {
                     if j != i && domain.min_image(x[i] - x[j]).norm_squared() < radius * radius {
                         row[k] = j as u32;
                         k += 1;
@@ -136,21 +155,26 @@ impl NeighborList {
                 self.pairs[pair_start[i] + k] = [i as u32, col[e]];
             }
         }
-        self.pair_of
-            .par_iter_mut()
-            .enumerate()
-            .for_each(|(e, p)| {
-                // Row of entry e: binary search in row_ptr.
-                let i = row_ptr.partition_point(|&s| s <= e) - 1;
-                let j = col[e] as usize;
-                *p = if j > i {
-                    (pair_start[i] + (e - row_ptr[i] - lower[i] as usize)) as u32
+        let mut rows_p: Vec<&mut [u32]> = Vec::with_capacity(n);
+        let mut rest: &mut [u32] = &mut self.pair_of;
+        for i in 0..n {
+            let (a, b) = rest.split_at_mut(row_ptr[i + 1] - row_ptr[i]);
+            rows_p.push(a);
+            rest = b;
+        }
+        rows_p.into_par_iter().enumerate().for_each(|(i, out)| {
+            let lo = lower[i] as usize;
+            for (k, o) in out.iter_mut().enumerate() {
+                let j = col[row_ptr[i] + k] as usize;
+                *o = if k >= lo {
+                    (pair_start[i] + (k - lo)) as u32
                 } else {
                     let rj = &col[row_ptr[j]..row_ptr[j + 1]];
-                    let k = rj.binary_search(&(i as u32)).expect("neighbour rows are symmetric");
-                    (pair_start[j] + (k - lower[j] as usize)) as u32
+                    let kk = rj.binary_search(&(i as u32)).expect("neighbour rows are symmetric");
+                    (pair_start[j] + (kk - lower[j] as usize)) as u32
                 };
-            });
+            }
+        });
     }
 
     fn bin(&mut self, x: &[Vec2], domain: &Domain, radius: f64) {
@@ -204,7 +228,7 @@ impl NeighborList {
 
 impl CellGrid {
     #[inline]
-    fn for_each_candidate(&self, i: usize, mut f: impl FnMut(usize)) {
+    fn for_each_candidate(&self, i: usize, f: &mut dyn FnMut(usize)) {
         let c = self.cell_of[i] as usize;
         let (cx, cy) = ((c % self.n[0]) as isize, (c / self.n[0]) as isize);
         for dy in -1isize..=1 {
@@ -229,6 +253,42 @@ impl CellGrid {
         } else {
             Some(k as usize)
         }
+    }
+}
+
+/// A neighbour list with a Verlet skin: exact at every call, cell list rebuilt only when needed.
+#[derive(Default, Clone, Debug)]
+pub struct VerletList {
+    /// The exact list for the positions of the last [`VerletList::update`].
+    pub list: NeighborList,
+    candidates: NeighborList,
+    x_ref: Vec<Vec2>,
+    radius: f64,
+    skin: f64,
+    /// Number of cell-list rebuilds so far.
+    pub rebuilds: u64,
+}
+
+impl VerletList {
+    /// Skin as a fraction of the cut-off radius.
+    pub const SKIN: f64 = 0.15;
+
+    pub fn update(&mut self, x: &[Vec2], domain: &Domain, radius: f64) {
+        let skin = Self::SKIN * radius;
+        let stale = self.x_ref.len() != x.len()
+            || self.radius != radius
+            || x.par_iter()
+                .zip(self.x_ref.par_iter())
+                .any(|(a, b)| domain.min_image(a - b).norm_squared() > 0.25 * self.skin * self.skin);
+        if stale {
+            self.candidates.build(x, domain, radius + skin);
+            self.x_ref.clear();
+            self.x_ref.extend_from_slice(x);
+            self.radius = radius;
+            self.skin = skin;
+            self.rebuilds += 1;
+        }
+        self.list.filter_from(&self.candidates, x, domain, radius);
     }
 }
 
@@ -311,5 +371,27 @@ mod tests {
         check(&x, &d, r * (1.0 + 1e-12));
         // Particle 0 at the corner sees particle at (7dx, 7dx) across both edges.
         assert!(nl.col[nl.row(0)].contains(&63));
+    }
+
+    /// The Verlet list equals a fresh build after every move, with and without rebuilds.
+    #[test]
+    fn verlet_equals_fresh_build() {
+        let d = Domain { lo: Vec2::new(0.0, 0.0), hi: Vec2::new(1.0, 1.0), periodic: [true, true] };
+        let mut s = 3;
+        let mut x: Vec<Vec2> = (0..400).map(|_| Vec2::new(lcg(&mut s), lcg(&mut s))).collect();
+        let v: Vec<Vec2> = (0..400).map(|_| Vec2::new(lcg(&mut s) - 0.5, lcg(&mut s) - 0.5)).collect();
+        let mut vl = VerletList::default();
+        for _ in 0..30 {
+            vl.update(&x, &d, 0.2);
+            let mut fresh = NeighborList::default();
+            fresh.build(&x, &d, 0.2);
+            assert_eq!(vl.list.col, fresh.col);
+            assert_eq!(vl.list.pair_of, fresh.pair_of);
+            assert_eq!(vl.list.pairs, fresh.pairs);
+            for (p, w) in x.iter_mut().zip(&v) {
+                *p = d.wrap(*p + w * 0.01);
+            }
+        }
+        assert!(vl.rebuilds > 1 && vl.rebuilds < 30, "rebuilds {}", vl.rebuilds);
     }
 }

@@ -15,7 +15,7 @@
 use crate::eos::Tait;
 use crate::geometry::Domain;
 use crate::kernel::{Kernel, WendlandC2};
-use crate::neighbors::NeighborList;
+use crate::neighbors::{NeighborList, VerletList};
 use crate::particles::{Rates, State};
 use crate::physics::{Inviscid, Morris1997, Viscosity};
 use crate::reconstruction::{renormalisation_inverse, FirstOrder, Limiter, Minmod, Unlimited, VanLeer};
@@ -120,7 +120,7 @@ pub struct SemiDiscretization {
     pub eos: Tait,
     pub domain: Domain,
     pub scheme: Scheme,
-    pub neighbors: NeighborList,
+    pub verlet: VerletList,
     pub aux: Aux,
     pub timers: PhaseTimers,
     pairs: PairBuffers,
@@ -134,12 +134,17 @@ impl SemiDiscretization {
             eos,
             domain,
             scheme,
-            neighbors: NeighborList::default(),
+            verlet: VerletList::default(),
             aux: Aux::default(),
             timers: PhaseTimers::default(),
             pairs: PairBuffers::default(),
             det_b_ref: None,
         }
+    }
+
+    /// The neighbour list of the state last evaluated.
+    pub fn neighbors(&self) -> &NeighborList {
+        &self.verlet.list
     }
 
     /// Reference det B for the first-order fallback of §4.1: the median over the first state
@@ -178,16 +183,16 @@ impl SemiDiscretization {
     pub fn prepare(&mut self, s: &State) {
         let n = s.len();
         let t = self.timers.start();
-        self.neighbors.build(&s.x, &self.domain, self.kernel.support());
+        self.verlet.update(&s.x, &self.domain, self.kernel.support());
         self.timers.stop(Phase::Neighbours, t);
 
         let t = self.timers.start();
-        let np = self.neighbors.pairs.len();
+        let np = self.verlet.list.pairs.len();
         let pb = &mut self.pairs;
         pb.x.resize(np, Vec2::zeros());
         pb.r.resize(np, 0.0);
         pb.fw.resize(np, 0.0);
-        let (dom, ker, pairs) = (&self.domain, &self.kernel, &self.neighbors.pairs);
+        let (dom, ker, pairs) = (&self.domain, &self.kernel, &self.verlet.list.pairs);
         pb.x.par_iter_mut()
             .zip(pb.r.par_iter_mut())
             .zip(pb.fw.par_iter_mut())
@@ -218,7 +223,7 @@ impl SemiDiscretization {
                 *p = eos.pressure(*rho);
                 *c = eos.sound_speed(*rho);
             });
-        let nl = &self.neighbors;
+        let nl = &self.verlet.list;
         aux.grad_c.par_iter_mut().enumerate().for_each(|(i, g)| {
             let mut acc = Vec2::zeros();
             for e in nl.row(i) {
@@ -237,7 +242,7 @@ impl SemiDiscretization {
 
         // Renormalised gradients (S-7), only for MUSCL.
         let t = self.timers.start();
-        let nl = &self.neighbors;
+        let nl = &self.verlet.list;
         let pb = &mut self.pairs;
         let aux = &mut self.aux;
         aux.grad_rho.resize(n, Vec2::zeros());

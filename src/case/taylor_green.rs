@@ -74,8 +74,13 @@ mod tests {
             let div = (d(e, 0.0)[0] - d(-e, 0.0)[0] + d(0.0, e)[1] - d(0.0, -e)[1]) / (2.0 * e);
             assert!(div.abs() < 1e-8);
         }
-        // vortex centre at (L/4, L/4): pressure −ρU²/2, the minimum
-        let (_, pc) = tg.field(Vec2::new(0.25, 0.25), 0.0);
-        assert!((pc + 0.5).abs() < 1e-12);
+        // vortex centres (extrema of ψ = cos 2πx cos 2πy / 2π) at (0, 0) and (L/2, L/2):
+        // pressure −ρU²/2, the minimum; stagnation point (L/4, L/4): +ρU²/2.
+        for c in [Vec2::new(0.0, 0.0), Vec2::new(0.5, 0.5)] {
+            let (u, pc) = tg.field(c, 0.0);
+            assert!((pc + 0.5).abs() < 1e-12 && u.norm() < 1e-12);
+        }
+        let (_, ps) = tg.field(Vec2::new(0.25, 0.25), 0.0);
+        assert!((ps - 0.5).abs() < 1e-12);
     }
 }

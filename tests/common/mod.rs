@@ -1,0 +1,27 @@
+#![allow(dead_code)]
+use asphodel::case::Case;
+use asphodel::driver::Simulation;
+use std::path::PathBuf;
+
+pub fn case_path(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("cases").join(name)
+}
+
+/// The shipped Taylor–Green case with overrides (never a copied case).
+pub fn tgv(overrides: &[&str]) -> Case {
+    let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    Case::load(&case_path("taylor_green.toml"), &o).expect("shipped case loads")
+}
+
+/// Runs a simulation in memory to t_end (no output), returning it.
+pub fn run_to_end(case: Case) -> Simulation {
+    let t_end = case.t_end;
+    let mut sim = Simulation::new(case);
+    while sim.t < t_end - 1e-12 * t_end {
+        sim.evaluate();
+        let dt = sim.stable_dt().min(t_end - sim.t);
+        sim.advance(dt);
+    }
+    sim.evaluate();
+    sim
+}
