@@ -7,7 +7,11 @@ use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
 
 #[derive(Parser, Debug)]
-#[command(name = "asphodel", version, about = "SPH-ALE solver with implicit iterative particle shifting")]
+#[command(
+    name = "asphodel",
+    version,
+    about = "SPH-ALE solver with implicit iterative particle shifting"
+)]
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,
@@ -81,7 +85,12 @@ pub fn main_with(cli: Cli) -> i32 {
                     "done: {} steps, {:.2} s wall{} → {}",
                     s["steps"],
                     s["wall_time_s"].as_f64().unwrap_or(0.0),
-                    s.get("errors").map(|e| format!(", l2_vx = {:.4e}", e["l2_vx"].as_f64().unwrap_or(f64::NAN))).unwrap_or_default(),
+                    s.get("errors")
+                        .map(|e| format!(
+                            ", l2_vx = {:.4e}",
+                            e["l2_vx"].as_f64().unwrap_or(f64::NAN)
+                        ))
+                        .unwrap_or_default(),
                     report.out_dir.display()
                 );
             }

@@ -42,7 +42,16 @@ impl Simulation {
         let eos = case.eos();
         let fluid = case.particles(&eos);
         let rhs = SemiDiscretization::new(WendlandC2::new(case.h), eos, case.domain(), case.scheme);
-        Self { case, rhs, fluid, k0: Rates::default(), t: 0.0, step: 0, timers: PhaseTimers::default(), ws: RkWorkspace::default() }
+        Self {
+            case,
+            rhs,
+            fluid,
+            k0: Rates::default(),
+            t: 0.0,
+            step: 0,
+            timers: PhaseTimers::default(),
+            ws: RkWorkspace::default(),
+        }
     }
 
     pub fn particles(&self) -> usize {
@@ -57,14 +66,28 @@ impl Simulation {
     /// The stable Δt of (S-10) for the current state; requires [`Simulation::evaluate`].
     pub fn stable_dt(&self) -> f64 {
         let nu = self.case.file.fluid.nu;
-        time::stable_dt(self.case.cfl, self.case.h, nu, &self.rhs.aux, &self.k0, &self.fluid.state)
+        time::stable_dt(
+            self.case.cfl,
+            self.case.h,
+            nu,
+            &self.rhs.aux,
+            &self.k0,
+            &self.fluid.state,
+        )
     }
 
     /// One step of size dt from the evaluated state; positions wrapped afterwards.
     pub fn advance(&mut self, dt: f64) {
         let t0 = Instant::now();
         let before = self.rhs.timers.clone();
-        time::step(self.case.integrator, &mut self.rhs, &mut self.fluid.state, &self.k0, dt, &mut self.ws);
+        time::step(
+            self.case.integrator,
+            &mut self.rhs,
+            &mut self.fluid.state,
+            &self.k0,
+            dt,
+            &mut self.ws,
+        );
         let dom = self.rhs.domain;
         for x in &mut self.fluid.state.x {
             *x = dom.wrap(*x);
@@ -76,7 +99,8 @@ impl Simulation {
         let total = t0.elapsed().as_secs_f64();
         self.timers.stop(Phase::Integration, t0);
         // Only the part outside the right-hand side counts as integration.
-        self.timers.add_seconds(Phase::Integration, -inner.min(total));
+        self.timers
+            .add_seconds(Phase::Integration, -inner.min(total));
         self.t += dt;
         self.step += 1;
     }
@@ -106,7 +130,10 @@ impl Simulation {
             r.max_density_deviation = r.max_density_deviation.max((aux.rho[i] / rho0 - 1.0).abs());
         }
         r.h_linf_grad_c = self.case.h * gmax;
-        r.errors = self.case.exact().map(|tg| tg.errors(&s.x, &s.vol, &aux.vel, self.t));
+        r.errors = self
+            .case
+            .exact()
+            .map(|tg| tg.errors(&s.x, &s.vol, &aux.vel, self.t));
         r
     }
 
@@ -119,14 +146,29 @@ impl Simulation {
         let rho0 = self.case.file.fluid.rho0;
         let band = self.case.density_band;
         for i in 0..s.len() {
-            for (q, v) in [("x", s.x[i][0]), ("y", s.x[i][1]), ("vx", aux.vel[i][0]), ("vy", aux.vel[i][1]), ("volume", s.vol[i])] {
+            for (q, v) in [
+                ("x", s.x[i][0]),
+                ("y", s.x[i][1]),
+                ("vx", aux.vel[i][0]),
+                ("vy", aux.vel[i][1]),
+                ("volume", s.vol[i]),
+            ] {
                 if !v.is_finite() {
                     return Some((i, q, v, "not finite".into()));
                 }
             }
             let rho = aux.rho[i];
             if !rho.is_finite() || (rho / rho0 - 1.0).abs() > band {
-                return Some((i, "density", rho, format!("outside rho0·(1 ± {band}) = [{}, {}]", rho0 * (1.0 - band), rho0 * (1.0 + band))));
+                return Some((
+                    i,
+                    "density",
+                    rho,
+                    format!(
+                        "outside rho0·(1 ± {band}) = [{}, {}]",
+                        rho0 * (1.0 - band),
+                        rho0 * (1.0 + band)
+                    ),
+                ));
             }
         }
         None
@@ -172,9 +214,20 @@ pub fn describe(sim: &mut Simulation) -> String {
     let dt = sim.stable_dt();
     let c = &sim.case;
     let mut s = String::new();
-    s.push_str(&format!("┌ asphodel {} — case `{}` ({})\n", env!("CARGO_PKG_VERSION"), c.name, c.source.display()));
+    s.push_str(&format!(
+        "┌ asphodel {} — case `{}` ({})\n",
+        env!("CARGO_PKG_VERSION"),
+        c.name,
+        c.source.display()
+    ));
     s.push_str(&format!("│ particles   {}\n", sim.particles()));
-    s.push_str(&format!("│ dx = {}  h = {} (h/dx = {})  c0 = {}\n", c.dx, c.h, c.h / c.dx, c.file.fluid.c0));
+    s.push_str(&format!(
+        "│ dx = {}  h = {} (h/dx = {})  c0 = {}\n",
+        c.dx,
+        c.h,
+        c.h / c.dx,
+        c.file.fluid.c0
+    ));
     s.push_str(&format!(
         "│ t_end = {}  {} cfl {}  dt ≈ {:.4e}  steps ≈ {}\n",
         c.t_end,
@@ -183,7 +236,11 @@ pub fn describe(sim: &mut Simulation) -> String {
         dt,
         (c.t_end / dt).ceil()
     ));
-    s.push_str(&format!("│ output {} every {} s\n", c.output_dir.display(), c.output_dt));
+    s.push_str(&format!(
+        "│ output {} every {} s\n",
+        c.output_dir.display(),
+        c.output_dt
+    ));
     s.push_str("│ effects:\n");
     for e in c.scheme.effects() {
         s.push_str(&format!("│   {e}\n"));
@@ -201,7 +258,10 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
     let wall = Instant::now();
     let out_dir = case.output_dir.clone();
     if out_dir.exists() && !out_dir.is_dir() {
-        return Err(Error::Input(format!("output.dir = {}: exists and is not a folder", out_dir.display())));
+        return Err(Error::Input(format!(
+            "output.dir = {}: exists and is not a folder",
+            out_dir.display()
+        )));
     }
     let mut sim = Simulation::new(case);
     let header = describe(&mut sim);
@@ -237,7 +297,11 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
                 quantity: q.into(),
                 value: v,
                 why,
-                snapshot: if written { format!("; failing state in {}", path.display()) } else { String::new() },
+                snapshot: if written {
+                    format!("; failing state in {}", path.display())
+                } else {
+                    String::new()
+                },
             });
             diag_row(&mut diag, &sim, last_dt, &red)?;
             break;
@@ -251,8 +315,15 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
             let to = Instant::now();
             let name = format!("snap_{next_out:06}.h5");
             snapshot::write(&snap_dir.join(&name), &sim.snapshot_data())?;
-            xmf.push(XdmfEntry { file: format!("snapshots/{name}"), time: sim.t, n: sim.particles() });
-            output::write_atomic(&out_dir.join("snapshots.xmf"), output::xdmf(&xmf).as_bytes())?;
+            xmf.push(XdmfEntry {
+                file: format!("snapshots/{name}"),
+                time: sim.t,
+                n: sim.particles(),
+            });
+            output::write_atomic(
+                &out_dir.join("snapshots.xmf"),
+                output::xdmf(&xmf).as_bytes(),
+            )?;
             diag.flush()?;
             next_out += 1;
             sim.timers.stop(Phase::Output, to);
@@ -260,13 +331,19 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
         if done {
             break;
         }
-        let dt = sim.stable_dt().min(out_time(next_out) - sim.t).min(t_end - sim.t);
+        let dt = sim
+            .stable_dt()
+            .min(out_time(next_out) - sim.t)
+            .min(t_end - sim.t);
         sim.advance(dt);
         last_dt = dt;
         if let Some(pb) = &progress {
             pb.set_position(((sim.t / t_end) * 1000.0) as u64);
             let sps = sim.step as f64 / wall.elapsed().as_secs_f64();
-            pb.set_message(format!("t = {:.4} s, step {}, {sps:.1} steps/s", sim.t, sim.step));
+            pb.set_message(format!(
+                "t = {:.4} s, step {}, {sps:.1} steps/s",
+                sim.t, sim.step
+            ));
         }
     }
     if let Some(pb) = progress {
@@ -277,9 +354,15 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
     let red = sim.reduce();
     let mut timers = sim.timers.clone();
     timers.merge(&sim.rhs.timers);
-    let phases: serde_json::Map<String, serde_json::Value> =
-        Phase::ALL.iter().map(|p| (p.name().to_string(), json!(timers.seconds(*p)))).collect();
-    let status = if failure.is_some() { "failed" } else { "completed" };
+    let phases: serde_json::Map<String, serde_json::Value> = Phase::ALL
+        .iter()
+        .map(|p| (p.name().to_string(), json!(timers.seconds(*p))))
+        .collect();
+    let status = if failure.is_some() {
+        "failed"
+    } else {
+        "completed"
+    };
     let mut summary = json!({
         "status": status,
         "case": sim.case.name,
@@ -313,7 +396,10 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
     if let Some(f) = &failure {
         summary["failure"] = json!(f.to_string());
     }
-    output::write_atomic(&out_dir.join("summary.json"), serde_json::to_string_pretty(&summary).unwrap().as_bytes())?;
+    output::write_atomic(
+        &out_dir.join("summary.json"),
+        serde_json::to_string_pretty(&summary).unwrap().as_bytes(),
+    )?;
     match failure {
         Some(f) => Err(f),
         None => Ok(RunReport { out_dir, summary }),
@@ -321,7 +407,11 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
 }
 
 fn diag_row(diag: &mut Diagnostics, sim: &Simulation, dt: f64, r: &Reduced) -> Result<()> {
-    let e = r.errors.unwrap_or(crate::case::taylor_green::ErrorNorms { l2_vx: f64::NAN, l2_vx_rel: f64::NAN, linf_vx: f64::NAN });
+    let e = r.errors.unwrap_or(crate::case::taylor_green::ErrorNorms {
+        l2_vx: f64::NAN,
+        l2_vx_rel: f64::NAN,
+        linf_vx: f64::NAN,
+    });
     diag.row(&[
         sim.t,
         dt,

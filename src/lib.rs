@@ -31,6 +31,7 @@ pub mod geometry;
 pub mod kernel;
 pub mod neighbors;
 pub mod output;
+pub mod pairs;
 pub mod particles;
 pub mod physics;
 pub mod reconstruction;

@@ -70,7 +70,9 @@ impl NeighborList {
     pub fn build(&mut self, x: &[Vec2], domain: &Domain, radius: f64) {
         self.bin(x, domain, radius);
         let grid = std::mem::take(&mut self.cells);
-        self.fill(x.len(), domain, radius, x, |i, f| grid.for_each_candidate(i, f));
+        self.fill(x.len(), domain, radius, x, |i, f| {
+            grid.for_each_candidate(i, f)
+        });
         self.cells = grid;
     }
 
@@ -170,7 +172,9 @@ impl NeighborList {
                     (pair_start[i] + (k - lo)) as u32
                 } else {
                     let rj = &col[row_ptr[j]..row_ptr[j + 1]];
-                    let kk = rj.binary_search(&(i as u32)).expect("neighbour rows are symmetric");
+                    let kk = rj
+                        .binary_search(&(i as u32))
+                        .expect("neighbour rows are symmetric");
                     (pair_start[j] + (kk - lower[j] as usize)) as u32
                 };
             }
@@ -232,9 +236,13 @@ impl CellGrid {
         let c = self.cell_of[i] as usize;
         let (cx, cy) = ((c % self.n[0]) as isize, (c / self.n[0]) as isize);
         for dy in -1isize..=1 {
-            let Some(yy) = self.axis(1, cy + dy) else { continue };
+            let Some(yy) = self.axis(1, cy + dy) else {
+                continue;
+            };
             for dx in -1isize..=1 {
-                let Some(xx) = self.axis(0, cx + dx) else { continue };
+                let Some(xx) = self.axis(0, cx + dx) else {
+                    continue;
+                };
                 let cell = xx + self.n[0] * yy;
                 for &j in &self.items[self.start[cell]..self.start[cell + 1]] {
                     f(j as usize);
@@ -277,9 +285,9 @@ impl VerletList {
         let skin = Self::SKIN * radius;
         let stale = self.x_ref.len() != x.len()
             || self.radius != radius
-            || x.par_iter()
-                .zip(self.x_ref.par_iter())
-                .any(|(a, b)| domain.min_image(a - b).norm_squared() > 0.25 * self.skin * self.skin);
+            || x.par_iter().zip(self.x_ref.par_iter()).any(|(a, b)| {
+                domain.min_image(a - b).norm_squared() > 0.25 * self.skin * self.skin
+            });
         if stale {
             self.candidates.build(x, domain, radius + skin);
             self.x_ref.clear();
@@ -308,7 +316,9 @@ mod tests {
     }
 
     fn lcg(seed: &mut u64) -> f64 {
-        *seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        *seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         ((*seed >> 11) as f64) / ((1u64 << 53) as f64)
     }
 
@@ -338,13 +348,25 @@ mod tests {
 
     #[test]
     fn equals_brute_force_periodic_random() {
-        let d = Domain { lo: Vec2::new(0.0, 0.0), hi: Vec2::new(1.0, 0.7), periodic: [true, true] };
+        let d = Domain {
+            lo: Vec2::new(0.0, 0.0),
+            hi: Vec2::new(1.0, 0.7),
+            periodic: [true, true],
+        };
         let mut s = 7;
-        let x: Vec<Vec2> = (0..500).map(|_| Vec2::new(lcg(&mut s), 0.7 * lcg(&mut s))).collect();
+        let x: Vec<Vec2> = (0..500)
+            .map(|_| Vec2::new(lcg(&mut s), 0.7 * lcg(&mut s)))
+            .collect();
         check(&x, &d, 0.21);
-        let d2 = Domain { periodic: [true, false], ..d };
+        let d2 = Domain {
+            periodic: [true, false],
+            ..d
+        };
         check(&x, &d2, 0.13);
-        let d3 = Domain { periodic: [false, false], ..d };
+        let d3 = Domain {
+            periodic: [false, false],
+            ..d
+        };
         check(&x, &d3, 0.3);
     }
 
@@ -352,7 +374,11 @@ mod tests {
     /// periodic edges; points just inside are included.
     #[test]
     fn cutoff_and_periodic_edges() {
-        let d = Domain { lo: Vec2::new(0.0, 0.0), hi: Vec2::new(1.0, 1.0), periodic: [true, true] };
+        let d = Domain {
+            lo: Vec2::new(0.0, 0.0),
+            hi: Vec2::new(1.0, 1.0),
+            periodic: [true, true],
+        };
         let dx = 0.125; // binary-exact spacing: r = 2dx is exactly representable
         let mut x = Vec::new();
         for i in 0..8 {
@@ -376,10 +402,18 @@ mod tests {
     /// The Verlet list equals a fresh build after every move, with and without rebuilds.
     #[test]
     fn verlet_equals_fresh_build() {
-        let d = Domain { lo: Vec2::new(0.0, 0.0), hi: Vec2::new(1.0, 1.0), periodic: [true, true] };
+        let d = Domain {
+            lo: Vec2::new(0.0, 0.0),
+            hi: Vec2::new(1.0, 1.0),
+            periodic: [true, true],
+        };
         let mut s = 3;
-        let mut x: Vec<Vec2> = (0..400).map(|_| Vec2::new(lcg(&mut s), lcg(&mut s))).collect();
-        let v: Vec<Vec2> = (0..400).map(|_| Vec2::new(lcg(&mut s) - 0.5, lcg(&mut s) - 0.5)).collect();
+        let mut x: Vec<Vec2> = (0..400)
+            .map(|_| Vec2::new(lcg(&mut s), lcg(&mut s)))
+            .collect();
+        let v: Vec<Vec2> = (0..400)
+            .map(|_| Vec2::new(lcg(&mut s) - 0.5, lcg(&mut s) - 0.5))
+            .collect();
         let mut vl = VerletList::default();
         for _ in 0..30 {
             vl.update(&x, &d, 0.2);
@@ -392,6 +426,10 @@ mod tests {
                 *p = d.wrap(*p + w * 0.01);
             }
         }
-        assert!(vl.rebuilds > 1 && vl.rebuilds < 30, "rebuilds {}", vl.rebuilds);
+        assert!(
+            vl.rebuilds > 1 && vl.rebuilds < 30,
+            "rebuilds {}",
+            vl.rebuilds
+        );
     }
 }

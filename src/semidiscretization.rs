@@ -16,9 +16,12 @@ use crate::eos::Tait;
 use crate::geometry::Domain;
 use crate::kernel::{Kernel, WendlandC2};
 use crate::neighbors::{NeighborList, VerletList};
+use crate::pairs::PairGeometry;
 use crate::particles::{Rates, State};
 use crate::physics::{Inviscid, Morris1997, Viscosity};
-use crate::reconstruction::{renormalisation_inverse, FirstOrder, Limiter, Minmod, Unlimited, VanLeer};
+use crate::reconstruction::{
+    renormalisation_inverse, FirstOrder, Limiter, Minmod, Unlimited, VanLeer,
+};
 use crate::riemann::acoustic::{AcousticFull, AcousticLimited};
 use crate::riemann::exact::ExactTait;
 use crate::riemann::{RiemannSolver, Side};
@@ -79,7 +82,9 @@ impl Scheme {
         }
         match self.transport {
             Transport::Lagrangian => e.push("transport(v0=v)".into()),
-            Transport::Oger2016 { u_ref, .. } => e.push(format!("shifting(explicit oger2016, u_ref={u_ref})")),
+            Transport::Oger2016 { u_ref, .. } => {
+                e.push(format!("shifting(explicit oger2016, u_ref={u_ref})"))
+            }
         }
         e.push("periodic-boundaries".into());
         e
@@ -103,9 +108,7 @@ pub struct Aux {
 
 #[derive(Clone, Debug, Default)]
 struct PairBuffers {
-    x: Vec<Vec2>,
-    r: Vec<f64>,
-    fw: Vec<f64>,
+    geo: PairGeometry,
     /// ω_iω_j 2 ρE (vE − v0_ij)·∇W_ij: leaves i, enters j.
     mass: Vec<f64>,
     /// Inviscid momentum flux minus the viscous force: leaves i, enters j.
@@ -183,27 +186,14 @@ impl SemiDiscretization {
     pub fn prepare(&mut self, s: &State) {
         let n = s.len();
         let t = self.timers.start();
-        self.verlet.update(&s.x, &self.domain, self.kernel.support());
+        self.verlet
+            .update(&s.x, &self.domain, self.kernel.support());
         self.timers.stop(Phase::Neighbours, t);
 
         let t = self.timers.start();
-        let np = self.verlet.list.pairs.len();
         let pb = &mut self.pairs;
-        pb.x.resize(np, Vec2::zeros());
-        pb.r.resize(np, 0.0);
-        pb.fw.resize(np, 0.0);
-        let (dom, ker, pairs) = (&self.domain, &self.kernel, &self.verlet.list.pairs);
-        pb.x.par_iter_mut()
-            .zip(pb.r.par_iter_mut())
-            .zip(pb.fw.par_iter_mut())
-            .zip(pairs.par_iter())
-            .for_each(|(((xp, rp), fp), &[a, b])| {
-                let x_ij = dom.min_image(s.x[a as usize] - s.x[b as usize]);
-                let r = x_ij.norm();
-                *xp = x_ij;
-                *rp = r;
-                *fp = ker.dw_over_r(r);
-            });
+        pb.geo
+            .compute(&self.verlet.list, &s.x, &self.domain, &self.kernel);
 
         let aux = &mut self.aux;
         aux.rho.resize(n, 0.0);
@@ -223,20 +213,17 @@ impl SemiDiscretization {
                 *p = eos.pressure(*rho);
                 *c = eos.sound_speed(*rho);
             });
-        let nl = &self.verlet.list;
-        aux.grad_c.par_iter_mut().enumerate().for_each(|(i, g)| {
-            let mut acc = Vec2::zeros();
-            for e in nl.row(i) {
-                let p = nl.pair_of[e] as usize;
-                let j = nl.col[e] as usize;
-                acc += pb.x[p] * (nl.sign_of(i, e) * pb.fw[p] * s.vol[j]);
-            }
-            *g = acc;
-        });
+        pb.geo.grad_c(&self.verlet.list, &s.vol, &mut aux.grad_c);
         self.timers.stop(Phase::Gradients, t);
     }
 
-    fn evaluate_with<R: RiemannSolver, L: Limiter, V: Viscosity>(&mut self, riemann: R, visc: V, s: &State, out: &mut Rates) {
+    fn evaluate_with<R: RiemannSolver, L: Limiter, V: Viscosity>(
+        &mut self,
+        riemann: R,
+        visc: V,
+        s: &State,
+        out: &mut Rates,
+    ) {
         let n = s.len();
         self.prepare(s);
 
@@ -251,7 +238,7 @@ impl SemiDiscretization {
             if self.det_b_ref.is_none() {
                 let mut dets: Vec<f64> = (0..n)
                     .into_par_iter()
-                    .map(|i| renormalisation_matrix(nl, &pb.x, &pb.fw, &s.vol, i).determinant())
+                    .map(|i| renormalisation_matrix(nl, &pb.geo, &s.vol, i).determinant())
                     .collect();
                 dets.sort_by(f64::total_cmp);
                 self.det_b_ref = Some(dets[n / 2]);
@@ -263,13 +250,15 @@ impl SemiDiscretization {
                 .zip(aux.grad_v.par_iter_mut())
                 .enumerate()
                 .for_each(|(i, (gr, gv))| {
-                    let binv = renormalisation_inverse(&renormalisation_matrix(nl, &pb.x, &pb.fw, &s.vol, i), det_ref);
+                    let binv = renormalisation_inverse(
+                        &renormalisation_matrix(nl, &pb.geo, &s.vol, i),
+                        det_ref,
+                    );
                     let mut g_rho = Vec2::zeros();
                     let mut g_v = Mat2::zeros();
                     for e in nl.row(i) {
-                        let p = nl.pair_of[e] as usize;
                         let j = nl.col[e] as usize;
-                        let gw_ij = pb.x[p] * (nl.sign_of(i, e) * pb.fw[p] * s.vol[j]);
+                        let gw_ij = pb.geo.grad_w(nl, i, e) * s.vol[j];
                         g_rho += gw_ij * (rho[j] - rho[i]);
                         g_v += (vel[j] - vel[i]) * gw_ij.transpose();
                     }
@@ -296,7 +285,7 @@ impl SemiDiscretization {
         pb.vol.resize(np, 0.0);
         let eos = &self.eos;
         let aux_r = &*aux;
-        let (px, pr, pfw) = (&pb.x, &pb.r, &pb.fw);
+        let (px, pr, pfw) = (&pb.geo.x, &pb.geo.r, &pb.geo.fw);
         pb.mass
             .par_iter_mut()
             .zip(pb.mom.par_iter_mut())
@@ -305,8 +294,9 @@ impl SemiDiscretization {
             .enumerate()
             .for_each(|(p, (((fm, fq), fv), &[a, b]))| {
                 let (i, j) = (a as usize, b as usize);
-                let (f_m, f_q, f_v) =
-                    pair_flux::<R, L, V>(&riemann, &visc, eos, aux_r, s, i, j, px[p], pr[p], pfw[p]);
+                let (f_m, f_q, f_v) = pair_flux::<R, L, V>(
+                    &riemann, &visc, eos, aux_r, s, i, j, px[p], pr[p], pfw[p],
+                );
                 *fm = f_m;
                 *fq = f_q;
                 *fv = f_v;
@@ -346,12 +336,12 @@ impl SemiDiscretization {
 /// B_i = Σ_j ω_j ∇W_ij ⊗ (x_j − x_i) (S-7a). With x_j − x_i = −x_ij and ∇W_ij = (W'/r) x_ij the
 /// entry does not depend on the pair's orientation.
 #[inline]
-fn renormalisation_matrix(nl: &NeighborList, px: &[Vec2], pfw: &[f64], vol: &[f64], i: usize) -> Mat2 {
+fn renormalisation_matrix(nl: &NeighborList, geo: &PairGeometry, vol: &[f64], i: usize) -> Mat2 {
     let mut b = Mat2::zeros();
     for e in nl.row(i) {
         let p = nl.pair_of[e] as usize;
         let j = nl.col[e] as usize;
-        b -= (px[p] * px[p].transpose()) * (pfw[p] * vol[j]);
+        b -= (geo.x[p] * geo.x[p].transpose()) * (geo.fw[p] * vol[j]);
     }
     b
 }
@@ -381,7 +371,12 @@ fn pair_flux<R: RiemannSolver, L: Limiter, V: Viscosity>(
 
     // MUSCL to the midpoint (S-8); velocity limited in the pair frame.
     let (rho_l, rho_r, u_l, u_r, ut_l, ut_r);
-    let (vi_n, vj_n, vi_t, vj_t) = (v_i.dot(&n_ij), v_j.dot(&n_ij), v_i.dot(&t_ij), v_j.dot(&t_ij));
+    let (vi_n, vj_n, vi_t, vj_t) = (
+        v_i.dot(&n_ij),
+        v_j.dot(&n_ij),
+        v_i.dot(&t_ij),
+        v_j.dot(&t_ij),
+    );
     if L::FIRST_ORDER {
         (rho_l, rho_r, u_l, u_r, ut_l, ut_r) = (rho_i, rho_j, vi_n, vj_n, vi_t, vj_t);
     } else {

@@ -68,7 +68,14 @@ pub fn stable_dt(cfl: f64, h: f64, nu: f64, aux: &Aux, k0: &Rates, u0: &State) -
 
 /// Advances `u` by one step of size `dt`. `k0` must hold L(u) (evaluated by the caller, which
 /// also needed it for the time step and the diagnostics). Positions are not wrapped here.
-pub fn step(integrator: Integrator, rhs: &mut SemiDiscretization, u: &mut State, k0: &Rates, dt: f64, ws: &mut RkWorkspace) {
+pub fn step(
+    integrator: Integrator,
+    rhs: &mut SemiDiscretization,
+    u: &mut State,
+    k0: &Rates,
+    dt: f64,
+    ws: &mut RkWorkspace,
+) {
     let RkWorkspace { u1, u2, k, acc } = ws;
     match integrator {
         Integrator::SspRk3 => {

@@ -13,8 +13,14 @@ pub enum Phase {
 }
 
 impl Phase {
-    pub const ALL: [Phase; 6] =
-        [Phase::Neighbours, Phase::Gradients, Phase::Fluxes, Phase::Integration, Phase::Diagnostics, Phase::Output];
+    pub const ALL: [Phase; 6] = [
+        Phase::Neighbours,
+        Phase::Gradients,
+        Phase::Fluxes,
+        Phase::Integration,
+        Phase::Diagnostics,
+        Phase::Output,
+    ];
     pub fn name(self) -> &'static str {
         match self {
             Phase::Neighbours => "neighbours",

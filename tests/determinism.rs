@@ -4,9 +4,15 @@ mod common;
 use asphodel::driver::Simulation;
 
 fn run(threads: usize) -> asphodel::particles::State {
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
     pool.install(|| {
-        let mut sim = Simulation::new(common::tgv(&["setup.perturbation=0.2", "resolution.dx=0.025"]));
+        let mut sim = Simulation::new(common::tgv(&[
+            "setup.perturbation=0.2",
+            "resolution.dx=0.025",
+        ]));
         for _ in 0..20 {
             sim.step_once();
         }

@@ -30,7 +30,9 @@ pub struct CaseFile {
 
 impl CaseFile {
     pub fn deserialize_table(t: toml::Table) -> Result<CaseFile, String> {
-        toml::Value::Table(t).try_into::<CaseFile>().map_err(|e| e.to_string())
+        toml::Value::Table(t)
+            .try_into::<CaseFile>()
+            .map_err(|e| e.to_string())
     }
 }
 
@@ -162,7 +164,9 @@ pub struct ViscositySection {
 }
 impl Default for ViscositySection {
     fn default() -> Self {
-        Self { eta2_over_h2: eta2() }
+        Self {
+            eta2_over_h2: eta2(),
+        }
     }
 }
 
@@ -206,7 +210,11 @@ pub struct Output {
 }
 impl Default for Output {
     fn default() -> Self {
-        Self { dir: None, dt: None, diagnostics_every: 1 }
+        Self {
+            dir: None,
+            dt: None,
+            diagnostics_every: 1,
+        }
     }
 }
 
@@ -219,7 +227,9 @@ pub struct Guard {
 }
 impl Default for Guard {
     fn default() -> Self {
-        Self { density_band: half() }
+        Self {
+            density_band: half(),
+        }
     }
 }
 

@@ -1,0 +1,219 @@
+//! Advection correction step (ACS), (S-14) with the mass and momentum signs corrected (method.md
+//! §9.1, typo T5): after IIPS moves particle i by δx_i, the fields are advected consistently in N
+//! sub-steps s_i = δx_i/N, N = max(1, ⌈max|δx|/(CFL·Δ)⌉) (eq. 16, T7):
+//!
+//! ```text
+//! ω̄_i = ω_i + ω_i Σ_j ω_j (s_j − s_i)·∇W_ij
+//! m̄_i = m_i + ω_i Σ_j ω_j (ρ_i s_i + ρ_j s_j)·∇W_ij
+//! q̄_i = q_i + ω_i Σ_j ω_j [ρ_i v_i (s_i·∇W_ij) + ρ_j v_j (s_j·∇W_ij)]
+//! ```
+//!
+//! with every right-hand side of a sub-step evaluated at its start. The mass and momentum terms
+//! are antisymmetric per pair, so totals are conserved to round-off.
+
+use crate::geometry::Domain;
+use crate::kernel::WendlandC2;
+use crate::neighbors::VerletList;
+use crate::pairs::PairGeometry;
+use crate::particles::State;
+use crate::Vec2;
+use rayon::prelude::*;
+
+/// Which lines of (S-14) to apply.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum AcsLines {
+    /// Volume, mass and momentum (the ACS proper).
+    All,
+    /// The geometric volume line only (used with MLS II, §9.2).
+    VolumeOnly,
+}
+
+/// Workspace of the sub-stepped update.
+#[derive(Default)]
+pub struct Acs {
+    verlet: VerletList,
+    geo: PairGeometry,
+    pair_vol: Vec<f64>,
+    pair_mass: Vec<f64>,
+    pair_mom: Vec<Vec2>,
+}
+
+/// Number of sub-steps of (eq. 16): N = max(1, ⌈max_i |δx_i| / (CFL·Δ)⌉).
+pub fn substeps(shift: &[Vec2], cfl: f64, dx: f64) -> usize {
+    let m = shift.iter().map(|v| v.norm()).fold(0.0, f64::max);
+    ((m / (cfl * dx)).ceil() as usize).max(1)
+}
+
+impl Acs {
+    /// Applies the displacement `shift` to `state` in `n` sub-steps; positions end wrapped.
+    pub fn apply(
+        &mut self,
+        state: &mut State,
+        shift: &[Vec2],
+        n: usize,
+        lines: AcsLines,
+        domain: &Domain,
+        kernel: &WendlandC2,
+    ) {
+        use crate::kernel::Kernel;
+        let np = state.len();
+        let s: Vec<Vec2> = shift.iter().map(|v| v / n as f64).collect();
+        for _ in 0..n {
+            self.verlet.update(&state.x, domain, kernel.support());
+            let nl = &self.verlet.list;
+            self.geo.compute(nl, &state.x, domain, kernel);
+            let npairs = nl.pairs.len();
+            self.pair_vol.resize(npairs, 0.0);
+            self.pair_mass.resize(npairs, 0.0);
+            self.pair_mom.resize(npairs, Vec2::zeros());
+            let geo = &self.geo;
+            let st = &*state;
+            let s = &s;
+            self.pair_vol
+                .par_iter_mut()
+                .zip(
+                    self.pair_mass
+                        .par_iter_mut()
+                        .zip(self.pair_mom.par_iter_mut()),
+                )
+                .zip(nl.pairs.par_iter().enumerate())
+                .for_each(|((pv, (pm, pq)), (p, &[a, b]))| {
+                    let (i, j) = (a as usize, b as usize);
+                    let gw = geo.x[p] * geo.fw[p];
+                    let w2 = st.vol[i] * st.vol[j];
+                    *pv = w2 * (s[j] - s[i]).dot(&gw);
+                    if lines == AcsLines::All {
+                        let (rho_i, rho_j) = (st.density(i), st.density(j));
+                        let (si, sj) = (s[i].dot(&gw), s[j].dot(&gw));
+                        *pm = w2 * (rho_i * si + rho_j * sj);
+                        *pq = (st.velocity(i) * (rho_i * si) + st.velocity(j) * (rho_j * sj)) * w2;
+                    }
+                });
+            let (pv, pm, pq) = (&self.pair_vol, &self.pair_mass, &self.pair_mom);
+            let mut dvol = vec![0.0; np];
+            let mut dm = vec![0.0; np];
+            let mut dq = vec![Vec2::zeros(); np];
+            dvol.par_iter_mut()
+                .zip(dm.par_iter_mut().zip(dq.par_iter_mut()))
+                .enumerate()
+                .for_each(|(i, (v, (m, q)))| {
+                    for e in nl.row(i) {
+                        let p = nl.pair_of[e] as usize;
+                        let sg = nl.sign_of(i, e);
+                        *v += pv[p];
+                        if lines == AcsLines::All {
+                            *m += sg * pm[p];
+                            *q += pq[p] * sg;
+                        }
+                    }
+                });
+            for i in 0..np {
+                state.vol[i] += dvol[i];
+                if lines == AcsLines::All {
+                    state.mass[i] += dm[i];
+                    state.mom[i] += dq[i];
+                }
+                state.x[i] = domain.wrap(state.x[i] + s[i]);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::case::SplitMix64;
+    use crate::kernel::Kernel;
+
+    fn lattice(n: usize, dx: f64, jitter: f64, periodic: bool, seed: u64) -> (State, Domain) {
+        let dom = Domain {
+            lo: Vec2::zeros(),
+            hi: Vec2::new(n as f64 * dx, n as f64 * dx),
+            periodic: [periodic; 2],
+        };
+        let mut r = SplitMix64(seed);
+        let mut st = State::default();
+        for j in 0..n {
+            for i in 0..n {
+                let p = Vec2::new((i as f64 + 0.5) * dx, (j as f64 + 0.5) * dx)
+                    + Vec2::new(r.uniform_pm1(), r.uniform_pm1()) * (jitter * dx);
+                st.x.push(dom.wrap(p));
+                st.vol.push(dx * dx);
+                st.mass.push(0.0);
+                st.mom.push(Vec2::zeros());
+            }
+        }
+        (st, dom)
+    }
+
+    /// The sign test of §9.1: translating the points by s through a frozen linear density field
+    /// ρ = ρ0 + G·x changes each mass by ω ∇ρ·s; the corrected "+" form reproduces it within 5 %
+    /// (the printed "−" form gives the opposite sign, a relative error of ~2).
+    #[test]
+    fn uniform_translation_through_linear_field() {
+        let dx = 0.1;
+        let (mut st, dom) = lattice(30, dx, 0.0, false, 1);
+        let g = Vec2::new(0.3, -0.2);
+        for i in 0..st.len() {
+            let rho = 1.0 + g.dot(&st.x[i]);
+            st.mass[i] = rho * st.vol[i];
+        }
+        let m0 = st.mass.clone();
+        let x0 = st.x.clone();
+        let s = Vec2::new(0.1 * dx, 0.05 * dx);
+        let shift = vec![s; st.len()];
+        let k = WendlandC2::new(1.5 * dx);
+        Acs::default().apply(&mut st, &shift, 1, AcsLines::All, &dom, &k);
+        let exact = g.dot(&s) * dx * dx;
+        let mut worst: f64 = 0.0;
+        for i in 0..st.len() {
+            let x = x0[i];
+            let margin = k.support() + dx;
+            if x[0] > margin && x[0] < 3.0 - margin && x[1] > margin && x[1] < 3.0 - margin {
+                worst = worst.max(((st.mass[i] - m0[i]) / exact - 1.0).abs());
+            }
+        }
+        assert!(worst < 0.05, "relative error of the mass change {worst}");
+    }
+
+    /// Total mass and momentum conserved to 1e-12 relative in a periodic box, for random shifts,
+    /// fields and volumes (pairwise antisymmetric terms; the bound leaves round-off room).
+    #[test]
+    fn conserves_mass_and_momentum() {
+        let dx = 0.05;
+        let (mut st, dom) = lattice(20, dx, 0.2, true, 4);
+        let mut r = SplitMix64(11);
+        for i in 0..st.len() {
+            st.vol[i] *= 1.0 + 0.05 * r.uniform_pm1();
+            st.mass[i] = (1.0 + 0.01 * r.uniform_pm1()) * st.vol[i];
+            st.mom[i] = Vec2::new(r.uniform_pm1(), r.uniform_pm1()) * st.mass[i];
+        }
+        let shift: Vec<Vec2> = (0..st.len())
+            .map(|_| Vec2::new(r.uniform_pm1(), r.uniform_pm1()) * (0.3 * dx))
+            .collect();
+        let m0: f64 = st.mass.iter().sum();
+        let q0 = st.mom.iter().fold(Vec2::zeros(), |a, b| a + b);
+        let qs: f64 = st.mom.iter().map(|q| q.norm()).sum();
+        let n = substeps(&shift, 0.4, dx);
+        assert!(n >= 1);
+        Acs::default().apply(
+            &mut st,
+            &shift,
+            n,
+            AcsLines::All,
+            &dom,
+            &WendlandC2::new(2.0 * dx),
+        );
+        let m1: f64 = st.mass.iter().sum();
+        let q1 = st.mom.iter().fold(Vec2::zeros(), |a, b| a + b);
+        assert!(((m1 - m0) / m0).abs() < 1e-12);
+        assert!((q1 - q0).norm() / qs < 1e-12);
+    }
+
+    #[test]
+    fn substep_count() {
+        let s = vec![Vec2::new(0.0, 0.0), Vec2::new(0.09, 0.0)];
+        assert_eq!(substeps(&s, 0.4, 0.1), 3);
+        assert_eq!(substeps(&[Vec2::zeros()], 0.4, 0.1), 1);
+    }
+}

@@ -1,0 +1,751 @@
+//! Implicit iterative particle shifting (IIPS), method.md §8 and §9.1b.
+//!
+//! Newton iterations on ∇C_i(x̄) = 0 for the active particles, with the volumes frozen:
+//!
+//! ```text
+//! for k = 1..max_outer:
+//!     g = ∇C(y, ω);  if h·max|g| < τ_stop: stop
+//!     S d = −ω∘g,  S = D_ω A  (S-13, symmetrised: S_ij = −ω_iω_j H_ij, S_ii = ω_i Σ_j ω_j H_ij)
+//!     d ← d − mean(d)  (periodic, no frozen particles: translation null space, §8.3)
+//!     trust region: max|d| ≤ 0.25Δ;  y += d
+//!     optional guarded local polish (§9.1b)
+//! ```
+//!
+//! S is assembled on the neighbour pattern as a faer sparse matrix. The inner solver is MINRES
+//! from zero with a loose tolerance on the true residual (§8.4): the early stop regularises the
+//! ill-conditioned, indefinite system. faer's CG (S is indefinite: not safe), BiCGSTAB and LSMR
+//! are available for comparison (`shifting.solver`) and measured in examples/iips_solver_study.rs.
+//!
+//! Why MINRES with rtol 0.3 (a measured departure from §8.4's 1e-2): §8.4's figures were taken
+//! with SciPy's backward-error stop, which ends long before the true residual falls. On the true
+//! residual, rtol 1e-2 runs to the iteration cap, excites the near-null solenoidal modes and moves
+//! particles by 1.1–1.2Δ in 14–27 outer iterations on the 20 %-random lattice; rtol 0.3 needs 5–6
+//! outer iterations, 31–65 inner, and moves ≤ 0.29Δ. CG needs 265–1218 inner iterations and moved
+//! 1.17Δ on smooth disorder; BiCGSTAB did not converge on random 20 %; LSMR converges but needs
+//! 4–10× MINRES's inner iterations (two mat-vecs each).
+
+use super::minres::{minres, MinresWorkspace};
+use crate::geometry::Domain;
+use crate::kernel::{Kernel, WendlandC2};
+use crate::neighbors::VerletList;
+use crate::pairs::PairGeometry;
+use crate::{Mat2, Vec2};
+use faer::sparse::{SparseColMat, SymbolicSparseColMat};
+use rayon::prelude::*;
+use std::time::Instant;
+
+/// Krylov method for the inner solve.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum KrylovSolver {
+    Minres,
+    Cg,
+    Bicgstab,
+    Lsmr,
+}
+
+#[derive(Clone, Copy, Debug)]
+pub struct IipsParams {
+    /// Trigger τ_trig on h·L∞(∇C).
+    pub threshold: f64,
+    /// Stop level τ_stop (default τ_trig/2).
+    pub stop: f64,
+    pub max_outer: usize,
+    pub rtol: f64,
+    pub max_inner: usize,
+    /// Largest displacement of one outer step [m] (0.25Δ).
+    pub trust_region: f64,
+    /// Guarded 2×2 Newton polish after each outer step (§9.1b).
+    pub polish: bool,
+    pub solver: KrylovSolver,
+    /// Initial spacing Δ [m] (for the polish step cap 0.1Δ).
+    pub dx: f64,
+}
+
+/// Statistics of one activation.
+#[derive(Clone, Copy, Debug, Default, serde::Serialize)]
+pub struct IipsReport {
+    pub before: f64,
+    pub after: f64,
+    pub outer: usize,
+    pub inner: usize,
+    /// Largest total displacement |δx| [m].
+    pub max_shift: f64,
+    pub converged: bool,
+    /// Largest true relative residual ‖S d − b‖/‖b‖ of the inner solves.
+    pub worst_inner_residual: f64,
+    pub polish_accepted: usize,
+    pub t_assemble: f64,
+    pub t_solve: f64,
+}
+
+/// IIPS with its workspace.
+pub struct Iips {
+    pub params: IipsParams,
+    kernel: WendlandC2,
+    verlet: VerletList,
+    geo: PairGeometry,
+    g: Vec<Vec2>,
+    y: Vec<Vec2>,
+    hess: Vec<[f64; 3]>,
+    rhs: Vec<f64>,
+    sol: Vec<f64>,
+    ws: MinresWorkspace,
+}
+
+/// Hessian entries (H_xx, H_xy, H_yy) of pair p.
+#[inline]
+fn hess_entries(k: &WendlandC2, x: Vec2, r: f64) -> [f64; 3] {
+    let h = k.hessian(x, r);
+    [h[(0, 0)], h[(0, 1)], h[(1, 1)]]
+}
+
+#[inline]
+fn mat(h: [f64; 3]) -> Mat2 {
+    Mat2::new(h[0], h[1], h[1], h[2])
+}
+
+impl Iips {
+    pub fn new(params: IipsParams, kernel: WendlandC2) -> Self {
+        Self {
+            params,
+            kernel,
+            verlet: VerletList::default(),
+            geo: PairGeometry::default(),
+            g: Vec::new(),
+            y: Vec::new(),
+            hess: Vec::new(),
+            rhs: Vec::new(),
+            sol: Vec::new(),
+            ws: MinresWorkspace::default(),
+        }
+    }
+
+    /// h·max_i |∇C_i| over the active particles, for ∇C in `g`.
+    pub fn h_linf(&self, g: &[Vec2], active: &[bool]) -> f64 {
+        self.kernel.h()
+            * g.iter()
+                .zip(active)
+                .filter(|(_, &a)| a)
+                .map(|(v, _)| v.norm())
+                .fold(0.0, f64::max)
+    }
+
+    fn l2(g: &[Vec2], active: &[bool]) -> f64 {
+        g.iter()
+            .zip(active)
+            .filter(|(_, &a)| a)
+            .map(|(v, _)| v.norm_squared())
+            .sum::<f64>()
+            .sqrt()
+    }
+
+    fn update_grad_c(&mut self, domain: &Domain, vol: &[f64]) {
+        self.verlet.update(&self.y, domain, self.kernel.support());
+        self.geo
+            .compute(&self.verlet.list, &self.y, domain, &self.kernel);
+        self.geo.grad_c(&self.verlet.list, vol, &mut self.g);
+    }
+
+    /// Runs the Newton loop from positions `x` with frozen volumes `vol`; `active[i]` marks the
+    /// unknowns (the others are neighbours with δx = 0). Returns the total displacement (minimum
+    /// image, zero for inactive particles) and the report. `remove_mean` removes the translation
+    /// null space (periodic box, no frozen particles).
+    pub fn solve(
+        &mut self,
+        x: &[Vec2],
+        vol: &[f64],
+        active: &[bool],
+        domain: &Domain,
+        remove_mean: bool,
+    ) -> (Vec<Vec2>, IipsReport) {
+        let p = self.params;
+        let h = self.kernel.h();
+        let n = x.len();
+        let mut rep = IipsReport::default();
+        self.y.clear();
+        self.y.extend_from_slice(x);
+        // Unknown numbering: active particles in index order.
+        let mut unk = vec![u32::MAX; n];
+        let mut na = 0usize;
+        for i in 0..n {
+            if active[i] {
+                unk[i] = na as u32;
+                na += 1;
+            }
+        }
+        self.update_grad_c(domain, vol);
+        rep.before = self.h_linf(&self.g, active);
+        let mut cur = rep.before;
+        while cur >= p.stop && rep.outer < p.max_outer {
+            rep.outer += 1;
+            let t = Instant::now();
+            let s = self.assemble(vol, active, &unk, na);
+            rep.t_assemble += t.elapsed().as_secs_f64();
+            // b = −ω∘g on the unknowns.
+            self.rhs.clear();
+            self.rhs.resize(2 * na, 0.0);
+            for i in 0..n {
+                if active[i] {
+                    let k = unk[i] as usize;
+                    self.rhs[2 * k] = -vol[i] * self.g[i][0];
+                    self.rhs[2 * k + 1] = -vol[i] * self.g[i][1];
+                }
+            }
+            self.sol.clear();
+            self.sol.resize(2 * na, 0.0);
+            let t = Instant::now();
+            let (its, res) = self.inner_solve(&s);
+            rep.t_solve += t.elapsed().as_secs_f64();
+            rep.inner += its;
+            rep.worst_inner_residual = rep.worst_inner_residual.max(res);
+            let mut d: Vec<Vec2> = (0..na)
+                .map(|k| Vec2::new(self.sol[2 * k], self.sol[2 * k + 1]))
+                .collect();
+            if remove_mean && na > 0 {
+                let mean = d.iter().fold(Vec2::zeros(), |a, b| a + b) / na as f64;
+                d.iter_mut().for_each(|v| *v -= mean);
+            }
+            let dmax = d.iter().map(|v| v.norm()).fold(0.0, f64::max);
+            if dmax > p.trust_region {
+                let f = p.trust_region / dmax;
+                d.iter_mut().for_each(|v| *v *= f);
+            }
+            for i in 0..n {
+                if active[i] {
+                    self.y[i] = domain.wrap(self.y[i] + d[unk[i] as usize]);
+                }
+            }
+            self.update_grad_c(domain, vol);
+            cur = self.h_linf(&self.g, active);
+            if p.polish && cur >= p.stop {
+                rep.polish_accepted += self.polish(vol, active, domain, &mut cur) as usize;
+            }
+        }
+        rep.after = cur;
+        rep.converged = cur < p.stop;
+        let shift: Vec<Vec2> = (0..n)
+            .map(|i| {
+                if active[i] {
+                    domain.min_image(self.y[i] - x[i])
+                } else {
+                    Vec2::zeros()
+                }
+            })
+            .collect();
+        rep.max_shift = shift.iter().map(|v| v.norm()).fold(0.0, f64::max);
+        let _ = h;
+        (shift, rep)
+    }
+
+    /// Assembles S (S-13, row-scaled by ω) on the neighbour pattern of the current positions.
+    /// S is symmetric, so its CSC arrays are also its CSR arrays.
+    fn assemble(
+        &mut self,
+        vol: &[f64],
+        active: &[bool],
+        unk: &[u32],
+        na: usize,
+    ) -> SparseColMat<u32, f64> {
+        let nl = &self.verlet.list;
+        let k = self.kernel;
+        let geo = &self.geo;
+        self.hess.resize(nl.pairs.len(), [0.0; 3]);
+        self.hess
+            .par_iter_mut()
+            .zip(geo.x.par_iter().zip(geo.r.par_iter()))
+            .for_each(|(hp, (&x, &r))| *hp = hess_entries(&k, x, r));
+        let hess = &self.hess;
+        // Column pointers: particle i owns columns 2k, 2k+1 with 2(1 + active neighbours) entries each.
+        let n = nl.len();
+        let mut col_ptr = Vec::with_capacity(2 * na + 1);
+        col_ptr.push(0u32);
+        let mut starts = Vec::with_capacity(na);
+        let mut total = 0usize;
+        for i in 0..n {
+            if !active[i] {
+                continue;
+            }
+            let m = 1 + nl.col[nl.row(i)]
+                .iter()
+                .filter(|&&j| active[j as usize])
+                .count();
+            starts.push(total);
+            total += 4 * m;
+            col_ptr.push((total - 2 * m) as u32);
+            col_ptr.push(total as u32);
+        }
+        let mut row_idx = vec![0u32; total];
+        let mut val = vec![0.0f64; total];
+        let actives: Vec<usize> = (0..n).filter(|&i| active[i]).collect();
+        // Split into per-particle chunks.
+        let mut chunks: Vec<(&mut [u32], &mut [f64])> = Vec::with_capacity(na);
+        {
+            let (mut ri, mut vv) = (&mut row_idx[..], &mut val[..]);
+            for kk in 0..na {
+                let len = if kk + 1 < na {
+                    starts[kk + 1] - starts[kk]
+                } else {
+                    total - starts[kk]
+                };
+                let (a, b) = std::mem::take(&mut ri).split_at_mut(len);
+                let (c, d) = std::mem::take(&mut vv).split_at_mut(len);
+                chunks.push((a, c));
+                ri = b;
+                vv = d;
+            }
+        }
+        chunks
+            .into_par_iter()
+            .zip(actives.par_iter())
+            .for_each(|((ri, vv), &i)| {
+                // Diagonal block ω_i Σ_j ω_j H_ij over all neighbours (active or not).
+                let mut diag = Mat2::zeros();
+                for e in nl.row(i) {
+                    let j = nl.col[e] as usize;
+                    diag += mat(hess[nl.pair_of[e] as usize]) * vol[j];
+                }
+                diag *= vol[i];
+                let m = ri.len() / 4;
+                let ki = unk[i];
+                let mut slot = 0;
+                let mut diag_done = false;
+                let mut put = |slot: usize, kj: u32, blk: &Mat2| {
+                    // column 2ki (a = 0) then 2ki+1 (a = 1); rows 2kj, 2kj+1
+                    for a in 0..2 {
+                        let base = a * 2 * m + 2 * slot;
+                        ri[base] = 2 * kj;
+                        ri[base + 1] = 2 * kj + 1;
+                        vv[base] = blk[(0, a)];
+                        vv[base + 1] = blk[(1, a)];
+                    }
+                };
+                for e in nl.row(i) {
+                    let j = nl.col[e] as usize;
+                    if !active[j] {
+                        continue;
+                    }
+                    let kj = unk[j];
+                    if !diag_done && kj > ki {
+                        put(slot, ki, &diag);
+                        slot += 1;
+                        diag_done = true;
+                    }
+                    let blk = mat(hess[nl.pair_of[e] as usize]) * (-vol[i] * vol[j]);
+                    put(slot, kj, &blk);
+                    slot += 1;
+                }
+                if !diag_done {
+                    put(slot, ki, &diag);
+                }
+            });
+        let sym = SymbolicSparseColMat::new_checked(2 * na, 2 * na, col_ptr, None, row_idx);
+        SparseColMat::new(sym, val)
+    }
+
+    /// Solves S sol = rhs; returns (iterations, true relative residual).
+    fn inner_solve(&mut self, s: &SparseColMat<u32, f64>) -> (usize, f64) {
+        use faer::dyn_stack::{MemBuffer, MemStack};
+        use faer::matrix_free::LinOp;
+        use faer::{MatMut, MatRef, Par};
+        let p = self.params;
+        let sref = s.as_ref();
+        let apply = |x: &[f64], out: &mut [f64]| {
+            let n = x.len();
+            faer::sparse::linalg::matmul::sparse_dense_matmul(
+                MatMut::from_column_major_slice_mut(out, n, 1),
+                faer::Accum::Replace,
+                sref,
+                MatRef::from_column_major_slice(x, n, 1),
+                1.0,
+                Par::Seq,
+            );
+        };
+        let true_residual = |sol: &[f64], rhs: &[f64]| {
+            let mut o = vec![0.0; sol.len()];
+            apply(sol, &mut o);
+            let r: f64 = o
+                .iter()
+                .zip(rhs)
+                .map(|(a, b)| (a - b) * (a - b))
+                .sum::<f64>()
+                .sqrt();
+            let bn: f64 = rhs.iter().map(|v| v * v).sum::<f64>().sqrt();
+            if bn > 0.0 {
+                r / bn
+            } else {
+                0.0
+            }
+        };
+        let n = self.rhs.len();
+        match p.solver {
+            KrylovSolver::Minres => {
+                let info = minres(
+                    &apply,
+                    &self.rhs,
+                    &mut self.sol,
+                    p.rtol,
+                    p.max_inner,
+                    &mut self.ws,
+                );
+                (info.iterations, info.rel_residual)
+            }
+            KrylovSolver::Cg | KrylovSolver::Bicgstab | KrylovSolver::Lsmr => {
+                let par = Par::Seq;
+                let b = MatRef::from_column_major_slice(&self.rhs, n, 1);
+                let out = MatMut::from_column_major_slice_mut(&mut self.sol, n, 1);
+                let precond = faer::matrix_free::IdentityPrecond { dim: n };
+                let its = match p.solver {
+                    KrylovSolver::Cg => {
+                        let mut params =
+                            faer::matrix_free::conjugate_gradient::CgParams::<f64>::default();
+                        params.rel_tolerance = p.rtol;
+                        params.max_iters = p.max_inner;
+                        let mut mem = MemBuffer::new(
+                            faer::matrix_free::conjugate_gradient::conjugate_gradient_scratch(
+                                precond, sref, 1, par,
+                            ),
+                        );
+                        match faer::matrix_free::conjugate_gradient::conjugate_gradient(
+                            out,
+                            precond,
+                            sref,
+                            b,
+                            params,
+                            |_| {},
+                            par,
+                            MemStack::new(&mut mem),
+                        ) {
+                            Ok(i) => i.iter_count,
+                            Err(_) => p.max_inner,
+                        }
+                    }
+                    KrylovSolver::Bicgstab => {
+                        let mut params = faer::matrix_free::bicgstab::BicgParams::<f64>::default();
+                        params.rel_tolerance = p.rtol;
+                        params.max_iters = p.max_inner;
+                        let mut mem =
+                            MemBuffer::new(faer::matrix_free::bicgstab::bicgstab_scratch(
+                                precond, precond, sref, 1, par,
+                            ));
+                        match faer::matrix_free::bicgstab::bicgstab(
+                            out,
+                            precond,
+                            precond,
+                            sref,
+                            b,
+                            params,
+                            |_| {},
+                            par,
+                            MemStack::new(&mut mem),
+                        ) {
+                            Ok(i) => i.iter_count,
+                            Err(_) => p.max_inner,
+                        }
+                    }
+                    _ => {
+                        let mut params = faer::matrix_free::lsmr::LsmrParams::<f64>::default();
+                        params.rel_tolerance = p.rtol;
+                        params.max_iters = p.max_inner;
+                        // faer 0.24.4's lsmr_scratch under-reports its workspace (it panicked with a 9 kB
+                        // shortfall on 1152 unknowns): add room for 4 vectors.
+                        let req = faer::matrix_free::lsmr::lsmr_scratch(precond, sref, 1, par)
+                            .and(faer::dyn_stack::StackReq::new::<f64>(4 * n));
+                        let mut mem = MemBuffer::new(req);
+                        match faer::matrix_free::lsmr::lsmr(
+                            out,
+                            precond,
+                            sref,
+                            b,
+                            params,
+                            |_| {},
+                            par,
+                            MemStack::new(&mut mem),
+                        ) {
+                            Ok(i) => i.iter_count,
+                            Err(_) => p.max_inner,
+                        }
+                    }
+                };
+                let _ = LinOp::<f64>::nrows(&sref);
+                if self.sol.iter().any(|v| !v.is_finite()) {
+                    self.sol.iter_mut().for_each(|v| *v = 0.0);
+                }
+                (its, true_residual(&self.sol, &self.rhs))
+            }
+        }
+    }
+
+    /// Guarded local polish (§9.1b): up to 3 Gauss–Seidel sweeps of the exact 2×2 Newton step
+    /// δ_i = −A_ii⁻¹ ∇C_i (neighbours fixed, |δ_i| ≤ 0.1Δ) over the particles still above the stop
+    /// level, each move accepted only if neither |∇C_i| nor the largest |∇C_j| of its neighbours
+    /// grows (∇C updated incrementally). The polished positions are kept only if both L∞ and L2
+    /// of ∇C fell (recomputed exactly). Returns whether they were kept.
+    fn polish(&mut self, vol: &[f64], active: &[bool], domain: &Domain, cur: &mut f64) -> bool {
+        let p = self.params;
+        let h = self.kernel.h();
+        let y0 = self.y.clone();
+        let linf0 = *cur;
+        let l20 = Self::l2(&self.g, active);
+        let k = self.kernel;
+        let cap = 0.1 * p.dx;
+        for _sweep in 0..3 {
+            let nl = &self.verlet.list;
+            let mut g = self.g.clone();
+            let band: Vec<usize> = (0..nl.len())
+                .filter(|&i| active[i] && h * g[i].norm() >= p.stop)
+                .collect();
+            if band.is_empty() {
+                break;
+            }
+            for &i in &band {
+                // A_ii = Σ_j ω_j H_ij at the current positions.
+                let mut a = Mat2::zeros();
+                for e in nl.row(i) {
+                    let j = nl.col[e] as usize;
+                    let xij = domain.min_image(self.y[i] - self.y[j]);
+                    a += k.hessian(xij, xij.norm()) * vol[j];
+                }
+                let Some(ainv) = spd_inverse(&a) else {
+                    continue;
+                };
+                let mut delta = -(ainv * g[i]);
+                let dn = delta.norm();
+                if dn > cap {
+                    delta *= cap / dn;
+                }
+                // New ∇C_i and neighbours' ∇C_j with i moved.
+                let xi_new = self.y[i] + delta;
+                let mut gi_new = Vec2::zeros();
+                let mut worst_old: f64 = 0.0;
+                let mut worst_new: f64 = 0.0;
+                let mut dj: Vec<(usize, Vec2)> = Vec::new();
+                for e in nl.row(i) {
+                    let j = nl.col[e] as usize;
+                    let xo = domain.min_image(self.y[i] - self.y[j]);
+                    let xn = domain.min_image(xi_new - self.y[j]);
+                    let go = k.grad(xo, xo.norm());
+                    let gn = k.grad(xn, xn.norm());
+                    gi_new += gn * vol[j];
+                    // ∇C_j contains ω_i ∇W(x_j − x_i) = −ω_i ∇W(x_i − x_j)
+                    let change = (go - gn) * vol[i];
+                    if active[j] {
+                        worst_old = worst_old.max(g[j].norm());
+                        worst_new = worst_new.max((g[j] + change).norm());
+                    }
+                    dj.push((j, change));
+                }
+                if gi_new.norm() < g[i].norm() && worst_new <= worst_old.max(g[i].norm()) {
+                    self.y[i] = domain.wrap(xi_new);
+                    g[i] = gi_new;
+                    for (j, c) in dj {
+                        g[j] += c;
+                    }
+                }
+            }
+            self.update_grad_c(domain, vol);
+        }
+        let linf = self.h_linf(&self.g, active);
+        let l2 = Self::l2(&self.g, active);
+        if linf < linf0 && l2 <= l20 {
+            *cur = linf;
+            true
+        } else {
+            self.y = y0;
+            self.update_grad_c(domain, vol);
+            false
+        }
+    }
+
+    /// ∇C of the final positions of the last solve (valid after [`Iips::solve`]).
+    pub fn grad_c(&self) -> &[Vec2] {
+        &self.g
+    }
+}
+
+/// Inverse of a symmetric 2×2 matrix if it is positive definite.
+fn spd_inverse(a: &Mat2) -> Option<Mat2> {
+    let det = a.determinant();
+    if a[(0, 0)] > 0.0 && det > 0.0 {
+        Some(Mat2::new(a[(1, 1)], -a[(0, 1)], -a[(1, 0)], a[(0, 0)]) / det)
+    } else {
+        None
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::case::SplitMix64;
+
+    fn cloud(n: usize, jitter: f64, seed: u64) -> (Vec<Vec2>, Vec<f64>, Domain, f64) {
+        let dx = 1.0 / n as f64;
+        let dom = Domain {
+            lo: Vec2::zeros(),
+            hi: Vec2::new(1.0, 1.0),
+            periodic: [true, true],
+        };
+        let mut r = SplitMix64(seed);
+        let mut x = Vec::new();
+        for j in 0..n {
+            for i in 0..n {
+                let p = Vec2::new((i as f64 + 0.5) * dx, (j as f64 + 0.5) * dx)
+                    + Vec2::new(r.uniform_pm1(), r.uniform_pm1()) * (jitter * dx);
+                x.push(dom.wrap(p));
+            }
+        }
+        let vol = vec![dx * dx; n * n];
+        (x, vol, dom, dx)
+    }
+
+    fn iips(dx: f64, hdx: f64) -> Iips {
+        let params = IipsParams {
+            threshold: 1e-3,
+            stop: 5e-4,
+            max_outer: 20,
+            rtol: 0.3,
+            max_inner: 100,
+            trust_region: 0.25 * dx,
+            polish: false,
+            solver: KrylovSolver::Minres,
+            dx,
+        };
+        Iips::new(params, WendlandC2::new(hdx * dx))
+    }
+
+    fn dense_apply(s: &SparseColMat<u32, f64>, x: &[f64]) -> Vec<f64> {
+        let mut out = vec![0.0; x.len()];
+        let s = s.as_ref();
+        for c in 0..s.ncols() {
+            for (r, v) in s.row_idx_of_col(c).zip(s.val_of_col(c)) {
+                out[r] += v * x[c];
+            }
+        }
+        out
+    }
+
+    /// (S-12): A δx equals the directional finite difference of ∇C to 1e-4 relative
+    /// (ε = 1e-6Δ: truncation ~ε², round-off ~1e-16/ε, both far below 1e-4).
+    #[test]
+    fn linearisation_matches_finite_differences() {
+        let (x, vol, dom, dx) = cloud(16, 0.15, 5);
+        let mut it = iips(dx, 1.5);
+        let n = x.len();
+        let active = vec![true; n];
+        let unk: Vec<u32> = (0..n as u32).collect();
+        it.y = x.clone();
+        it.update_grad_c(&dom, &vol);
+        let s = it.assemble(&vol, &active, &unk, n);
+        let mut r = SplitMix64(9);
+        let d: Vec<Vec2> = (0..n)
+            .map(|_| Vec2::new(r.uniform_pm1(), r.uniform_pm1()))
+            .collect();
+        let flat: Vec<f64> = d.iter().flat_map(|v| [v[0], v[1]]).collect();
+        let sd = dense_apply(&s, &flat);
+        let eps = 1e-6 * dx;
+        let grad_at = |it: &mut Iips, sign: f64| {
+            it.y = x
+                .iter()
+                .zip(&d)
+                .map(|(p, q)| dom.wrap(p + q * (sign * eps)))
+                .collect();
+            it.update_grad_c(&dom, &vol);
+            it.g.clone()
+        };
+        let gp = grad_at(&mut it, 1.0);
+        let gm = grad_at(&mut it, -1.0);
+        let mut err: f64 = 0.0;
+        let mut scale: f64 = 0.0;
+        for i in 0..n {
+            let fd = (gp[i] - gm[i]) / (2.0 * eps);
+            let lin = Vec2::new(sd[2 * i], sd[2 * i + 1]) / vol[i]; // A = D_ω⁻¹ S
+            err = err.max((fd - lin).norm());
+            scale = scale.max(fd.norm());
+        }
+        assert!(err / scale < 1e-4, "relative error {}", err / scale);
+    }
+
+    /// S is symmetric to 1e-12 (relative to its largest entry) and S·[t, t, …] = 0 for a uniform
+    /// translation t in a periodic box (the null space of §8.3).
+    #[test]
+    fn symmetric_with_translation_null_space() {
+        let (x, mut vol, dom, dx) = cloud(12, 0.2, 3);
+        let mut r = SplitMix64(1);
+        vol.iter_mut()
+            .for_each(|v| *v *= 1.0 + 0.1 * r.uniform_pm1()); // non-uniform volumes
+        let mut it = iips(dx, 1.5);
+        let n = x.len();
+        let active = vec![true; n];
+        let unk: Vec<u32> = (0..n as u32).collect();
+        it.y = x.clone();
+        it.update_grad_c(&dom, &vol);
+        let s = it.assemble(&vol, &active, &unk, n);
+        let sr = s.as_ref();
+        let mut dense = vec![vec![0.0; 2 * n]; 2 * n];
+        let mut maxv: f64 = 0.0;
+        for c in 0..2 * n {
+            for (row, v) in sr.row_idx_of_col(c).zip(sr.val_of_col(c)) {
+                dense[row][c] = *v;
+                maxv = maxv.max(v.abs());
+            }
+        }
+        for a in 0..2 * n {
+            for b in 0..a {
+                assert!(
+                    (dense[a][b] - dense[b][a]).abs() <= 1e-12 * maxv,
+                    "S[{a},{b}]"
+                );
+            }
+        }
+        for t in [[1.0, 0.0], [0.3, -0.7]] {
+            let flat: Vec<f64> = (0..n).flat_map(|_| t).collect();
+            let st = dense_apply(&s, &flat);
+            assert!(
+                st.iter().all(|v| v.abs() <= 1e-12 * maxv * n as f64),
+                "translation not in null space"
+            );
+        }
+    }
+
+    /// A perfect lattice has ∇C = 0: no outer iteration and no shift.
+    #[test]
+    fn perfect_lattice_gives_zero_shift() {
+        let (x, vol, dom, dx) = cloud(16, 0.0, 1);
+        let mut it = iips(dx, 2.0);
+        let (shift, rep) = it.solve(&x, &vol, &vec![true; x.len()], &dom, true);
+        assert!(rep.before < 1e-12, "h|∇C| = {}", rep.before);
+        assert_eq!(rep.outer, 0);
+        assert!(shift.iter().all(|v| v.norm() == 0.0));
+    }
+
+    /// A periodic lattice with 20 % random perturbation ends below the stop level within 20 outer
+    /// iterations, moving no particle by more than 0.5Δ (method.md §8.4 measured 9–11 outer
+    /// iterations and ≤ 0.45Δ at h/Δ = 1.5; 6–7 and ≤ 0.32Δ at h/Δ = 2; asphodel with the default
+    /// rtol 0.3 on the true residual: 6 and 0.29Δ, 5 and 0.28Δ, examples/iips_solver_study.rs).
+    #[test]
+    fn perturbed_lattice_converges() {
+        for hdx in [1.5, 2.0] {
+            for polish in [false, true] {
+                let (x, vol, dom, dx) = cloud(24, 0.2, 7);
+                let mut it = iips(dx, hdx);
+                it.params.polish = polish;
+                let (shift, rep) = it.solve(&x, &vol, &vec![true; x.len()], &dom, true);
+                eprintln!(
+                    "h/dx {hdx} polish {polish}: {rep:?}, max shift {:.3} dx",
+                    rep.max_shift / dx
+                );
+                assert!(rep.converged && rep.after < 5e-4, "{rep:?}");
+                assert!(rep.outer <= 20);
+                assert!(
+                    rep.max_shift < 0.5 * dx,
+                    "max shift {} dx",
+                    rep.max_shift / dx
+                );
+                // The returned shift is the displacement that reproduces the final positions.
+                let y: Vec<Vec2> = x.iter().zip(&shift).map(|(p, s)| dom.wrap(p + s)).collect();
+                it.y = y;
+                it.update_grad_c(&dom, &vol);
+                assert!(it.h_linf(&it.g, &vec![true; x.len()]) < 5e-4);
+            }
+        }
+    }
+}

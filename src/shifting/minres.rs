@@ -1,0 +1,176 @@
+//! MINRES (Paige & Saunders 1975) for symmetric, possibly indefinite and singular-but-consistent
+//! systems, from a zero initial guess.
+//!
+//! faer 0.24 ships conjugate gradients, BiCGSTAB and LSMR but no MINRES; this one is written on
+//! faer's sparse mat-vec. It stops on the **true relative residual** ‖b − S y‖ ≤ rtol ‖b‖ (the
+//! MINRES recurrence gives ‖r_k‖ = |η_k| exactly in exact arithmetic), not on SciPy's backward-error
+//! test, which stopped the prototype's inner solves with the residual barely reduced
+//! (method.md §9.1b). The true residual is recomputed once at exit and reported.
+
+/// Outcome of one MINRES solve.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct MinresInfo {
+    pub iterations: usize,
+    /// ‖b − S y‖/‖b‖, recomputed from y at exit.
+    pub rel_residual: f64,
+    pub converged: bool,
+}
+
+#[derive(Default, Clone, Debug)]
+pub struct MinresWorkspace {
+    v_prev: Vec<f64>,
+    v: Vec<f64>,
+    p: Vec<f64>,
+    w_prev2: Vec<f64>,
+    w_prev: Vec<f64>,
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// Solves S y = b for y (overwritten; starts from 0). `apply(x, out)` computes out = S x.
+pub fn minres(
+    apply: &dyn Fn(&[f64], &mut [f64]),
+    b: &[f64],
+    y: &mut [f64],
+    rtol: f64,
+    max_iter: usize,
+    ws: &mut MinresWorkspace,
+) -> MinresInfo {
+    let n = b.len();
+    y.iter_mut().for_each(|v| *v = 0.0);
+    let beta1 = dot(b, b).sqrt();
+    if beta1 == 0.0 {
+        return MinresInfo {
+            iterations: 0,
+            rel_residual: 0.0,
+            converged: true,
+        };
+    }
+    let MinresWorkspace {
+        v_prev,
+        v,
+        p,
+        w_prev2,
+        w_prev,
+    } = ws;
+    for buf in [&mut *v_prev, &mut *v, &mut *p, &mut *w_prev2, &mut *w_prev] {
+        buf.clear();
+        buf.resize(n, 0.0);
+    }
+    v.iter_mut().zip(b).for_each(|(vi, bi)| *vi = bi / beta1);
+    let (mut beta, mut eta) = (beta1, beta1);
+    let (mut gamma_prev, mut gamma) = (1.0f64, 1.0f64);
+    let (mut sigma_prev, mut sigma) = (0.0f64, 0.0f64);
+    let mut it = 0;
+    let mut converged = false;
+    while it < max_iter {
+        it += 1;
+        // Lanczos step.
+        apply(v, p);
+        let alpha = dot(v, p);
+        for k in 0..n {
+            p[k] -= alpha * v[k] + beta * v_prev[k];
+        }
+        let beta_next = dot(p, p).sqrt();
+        // QR update of the tridiagonal matrix by Givens rotations.
+        let delta = gamma * alpha - gamma_prev * sigma * beta;
+        let rho1 = (delta * delta + beta_next * beta_next).sqrt();
+        let rho2 = sigma * alpha + gamma_prev * gamma * beta;
+        let rho3 = sigma_prev * beta;
+        if rho1 == 0.0 {
+            break;
+        }
+        let gamma_next = delta / rho1;
+        let sigma_next = beta_next / rho1;
+        // w_k = (v_k − ρ3 w_{k−2} − ρ2 w_{k−1})/ρ1 ; y += γ_{k+1} η w_k ; reuse w_prev2 as w_k.
+        let step = gamma_next * eta;
+        for k in 0..n {
+            let w = (v[k] - rho3 * w_prev2[k] - rho2 * w_prev[k]) / rho1;
+            w_prev2[k] = w;
+            y[k] += step * w;
+        }
+        std::mem::swap(w_prev2, w_prev);
+        eta = -sigma_next * eta;
+        // Next Lanczos vector.
+        std::mem::swap(v_prev, v);
+        if beta_next > 0.0 {
+            for k in 0..n {
+                v[k] = p[k] / beta_next;
+            }
+        }
+        beta = beta_next;
+        gamma_prev = gamma;
+        gamma = gamma_next;
+        sigma_prev = sigma;
+        sigma = sigma_next;
+        if eta.abs() <= rtol * beta1 || beta_next == 0.0 {
+            converged = true;
+            break;
+        }
+    }
+    // True residual, recomputed.
+    apply(y, p);
+    let r2: f64 = p.iter().zip(b).map(|(s, bi)| (bi - s) * (bi - s)).sum();
+    let rel = r2.sqrt() / beta1;
+    MinresInfo {
+        iterations: it,
+        rel_residual: rel,
+        converged: converged && rel <= 2.0 * rtol,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn dense_apply(a: &[Vec<f64>]) -> impl Fn(&[f64], &mut [f64]) + '_ {
+        move |x, out| {
+            for (i, row) in a.iter().enumerate() {
+                out[i] = row.iter().zip(x).map(|(p, q)| p * q).sum();
+            }
+        }
+    }
+
+    /// Symmetric indefinite 3×3 and a singular consistent system: MINRES reaches the requested
+    /// true residual (full convergence within n iterations in exact arithmetic).
+    #[test]
+    fn solves_indefinite_and_singular_consistent() {
+        let a = vec![
+            vec![2.0, 1.0, 0.0],
+            vec![1.0, -3.0, 0.5],
+            vec![0.0, 0.5, 1.0],
+        ];
+        let b = [1.0, 2.0, -1.0];
+        let mut y = [0.0; 3];
+        let mut ws = MinresWorkspace::default();
+        let info = minres(&dense_apply(&a), &b, &mut y, 1e-12, 50, &mut ws);
+        assert!(info.converged && info.rel_residual < 1e-11, "{info:?}");
+        // 1-D periodic Laplacian (singular, null space = constants), consistent rhs (zero mean).
+        let n = 8;
+        let l: Vec<Vec<f64>> = (0..n)
+            .map(|i| {
+                (0..n)
+                    .map(|j| {
+                        if i == j {
+                            2.0
+                        } else if (i + 1) % n == j || (j + 1) % n == i {
+                            -1.0
+                        } else {
+                            0.0
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
+        let b: Vec<f64> = (0..n).map(|i| (i as f64 * 0.7).sin()).collect();
+        let mean = b.iter().sum::<f64>() / n as f64;
+        let b: Vec<f64> = b.iter().map(|v| v - mean).collect();
+        let mut y = vec![0.0; n];
+        let info = minres(&dense_apply(&l), &b, &mut y, 1e-10, 100, &mut ws);
+        assert!(info.converged && info.rel_residual < 1e-9, "{info:?}");
+        // Started from 0 with a zero-mean rhs, the iterate stays in the range: zero mean.
+        assert!(y.iter().sum::<f64>().abs() < 1e-9);
+    }
+}

@@ -1,0 +1,224 @@
+//! MLS II reinterpolation (method.md §9.2, (S-15) with the typo T8 corrected): for each moved
+//! particle, ρ and v at the new position x̄_i from the old neighbours' values by a second-order
+//! moving-least-squares fit,
+//!
+//! ```text
+//! ψ_ij = [1, Δx, Δy, ΔxΔy, Δx², Δy²],  Δ = (x̄_i − x_j)/h
+//! M_i = Σ_j ω_j W(x̄_i − x_j) ψ ψᵀ,  b_i = Σ_j ω_j W(x̄_i − x_j) φ_j ψ,  M_i a = b_i,  φ̄_i = a_0
+//! ```
+//!
+//! solved by Cholesky on M + 1e-12 tr(M)/6 I. Fall-backs when ill-conditioned (rcond estimated
+//! from the Cholesky pivots, (min L_kk / max L_kk)²): below 1e-6 or with fewer than 6 neighbours,
+//! first-order MLS [1, Δx, Δy]; below 1e-8 there too, Shepard Σ ωWφ / Σ ωW.
+
+use crate::geometry::Domain;
+use crate::kernel::{Kernel, WendlandC2};
+use crate::neighbors::NeighborList;
+use crate::Vec2;
+use nalgebra::{SMatrix, SVector};
+use rayon::prelude::*;
+
+/// Counts of fall-backs in one remap.
+#[derive(Clone, Copy, Debug, Default, serde::Serialize)]
+pub struct MlsReport {
+    pub first_order: usize,
+    pub shepard: usize,
+}
+
+enum Fit {
+    Second,
+    First,
+    Shepard,
+}
+
+/// Solves the N×N MLS system for the three fields (ρ, v_x, v_y); returns the values a_0 or None
+/// if the estimated reciprocal condition number is below `rcond_min`.
+fn solve<const N: usize>(
+    m: SMatrix<f64, N, N>,
+    b: [SVector<f64, N>; 3],
+    rcond_min: f64,
+) -> Option<[f64; 3]> {
+    let tr = m.trace();
+    let mut reg = m;
+    for k in 0..N {
+        reg[(k, k)] += 1e-12 * tr / N as f64;
+    }
+    let ch = reg.cholesky()?;
+    let l = ch.l();
+    let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
+    for k in 0..N {
+        lo = lo.min(l[(k, k)]);
+        hi = hi.max(l[(k, k)]);
+    }
+    if !(hi > 0.0) || (lo / hi).powi(2) < rcond_min {
+        return None;
+    }
+    Some([ch.solve(&b[0])[0], ch.solve(&b[1])[0], ch.solve(&b[2])[0]])
+}
+
+/// Remaps (ρ, v) from the old cloud (x_old, vol_old, rho_old, vel_old) to the new positions
+/// `x_new` of the particles with `moved[i]`; the others keep their values. `max_shift` bounds
+/// |x_new − x_old|, so the old neighbours within R of x̄_i are within R + max_shift of x_i.
+#[allow(clippy::too_many_arguments)]
+pub fn remap(
+    x_old: &[Vec2],
+    vol_old: &[f64],
+    rho_old: &[f64],
+    vel_old: &[Vec2],
+    x_new: &[Vec2],
+    moved: &[bool],
+    max_shift: f64,
+    domain: &Domain,
+    kernel: &WendlandC2,
+) -> (Vec<f64>, Vec<Vec2>, MlsReport) {
+    let mut nl = NeighborList::default();
+    nl.build(x_old, domain, kernel.support() + max_shift * (1.0 + 1e-9));
+    let h = kernel.h();
+    let res: Vec<(f64, Vec2, Fit)> = (0..x_old.len())
+        .into_par_iter()
+        .map(|i| {
+            if !moved[i] {
+                return (rho_old[i], vel_old[i], Fit::Second);
+            }
+            let cands = std::iter::once(i).chain(nl.col[nl.row(i)].iter().map(|&j| j as usize));
+            let mut m6 = SMatrix::<f64, 6, 6>::zeros();
+            let mut b6 = [SVector::<f64, 6>::zeros(); 3];
+            let mut m3 = SMatrix::<f64, 3, 3>::zeros();
+            let mut b3 = [SVector::<f64, 3>::zeros(); 3];
+            let (mut sw, mut swphi) = (0.0, [0.0; 3]);
+            let mut count = 0;
+            for j in cands {
+                let d = domain.min_image(x_new[i] - x_old[j]);
+                let w = kernel.w(d.norm());
+                if w <= 0.0 {
+                    continue;
+                }
+                count += 1;
+                let ww = vol_old[j] * w;
+                let (dx, dy) = (d[0] / h, d[1] / h);
+                let psi = SVector::<f64, 6>::from([1.0, dx, dy, dx * dy, dx * dx, dy * dy]);
+                let psi3 = SVector::<f64, 3>::from([1.0, dx, dy]);
+                let phi = [rho_old[j], vel_old[j][0], vel_old[j][1]];
+                m6 += psi * psi.transpose() * ww;
+                m3 += psi3 * psi3.transpose() * ww;
+                for f in 0..3 {
+                    b6[f] += psi * (ww * phi[f]);
+                    b3[f] += psi3 * (ww * phi[f]);
+                    swphi[f] += ww * phi[f];
+                }
+                sw += ww;
+            }
+            let (vals, fit) = match (count >= 6).then(|| solve(m6, b6, 1e-6)).flatten() {
+                Some(v) => (v, Fit::Second),
+                None => match (count >= 3).then(|| solve(m3, b3, 1e-8)).flatten() {
+                    Some(v) => (v, Fit::First),
+                    None if sw > 0.0 => {
+                        ([swphi[0] / sw, swphi[1] / sw, swphi[2] / sw], Fit::Shepard)
+                    }
+                    None => ([rho_old[i], vel_old[i][0], vel_old[i][1]], Fit::Shepard),
+                },
+            };
+            (vals[0], Vec2::new(vals[1], vals[2]), fit)
+        })
+        .collect();
+    let mut rep = MlsReport::default();
+    let mut rho = Vec::with_capacity(res.len());
+    let mut vel = Vec::with_capacity(res.len());
+    for (r, v, f) in res {
+        match f {
+            Fit::First => rep.first_order += 1,
+            Fit::Shepard => rep.shepard += 1,
+            Fit::Second => {}
+        }
+        rho.push(r);
+        vel.push(v);
+    }
+    (rho, vel, rep)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::case::SplitMix64;
+
+    /// Exact on quadratic fields to 1e-10 (the basis spans them; round-off of the 6×6 solve).
+    #[test]
+    fn exact_on_quadratics() {
+        let dx = 0.1;
+        let n = 24;
+        let dom = Domain {
+            lo: Vec2::zeros(),
+            hi: Vec2::new(2.4, 2.4),
+            periodic: [false, false],
+        };
+        let k = WendlandC2::new(1.5 * dx);
+        let mut r = SplitMix64(2);
+        let x: Vec<Vec2> = (0..n * n)
+            .map(|i| {
+                Vec2::new(((i % n) as f64 + 0.5) * dx, ((i / n) as f64 + 0.5) * dx)
+                    + Vec2::new(r.uniform_pm1(), r.uniform_pm1()) * (0.2 * dx)
+            })
+            .collect();
+        let f = |p: Vec2| {
+            1.0 + 0.3 * p[0] - 0.7 * p[1] + 0.5 * p[0] * p[1] + 0.2 * p[0] * p[0]
+                - 0.4 * p[1] * p[1]
+        };
+        let g = |p: Vec2| Vec2::new(-0.1 + p[0] * p[0], 0.3 * p[0] * p[1] - p[1]);
+        let rho: Vec<f64> = x.iter().map(|&p| f(p)).collect();
+        let vel: Vec<Vec2> = x.iter().map(|&p| g(p)).collect();
+        let x_new: Vec<Vec2> = x
+            .iter()
+            .map(|&p| p + Vec2::new(r.uniform_pm1(), r.uniform_pm1()) * (0.25 * dx))
+            .collect();
+        let vol = vec![dx * dx; n * n];
+        let (rn, vn, rep) = remap(
+            &x,
+            &vol,
+            &rho,
+            &vel,
+            &x_new,
+            &vec![true; n * n],
+            0.36 * dx,
+            &dom,
+            &k,
+        );
+        let mut worst: f64 = 0.0;
+        for i in 0..n * n {
+            let p = x_new[i];
+            let m = k.support() + dx;
+            if p[0] > m && p[0] < 2.4 - m && p[1] > m && p[1] < 2.4 - m {
+                worst = worst.max((rn[i] - f(p)).abs()).max((vn[i] - g(p)).norm());
+            }
+        }
+        assert!(worst < 1e-10, "max error {worst}");
+        assert_eq!(rep.shepard, 0);
+    }
+
+    /// A particle with fewer than 6 neighbours falls back (first order, then Shepard) without NaN.
+    #[test]
+    fn sparse_neighbourhood_falls_back() {
+        let dom = Domain {
+            lo: Vec2::zeros(),
+            hi: Vec2::new(10.0, 10.0),
+            periodic: [false, false],
+        };
+        let k = WendlandC2::new(1.0);
+        let x = vec![
+            Vec2::new(5.0, 5.0),
+            Vec2::new(5.5, 5.0),
+            Vec2::new(5.0, 5.6),
+            Vec2::new(8.0, 8.0),
+        ];
+        let rho = vec![1.0, 2.0, 3.0, 4.0];
+        let vel = vec![Vec2::new(1.0, 0.0); 4];
+        let x_new = vec![Vec2::new(5.1, 5.1), x[1], x[2], Vec2::new(8.2, 8.0)];
+        let moved = vec![true, false, false, true];
+        let (rn, vn, rep) = remap(&x, &[1.0; 4], &rho, &vel, &x_new, &moved, 0.3, &dom, &k);
+        assert!(
+            rn.iter().all(|v| v.is_finite()) && vn.iter().all(|v| v.iter().all(|c| c.is_finite()))
+        );
+        assert!(rep.first_order + rep.shepard == 2, "{rep:?}");
+        assert_eq!(rn[3], 4.0); // alone: Shepard on itself
+        assert!(rn[0] > 1.0 && rn[0] < 3.0);
+    }
+}

@@ -1,0 +1,25 @@
+//! Particle regularisation (method.md §7–§9).
+//!
+//! * [`transport`]: transport-velocity laws inside the right-hand side (v0 = v, Oger 2016).
+//! * [`iips`]: implicit iterative particle shifting, a per-step pass triggered by L∞(∇C).
+//! * [`acs`], [`mls`]: the consistent updates of the fields after an IIPS displacement.
+//! * [`minres`]: the Krylov solver of the IIPS Newton loop.
+
+pub mod acs;
+pub mod iips;
+pub mod minres;
+pub mod mls;
+pub mod transport;
+
+pub use transport::Transport;
+
+/// What follows an IIPS displacement (method.md §9).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Correction {
+    /// Move the particles only (§9.3, "iips").
+    None,
+    /// Advection correction step (S-14), "iips-acs".
+    Acs,
+    /// MLS II reinterpolation of ρ and v (S-15) with the geometric volume line, "iips-mls".
+    Mls,
+}
