@@ -6,9 +6,14 @@ use crate::kernel::WendlandC2;
 use crate::output::{self, snapshot, Diagnostics, XdmfEntry};
 use crate::particles::{Fluid, Rates};
 use crate::semidiscretization::SemiDiscretization;
+use crate::shifting::acs::{self, Acs, AcsLines};
+use crate::shifting::iips::{Iips, IipsReport};
+use crate::shifting::mls::{self, MlsReport};
+use crate::shifting::Correction;
 use crate::time::{self, RkWorkspace};
 use crate::timing::{Phase, PhaseTimers};
 use serde_json::json;
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -23,7 +28,73 @@ pub struct Simulation {
     pub t: f64,
     pub step: u64,
     pub timers: PhaseTimers,
+    /// The IIPS pass, for the IIPS kinds.
+    pub shifting: Option<ShiftingPass>,
     ws: RkWorkspace,
+}
+
+/// IIPS with its field update, run after a complete step when h·L∞(∇C) passes the threshold.
+pub struct ShiftingPass {
+    pub iips: Iips,
+    pub correction: Correction,
+    acs: Acs,
+    /// Unknowns of the IIPS (all fluid particles in the periodic cases).
+    active: Vec<bool>,
+    remove_mean: bool,
+    pub totals: IipsTotals,
+}
+
+/// One IIPS activation, as logged in iips.csv.
+#[derive(Clone, Copy, Debug)]
+pub struct Activation {
+    pub step: u64,
+    pub t: f64,
+    pub report: IipsReport,
+    pub acs_substeps: usize,
+    pub mls: MlsReport,
+    pub t_update: f64,
+}
+
+/// Totals over the run (summary.json `iips`).
+#[derive(Clone, Copy, Debug, Default, serde::Serialize)]
+pub struct IipsTotals {
+    pub activations: u64,
+    pub unconverged: u64,
+    pub outer: u64,
+    pub inner: u64,
+    pub max_shift_over_dx: f64,
+    /// Largest h·L∞(∇C) left by an activation.
+    pub worst_after: f64,
+    pub acs_substeps: u64,
+    pub mls_first_order: u64,
+    pub mls_shepard: u64,
+}
+
+pub const IIPS_HEADER: &str = "step,t,before,after,outer,inner,max_shift_over_dx,converged,worst_inner_residual,polish_accepted,acs_substeps,mls_first_order,mls_shepard,t_assemble,t_solve,t_update";
+
+impl Activation {
+    pub fn csv_row(&self, dx: f64) -> String {
+        let r = &self.report;
+        format!(
+            "{},{:.10e},{:.6e},{:.6e},{},{},{:.6e},{},{:.4e},{},{},{},{},{:.4e},{:.4e},{:.4e}",
+            self.step,
+            self.t,
+            r.before,
+            r.after,
+            r.outer,
+            r.inner,
+            r.max_shift / dx,
+            r.converged as u8,
+            r.worst_inner_residual,
+            r.polish_accepted,
+            self.acs_substeps,
+            self.mls.first_order,
+            self.mls.shepard,
+            r.t_assemble,
+            r.t_solve,
+            self.t_update
+        )
+    }
 }
 
 /// Reduced quantities of the current state (one diagnostics row).
@@ -41,17 +112,108 @@ impl Simulation {
     pub fn new(case: Case) -> Self {
         let eos = case.eos();
         let fluid = case.particles(&eos);
-        let rhs = SemiDiscretization::new(WendlandC2::new(case.h), eos, case.domain(), case.scheme);
-        Self {
-            case,
-            rhs,
-            fluid,
-            k0: Rates::default(),
-            t: 0.0,
-            step: 0,
-            timers: PhaseTimers::default(),
-            ws: RkWorkspace::default(),
+        let kernel = WendlandC2::new(case.h);
+        let rhs = SemiDiscretization::new(kernel, eos, case.domain(), case.scheme);
+        let n = fluid.state.len();
+        let shifting = case.iips.map(|(params, correction)| ShiftingPass {
+            iips: Iips::new(params, kernel),
+            correction,
+            acs: Acs::default(),
+            active: vec![true; n],
+            remove_mean: rhs.domain.periodic == [true, true],
+            totals: IipsTotals::default(),
+        });
+        Self { case, rhs, fluid, k0: Rates::default(), t: 0.0, step: 0, timers: PhaseTimers::default(), shifting, ws: RkWorkspace::default() }
+    }
+
+    /// Active effects: the right-hand side's and the per-step passes'.
+    pub fn effects(&self) -> Vec<String> {
+        let mut e = self.case.scheme.effects();
+        if let Some((p, c)) = &self.case.iips {
+            e.push(format!(
+                "iips(correction={}, threshold={}, stop={}, max_outer={}, solver={:?}, rtol={}, polish={})",
+                match c {
+                    Correction::None => "none",
+                    Correction::Acs => "acs",
+                    Correction::Mls => "mls",
+                },
+                p.threshold,
+                p.stop,
+                p.max_outer,
+                p.solver,
+                p.rtol,
+                p.polish
+            ));
         }
+        e
+    }
+
+    /// Evaluates L(U) and, when IIPS is on and h·L∞(∇C) over its active particles exceeds the
+    /// threshold (§8.5), runs IIPS and its field update, then evaluates again. Returns the
+    /// activation, if any.
+    pub fn evaluate_and_regularise(&mut self) -> Option<Activation> {
+        self.evaluate();
+        let act = self.regularise()?;
+        self.evaluate();
+        Some(act)
+    }
+
+    fn regularise(&mut self) -> Option<Activation> {
+        let sp = self.shifting.as_mut()?;
+        let level = sp.iips.h_linf(&self.rhs.aux.grad_c, &sp.active);
+        if level <= sp.iips.params.threshold {
+            return None;
+        }
+        let t0 = Instant::now();
+        let dom = self.rhs.domain;
+        let st = &mut self.fluid.state;
+        let (shift, report) = sp.iips.solve(&st.x, &st.vol, &sp.active, &dom, sp.remove_mean);
+        let t_iips = t0.elapsed().as_secs_f64();
+        self.timers.add_seconds(Phase::IipsAssemble, report.t_assemble);
+        self.timers.add_seconds(Phase::IipsSolve, report.t_solve);
+        self.timers.add_seconds(Phase::Iips, (t_iips - report.t_assemble - report.t_solve).max(0.0));
+        let tu = Instant::now();
+        let kernel = self.rhs.kernel;
+        let mut act = Activation { step: self.step, t: self.t, report, acs_substeps: 0, mls: MlsReport::default(), t_update: 0.0 };
+        match sp.correction {
+            Correction::None => {
+                for (x, s) in st.x.iter_mut().zip(&shift) {
+                    *x = dom.wrap(*x + s);
+                }
+            }
+            Correction::Acs => {
+                let n = acs::substeps(&shift, self.case.cfl, self.case.dx);
+                sp.acs.apply(st, &shift, n, AcsLines::All, &dom, &kernel);
+                act.acs_substeps = n;
+            }
+            Correction::Mls => {
+                let aux = &self.rhs.aux;
+                let x_new: Vec<_> = st.x.iter().zip(&shift).map(|(x, s)| dom.wrap(x + s)).collect();
+                let (rho, vel, rep) =
+                    mls::remap(&st.x, &st.vol, &aux.rho, &aux.vel, &x_new, &sp.active, report.max_shift, &dom, &kernel);
+                let n = acs::substeps(&shift, self.case.cfl, self.case.dx);
+                sp.acs.apply(st, &shift, n, AcsLines::VolumeOnly, &dom, &kernel);
+                for i in 0..st.len() {
+                    st.mass[i] = rho[i] * st.vol[i];
+                    st.mom[i] = vel[i] * st.mass[i];
+                }
+                act.acs_substeps = n;
+                act.mls = rep;
+            }
+        }
+        act.t_update = tu.elapsed().as_secs_f64();
+        self.timers.add_seconds(if sp.correction == Correction::Mls { Phase::Mls } else { Phase::Acs }, act.t_update);
+        let tot = &mut sp.totals;
+        tot.activations += 1;
+        tot.unconverged += (!report.converged) as u64;
+        tot.outer += report.outer as u64;
+        tot.inner += report.inner as u64;
+        tot.max_shift_over_dx = tot.max_shift_over_dx.max(report.max_shift / self.case.dx);
+        tot.worst_after = tot.worst_after.max(report.after);
+        tot.acs_substeps += act.acs_substeps as u64;
+        tot.mls_first_order += act.mls.first_order as u64;
+        tot.mls_shepard += act.mls.shepard as u64;
+        Some(act)
     }
 
     pub fn particles(&self) -> usize {
@@ -107,7 +269,7 @@ impl Simulation {
 
     /// Evaluate, pick Δt, advance: one complete step (for tests and benches).
     pub fn step_once(&mut self) -> f64 {
-        self.evaluate();
+        self.evaluate_and_regularise();
         let dt = self.stable_dt();
         self.advance(dt);
         dt
@@ -242,7 +404,7 @@ pub fn describe(sim: &mut Simulation) -> String {
         c.output_dt
     ));
     s.push_str("│ effects:\n");
-    for e in c.scheme.effects() {
+    for e in sim.effects() {
         s.push_str(&format!("│   {e}\n"));
     }
     s.push_str("└");
@@ -272,6 +434,15 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
     create_dir(&snap_dir)?;
     let mut diag = Diagnostics::create(&out_dir.join("diagnostics.csv"))?;
     let mut xmf: Vec<XdmfEntry> = Vec::new();
+    let mut iips_log = match sim.shifting {
+        Some(_) => {
+            let p = out_dir.join("iips.csv");
+            let mut f = std::io::BufWriter::new(std::fs::File::create(&p).map_err(|e| Error::io(&p, e))?);
+            writeln!(f, "{}", IIPS_HEADER).map_err(|e| Error::io(&p, e))?;
+            Some((f, p))
+        }
+        None => None,
+    };
 
     let t_end = sim.case.t_end;
     let out_dt = sim.case.output_dt;
@@ -284,7 +455,18 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
     let mut failure: Option<Error> = None;
 
     loop {
-        sim.evaluate();
+        if let Some(act) = sim.evaluate_and_regularise() {
+            let r = &act.report;
+            if !r.converged {
+                eprintln!(
+                    "warning: IIPS at step {} (t = {:.6} s) stopped after {} outer iterations at h·L∞(∇C) = {:.3e}, above the stop level {:.3e}",
+                    act.step, act.t, r.outer, r.after, sim.shifting.as_ref().map(|s| s.iips.params.stop).unwrap_or(0.0)
+                );
+            }
+            if let Some((f, p)) = &mut iips_log {
+                writeln!(f, "{}", act.csv_row(sim.case.dx)).map_err(|e| Error::io(&*p, e))?;
+            }
+        }
         let td = Instant::now();
         let red = sim.reduce();
         if let Some((i, q, v, why)) = sim.check() {
@@ -350,6 +532,9 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
         pb.finish_and_clear();
     }
     diag.flush()?;
+    if let Some((f, p)) = &mut iips_log {
+        f.flush().map_err(|e| Error::io(&*p, e))?;
+    }
 
     let red = sim.reduce();
     let mut timers = sim.timers.clone();
@@ -380,7 +565,7 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
         "wall_time_s": wall.elapsed().as_secs_f64(),
         "particle_steps_per_s": (sim.particles() as f64) * (sim.step as f64) / wall.elapsed().as_secs_f64(),
         "phases": phases,
-        "effects": sim.case.scheme.effects(),
+        "effects": sim.effects(),
         "conservation": {
             "mass": red.mass,
             "momentum": red.momentum,
@@ -392,6 +577,19 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
     });
     if let Some(e) = red.errors {
         summary["errors"] = serde_json::to_value(e).unwrap();
+    }
+    if let Some(sp) = &sim.shifting {
+        let t = &sp.totals;
+        let mut v = serde_json::to_value(t).unwrap();
+        let a = t.activations.max(1) as f64;
+        v["mean_outer"] = json!(t.outer as f64 / a);
+        v["mean_inner"] = json!(t.inner as f64 / a);
+        v["t_assemble"] = json!(timers.seconds(Phase::IipsAssemble));
+        v["t_solve"] = json!(timers.seconds(Phase::IipsSolve));
+        v["t_update"] = json!(timers.seconds(Phase::Acs) + timers.seconds(Phase::Mls));
+        let iips_time: f64 = [Phase::Iips, Phase::IipsAssemble, Phase::IipsSolve, Phase::Acs, Phase::Mls].iter().map(|&p| timers.seconds(p)).sum();
+        v["share_of_wall_time"] = json!(iips_time / wall.elapsed().as_secs_f64());
+        summary["iips"] = v;
     }
     if let Some(f) = &failure {
         summary["failure"] = json!(f.to_string());

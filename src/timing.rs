@@ -10,16 +10,27 @@ pub enum Phase {
     Integration,
     Diagnostics,
     Output,
+    /// IIPS outer loop outside assembly and solve: neighbour updates, ∇C, trust region, polish.
+    Iips,
+    IipsAssemble,
+    IipsSolve,
+    Acs,
+    Mls,
 }
 
 impl Phase {
-    pub const ALL: [Phase; 6] = [
+    pub const ALL: [Phase; 11] = [
         Phase::Neighbours,
         Phase::Gradients,
         Phase::Fluxes,
         Phase::Integration,
         Phase::Diagnostics,
         Phase::Output,
+        Phase::Iips,
+        Phase::IipsAssemble,
+        Phase::IipsSolve,
+        Phase::Acs,
+        Phase::Mls,
     ];
     pub fn name(self) -> &'static str {
         match self {
@@ -29,13 +40,18 @@ impl Phase {
             Phase::Integration => "integration",
             Phase::Diagnostics => "diagnostics",
             Phase::Output => "output",
+            Phase::Iips => "iips",
+            Phase::IipsAssemble => "iips_assemble",
+            Phase::IipsSolve => "iips_solve",
+            Phase::Acs => "acs",
+            Phase::Mls => "mls",
         }
     }
 }
 
 #[derive(Clone, Debug, Default)]
 pub struct PhaseTimers {
-    acc: [Duration; 6],
+    acc: [Duration; 11],
 }
 
 impl PhaseTimers {
@@ -51,13 +67,10 @@ impl PhaseTimers {
         self.acc[phase as usize].as_secs_f64()
     }
     pub fn merge(&mut self, other: &PhaseTimers) {
-        for k in 0..6 {
+        for k in 0..self.acc.len() {
             self.acc[k] += other.acc[k];
         }
     }
-}
-
-impl PhaseTimers {
     /// Adds (or, with a negative value, removes) seconds from a phase.
     pub fn add_seconds(&mut self, phase: Phase, s: f64) {
         let d = &mut self.acc[phase as usize];

@@ -10,7 +10,8 @@ use crate::geometry::Domain;
 use crate::particles::{Fluid, State};
 use crate::physics::Morris1997;
 use crate::semidiscretization::{LimiterKind, RiemannKind, Scheme};
-use crate::shifting::Transport;
+use crate::shifting::iips::{IipsParams, KrylovSolver};
+use crate::shifting::{Correction, Transport};
 use crate::time::Integrator;
 use crate::Vec2;
 use schema::*;
@@ -36,6 +37,8 @@ pub struct Case {
     pub output_dt: f64,
     pub diagnostics_every: u64,
     pub density_band: f64,
+    /// IIPS and its field update, for the IIPS kinds.
+    pub iips: Option<(IipsParams, Correction)>,
 }
 
 /// The particle setup and, where one exists, the exact solution.
@@ -355,7 +358,6 @@ fn validate(
     });
     let sh = &file.shifting;
     let transport = match sh.kind {
-        ShiftingKind::None => Transport::Lagrangian,
         ShiftingKind::Explicit => {
             let u_ref = match sh.u_ref {
                 Some(u) => pos("shifting.u_ref", u)?,
@@ -363,9 +365,68 @@ fn validate(
             };
             Transport::Oger2016 { u_ref, h }
         }
+        // Between IIPS activations v0 = v (method.md §2.5, ambiguity A9).
+        _ => Transport::Lagrangian,
     };
-    if let Some(t) = sh.threshold {
-        pos("shifting.threshold", t)?;
+    let iips = match sh.kind {
+        ShiftingKind::None | ShiftingKind::Explicit => None,
+        kind => {
+            let threshold = pos("shifting.threshold", sh.threshold.unwrap_or(1e-3))?;
+            let stop = pos("shifting.stop", sh.stop.unwrap_or(0.5 * threshold))?;
+            if stop >= threshold {
+                return Err(bad("shifting.stop", stop.to_string(), &format!("must be below shifting.threshold = {threshold}")));
+            }
+            let max_outer = sh.max_outer.unwrap_or(20);
+            if !(1..=1000).contains(&max_outer) {
+                return Err(bad("shifting.max_outer", max_outer.to_string(), "must lie in [1, 1000]"));
+            }
+            let rtol = sh.rtol.unwrap_or(0.3);
+            if !(rtol > 0.0 && rtol < 1.0) {
+                return Err(bad("shifting.rtol", rtol.to_string(), "must lie in (0, 1)"));
+            }
+            let max_inner = sh.max_inner.unwrap_or(100);
+            if !(1..=100_000).contains(&max_inner) {
+                return Err(bad("shifting.max_inner", max_inner.to_string(), "must lie in [1, 100000]"));
+            }
+            let trust = sh.trust_region.unwrap_or(0.25);
+            if !(trust > 0.0 && trust <= 1.0) {
+                return Err(bad("shifting.trust_region", trust.to_string(), "must lie in (0, 1] (fraction of dx)"));
+            }
+            let solver = match sh.solver.unwrap_or_default() {
+                SolverKey::Minres => KrylovSolver::Minres,
+                SolverKey::Cg => KrylovSolver::Cg,
+                SolverKey::Bicgstab => KrylovSolver::Bicgstab,
+                SolverKey::Lsmr => KrylovSolver::Lsmr,
+            };
+            let correction = match kind {
+                ShiftingKind::IipsAcs => Correction::Acs,
+                ShiftingKind::IipsMls => Correction::Mls,
+                _ => Correction::None,
+            };
+            let params = IipsParams {
+                threshold,
+                stop,
+                max_outer: max_outer as usize,
+                rtol,
+                max_inner: max_inner as usize,
+                trust_region: trust * dx,
+                polish: sh.polish.unwrap_or(false),
+                solver,
+                dx,
+            };
+            Some((params, correction))
+        }
+    };
+    if iips.is_none() {
+        for (key, set) in [
+            ("shifting.threshold", sh.threshold.is_some()),
+            ("shifting.stop", sh.stop.is_some()),
+            ("shifting.polish", sh.polish.is_some()),
+        ] {
+            if set {
+                return Err(bad(key, "(set)".into(), "applies only to shifting.kind = \"iips\", \"iips-acs\" or \"iips-mls\""));
+            }
+        }
     }
     let g = file.body_force.gravity;
     if !(g[0].is_finite() && g[1].is_finite()) {
@@ -431,6 +492,7 @@ fn validate(
         output_dt,
         diagnostics_every: o.diagnostics_every,
         density_band: band,
+        iips,
         file,
     })
 }

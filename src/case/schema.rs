@@ -175,10 +175,24 @@ impl Default for ViscositySection {
 pub struct Shifting {
     #[serde(default)]
     pub kind: ShiftingKind,
-    /// IIPS trigger h·L∞(∇C) (used by the IIPS kinds).
-    pub threshold: Option<f64>,
     /// U_ref of the Oger 2016 law [m/s]; default: the setup's velocity scale.
     pub u_ref: Option<f64>,
+    /// IIPS trigger on h·L∞(∇C); default 0.001 (the paper's Taylor–Green value).
+    pub threshold: Option<f64>,
+    /// IIPS stop level on h·L∞(∇C); default threshold/2.
+    pub stop: Option<f64>,
+    /// Outer (Newton) iterations per activation; default 20.
+    pub max_outer: Option<u64>,
+    /// Relative tolerance of the inner solve on the true residual; default 0.3.
+    pub rtol: Option<f64>,
+    /// Inner iterations per outer iteration; default 100.
+    pub max_inner: Option<u64>,
+    /// Largest displacement per outer iteration, in Δ; default 0.25.
+    pub trust_region: Option<f64>,
+    /// Guarded local 2×2 Newton polish after each outer iteration (§9.1b); default false.
+    pub polish: Option<bool>,
+    /// Inner Krylov solver; default "minres".
+    pub solver: Option<SolverKey>,
 }
 
 #[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
@@ -187,6 +201,19 @@ pub enum ShiftingKind {
     #[default]
     None,
     Explicit,
+    Iips,
+    IipsAcs,
+    IipsMls,
+}
+
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum SolverKey {
+    #[default]
+    Minres,
+    Cg,
+    Bicgstab,
+    Lsmr,
 }
 
 #[derive(Clone, Debug, Default, Deserialize, Serialize)]

@@ -20,10 +20,10 @@ pub fn run_to_end(case: Case) -> Simulation {
     let t_end = case.t_end;
     let mut sim = Simulation::new(case);
     while sim.t < t_end - 1e-12 * t_end {
-        sim.evaluate();
+        sim.evaluate_and_regularise();
         let dt = sim.stable_dt().min(t_end - sim.t);
         sim.advance(dt);
     }
-    sim.evaluate();
+    sim.evaluate_and_regularise();
     sim
 }
