@@ -7,10 +7,7 @@ use std::path::PathBuf;
 
 fn sim(dx: f64, extra: &[&str]) -> Simulation {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("cases/taylor_green.toml");
-    let mut o = vec![
-        format!("resolution.dx={dx}"),
-        "setup.perturbation=0.2".to_string(),
-    ];
+    let mut o = vec![format!("resolution.dx={dx}"), "setup.perturbation=0.2".to_string()];
     o.extend(extra.iter().map(|s| s.to_string()));
     let mut s = Simulation::new(Case::load(&path, &o).unwrap());
     s.evaluate();
@@ -23,10 +20,7 @@ fn rhs(c: &mut Criterion) {
     for (name, extra) in [
         ("default", &[][..]),
         ("inviscid", &["fluid.nu=0.0"][..]),
-        (
-            "first_order",
-            &["reconstruction.scheme=\"first-order\""][..],
-        ),
+        ("first_order", &["reconstruction.scheme=\"first-order\""][..]),
         ("lagrangian", &["shifting.kind=\"none\""][..]),
         ("exact_riemann", &["riemann.solver=\"exact\""][..]),
     ] {
@@ -42,9 +36,7 @@ fn rhs(c: &mut Criterion) {
     let dom = s.rhs.domain;
     let x = s.fluid.state.x.clone();
     let mut nl = asphodel::neighbors::NeighborList::default();
-    g.bench_function("cell_list_build", |b| {
-        b.iter(|| nl.build(&x, &dom, 2.0 * s.case.h))
-    });
+    g.bench_function("cell_list_build", |b| b.iter(|| nl.build(&x, &dom, 2.0 * s.case.h)));
     g.finish();
 }
 

@@ -11,23 +11,11 @@ use asphodel::Vec2;
 
 fn cloud(n: usize, jitter: f64, smooth: bool, seed: u64) -> (Vec<Vec2>, Vec<f64>, Domain, f64) {
     let dx = 1.0 / n as f64;
-    let dom = Domain {
-        lo: Vec2::zeros(),
-        hi: Vec2::new(1.0, 1.0),
-        periodic: [true, true],
-    };
+    let dom = Domain { lo: Vec2::zeros(), hi: Vec2::new(1.0, 1.0), periodic: [true, true] };
     let mut r = SplitMix64(seed);
     let k = 2.0 * std::f64::consts::PI;
-    let modes: Vec<[f64; 4]> = (0..9)
-        .map(|_| {
-            [
-                r.uniform_pm1(),
-                r.uniform_pm1(),
-                3.0 * r.uniform_pm1(),
-                3.0 * r.uniform_pm1(),
-            ]
-        })
-        .collect();
+    let modes: Vec<[f64; 4]> =
+        (0..9).map(|_| [r.uniform_pm1(), r.uniform_pm1(), 3.0 * r.uniform_pm1(), 3.0 * r.uniform_pm1()]).collect();
     let mut x: Vec<Vec2> = Vec::new();
     let mut disp: Vec<Vec2> = Vec::new();
     for j in 0..n {
@@ -52,10 +40,7 @@ fn cloud(n: usize, jitter: f64, smooth: bool, seed: u64) -> (Vec<Vec2>, Vec<f64>
             disp.push(d);
         }
     }
-    let dmax = disp
-        .iter()
-        .map(|d| d[0].abs().max(d[1].abs()))
-        .fold(0.0, f64::max);
+    let dmax = disp.iter().map(|d| d[0].abs().max(d[1].abs())).fold(0.0, f64::max);
     for (p, d) in x.iter_mut().zip(&disp) {
         let mut q = *p + d * (jitter * dx / dmax);
         if smooth {
@@ -83,6 +68,7 @@ fn main() {
             (KrylovSolver::Cg, 1e-1, false),
             (KrylovSolver::Bicgstab, 1e-1, false),
             (KrylovSolver::Lsmr, 1e-1, false),
+            (KrylovSolver::TikhonovCg, 1e-2, false),
         ] {
             let (x, vol, dom, dx) = cloud(24, jit, smooth, 7);
             let params = IipsParams {
@@ -95,6 +81,7 @@ fn main() {
                 polish,
                 solver,
                 dx,
+                damping: 0.1,
             };
             let mut it = Iips::new(params, WendlandC2::new(hdx * dx));
             let (_, rep) = it.solve(&x, &vol, &vec![true; x.len()], &dom, true);

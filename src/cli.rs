@@ -7,11 +7,7 @@ use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
 
 #[derive(Parser, Debug)]
-#[command(
-    name = "asphodel",
-    version,
-    about = "SPH-ALE solver with implicit iterative particle shifting"
-)]
+#[command(name = "asphodel", version, about = "SPH-ALE solver with implicit iterative particle shifting")]
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,
@@ -86,10 +82,7 @@ pub fn main_with(cli: Cli) -> i32 {
                     s["steps"],
                     s["wall_time_s"].as_f64().unwrap_or(0.0),
                     s.get("errors")
-                        .map(|e| format!(
-                            ", l2_vx = {:.4e}",
-                            e["l2_vx"].as_f64().unwrap_or(f64::NAN)
-                        ))
+                        .map(|e| format!(", l2_vx = {:.4e}", e["l2_vx"].as_f64().unwrap_or(f64::NAN)))
                         .unwrap_or_default(),
                     report.out_dir.display()
                 );

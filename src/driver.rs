@@ -37,6 +37,7 @@ pub struct Simulation {
 pub struct ShiftingPass {
     pub iips: Iips,
     pub correction: Correction,
+    pub mls_form: mls::MlsForm,
     acs: Acs,
     /// Unknowns of the IIPS (all fluid particles in the periodic cases).
     active: Vec<bool>,
@@ -118,12 +119,23 @@ impl Simulation {
         let shifting = case.iips.map(|(params, correction)| ShiftingPass {
             iips: Iips::new(params, kernel),
             correction,
+            mls_form: case.mls_form,
             acs: Acs::default(),
             active: vec![true; n],
             remove_mean: rhs.domain.periodic == [true, true],
             totals: IipsTotals::default(),
         });
-        Self { case, rhs, fluid, k0: Rates::default(), t: 0.0, step: 0, timers: PhaseTimers::default(), shifting, ws: RkWorkspace::default() }
+        Self {
+            case,
+            rhs,
+            fluid,
+            k0: Rates::default(),
+            t: 0.0,
+            step: 0,
+            timers: PhaseTimers::default(),
+            shifting,
+            ws: RkWorkspace::default(),
+        }
     }
 
     /// Active effects: the right-hand side's and the per-step passes'.
@@ -174,7 +186,14 @@ impl Simulation {
         self.timers.add_seconds(Phase::Iips, (t_iips - report.t_assemble - report.t_solve).max(0.0));
         let tu = Instant::now();
         let kernel = self.rhs.kernel;
-        let mut act = Activation { step: self.step, t: self.t, report, acs_substeps: 0, mls: MlsReport::default(), t_update: 0.0 };
+        let mut act = Activation {
+            step: self.step,
+            t: self.t,
+            report,
+            acs_substeps: 0,
+            mls: MlsReport::default(),
+            t_update: 0.0,
+        };
         match sp.correction {
             Correction::None => {
                 for (x, s) in st.x.iter_mut().zip(&shift) {
@@ -189,8 +208,9 @@ impl Simulation {
             Correction::Mls => {
                 let aux = &self.rhs.aux;
                 let x_new: Vec<_> = st.x.iter().zip(&shift).map(|(x, s)| dom.wrap(x + s)).collect();
+                let cloud = mls::Cloud { x: &st.x, vol: &st.vol, rho: &aux.rho, vel: &aux.vel };
                 let (rho, vel, rep) =
-                    mls::remap(&st.x, &st.vol, &aux.rho, &aux.vel, &x_new, &sp.active, report.max_shift, &dom, &kernel);
+                    mls::remap(&cloud, &x_new, &sp.active, report.max_shift, sp.mls_form, &dom, &kernel);
                 let n = acs::substeps(&shift, self.case.cfl, self.case.dx);
                 sp.acs.apply(st, &shift, n, AcsLines::VolumeOnly, &dom, &kernel);
                 for i in 0..st.len() {
@@ -228,28 +248,14 @@ impl Simulation {
     /// The stable Δt of (S-10) for the current state; requires [`Simulation::evaluate`].
     pub fn stable_dt(&self) -> f64 {
         let nu = self.case.file.fluid.nu;
-        time::stable_dt(
-            self.case.cfl,
-            self.case.h,
-            nu,
-            &self.rhs.aux,
-            &self.k0,
-            &self.fluid.state,
-        )
+        time::stable_dt(self.case.cfl, self.case.h, nu, &self.rhs.aux, &self.k0, &self.fluid.state)
     }
 
     /// One step of size dt from the evaluated state; positions wrapped afterwards.
     pub fn advance(&mut self, dt: f64) {
         let t0 = Instant::now();
         let before = self.rhs.timers.clone();
-        time::step(
-            self.case.integrator,
-            &mut self.rhs,
-            &mut self.fluid.state,
-            &self.k0,
-            dt,
-            &mut self.ws,
-        );
+        time::step(self.case.integrator, &mut self.rhs, &mut self.fluid.state, &self.k0, dt, &mut self.ws);
         let dom = self.rhs.domain;
         for x in &mut self.fluid.state.x {
             *x = dom.wrap(*x);
@@ -261,8 +267,7 @@ impl Simulation {
         let total = t0.elapsed().as_secs_f64();
         self.timers.stop(Phase::Integration, t0);
         // Only the part outside the right-hand side counts as integration.
-        self.timers
-            .add_seconds(Phase::Integration, -inner.min(total));
+        self.timers.add_seconds(Phase::Integration, -inner.min(total));
         self.t += dt;
         self.step += 1;
     }
@@ -292,10 +297,7 @@ impl Simulation {
             r.max_density_deviation = r.max_density_deviation.max((aux.rho[i] / rho0 - 1.0).abs());
         }
         r.h_linf_grad_c = self.case.h * gmax;
-        r.errors = self
-            .case
-            .exact()
-            .map(|tg| tg.errors(&s.x, &s.vol, &aux.vel, self.t));
+        r.errors = self.case.exact().map(|tg| tg.errors(&s.x, &s.vol, &aux.vel, self.t));
         r
     }
 
@@ -308,13 +310,9 @@ impl Simulation {
         let rho0 = self.case.file.fluid.rho0;
         let band = self.case.density_band;
         for i in 0..s.len() {
-            for (q, v) in [
-                ("x", s.x[i][0]),
-                ("y", s.x[i][1]),
-                ("vx", aux.vel[i][0]),
-                ("vy", aux.vel[i][1]),
-                ("volume", s.vol[i]),
-            ] {
+            for (q, v) in
+                [("x", s.x[i][0]), ("y", s.x[i][1]), ("vx", aux.vel[i][0]), ("vy", aux.vel[i][1]), ("volume", s.vol[i])]
+            {
                 if !v.is_finite() {
                     return Some((i, q, v, "not finite".into()));
                 }
@@ -325,11 +323,7 @@ impl Simulation {
                     i,
                     "density",
                     rho,
-                    format!(
-                        "outside rho0·(1 ± {band}) = [{}, {}]",
-                        rho0 * (1.0 - band),
-                        rho0 * (1.0 + band)
-                    ),
+                    format!("outside rho0·(1 ± {band}) = [{}, {}]", rho0 * (1.0 - band), rho0 * (1.0 + band)),
                 ));
             }
         }
@@ -376,20 +370,9 @@ pub fn describe(sim: &mut Simulation) -> String {
     let dt = sim.stable_dt();
     let c = &sim.case;
     let mut s = String::new();
-    s.push_str(&format!(
-        "┌ asphodel {} — case `{}` ({})\n",
-        env!("CARGO_PKG_VERSION"),
-        c.name,
-        c.source.display()
-    ));
+    s.push_str(&format!("┌ asphodel {} — case `{}` ({})\n", env!("CARGO_PKG_VERSION"), c.name, c.source.display()));
     s.push_str(&format!("│ particles   {}\n", sim.particles()));
-    s.push_str(&format!(
-        "│ dx = {}  h = {} (h/dx = {})  c0 = {}\n",
-        c.dx,
-        c.h,
-        c.h / c.dx,
-        c.file.fluid.c0
-    ));
+    s.push_str(&format!("│ dx = {}  h = {} (h/dx = {})  c0 = {}\n", c.dx, c.h, c.h / c.dx, c.file.fluid.c0));
     s.push_str(&format!(
         "│ t_end = {}  {} cfl {}  dt ≈ {:.4e}  steps ≈ {}\n",
         c.t_end,
@@ -398,11 +381,7 @@ pub fn describe(sim: &mut Simulation) -> String {
         dt,
         (c.t_end / dt).ceil()
     ));
-    s.push_str(&format!(
-        "│ output {} every {} s\n",
-        c.output_dir.display(),
-        c.output_dt
-    ));
+    s.push_str(&format!("│ output {} every {} s\n", c.output_dir.display(), c.output_dt));
     s.push_str("│ effects:\n");
     for e in sim.effects() {
         s.push_str(&format!("│   {e}\n"));
@@ -420,10 +399,7 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
     let wall = Instant::now();
     let out_dir = case.output_dir.clone();
     if out_dir.exists() && !out_dir.is_dir() {
-        return Err(Error::Input(format!(
-            "output.dir = {}: exists and is not a folder",
-            out_dir.display()
-        )));
+        return Err(Error::Input(format!("output.dir = {}: exists and is not a folder", out_dir.display())));
     }
     let mut sim = Simulation::new(case);
     let header = describe(&mut sim);
@@ -479,11 +455,7 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
                 quantity: q.into(),
                 value: v,
                 why,
-                snapshot: if written {
-                    format!("; failing state in {}", path.display())
-                } else {
-                    String::new()
-                },
+                snapshot: if written { format!("; failing state in {}", path.display()) } else { String::new() },
             });
             diag_row(&mut diag, &sim, last_dt, &red)?;
             break;
@@ -497,15 +469,8 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
             let to = Instant::now();
             let name = format!("snap_{next_out:06}.h5");
             snapshot::write(&snap_dir.join(&name), &sim.snapshot_data())?;
-            xmf.push(XdmfEntry {
-                file: format!("snapshots/{name}"),
-                time: sim.t,
-                n: sim.particles(),
-            });
-            output::write_atomic(
-                &out_dir.join("snapshots.xmf"),
-                output::xdmf(&xmf).as_bytes(),
-            )?;
+            xmf.push(XdmfEntry { file: format!("snapshots/{name}"), time: sim.t, n: sim.particles() });
+            output::write_atomic(&out_dir.join("snapshots.xmf"), output::xdmf(&xmf).as_bytes())?;
             diag.flush()?;
             next_out += 1;
             sim.timers.stop(Phase::Output, to);
@@ -513,19 +478,13 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
         if done {
             break;
         }
-        let dt = sim
-            .stable_dt()
-            .min(out_time(next_out) - sim.t)
-            .min(t_end - sim.t);
+        let dt = sim.stable_dt().min(out_time(next_out) - sim.t).min(t_end - sim.t);
         sim.advance(dt);
         last_dt = dt;
         if let Some(pb) = &progress {
             pb.set_position(((sim.t / t_end) * 1000.0) as u64);
             let sps = sim.step as f64 / wall.elapsed().as_secs_f64();
-            pb.set_message(format!(
-                "t = {:.4} s, step {}, {sps:.1} steps/s",
-                sim.t, sim.step
-            ));
+            pb.set_message(format!("t = {:.4} s, step {}, {sps:.1} steps/s", sim.t, sim.step));
         }
     }
     if let Some(pb) = progress {
@@ -539,15 +498,9 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
     let red = sim.reduce();
     let mut timers = sim.timers.clone();
     timers.merge(&sim.rhs.timers);
-    let phases: serde_json::Map<String, serde_json::Value> = Phase::ALL
-        .iter()
-        .map(|p| (p.name().to_string(), json!(timers.seconds(*p))))
-        .collect();
-    let status = if failure.is_some() {
-        "failed"
-    } else {
-        "completed"
-    };
+    let phases: serde_json::Map<String, serde_json::Value> =
+        Phase::ALL.iter().map(|p| (p.name().to_string(), json!(timers.seconds(*p)))).collect();
+    let status = if failure.is_some() { "failed" } else { "completed" };
     let mut summary = json!({
         "status": status,
         "case": sim.case.name,
@@ -587,17 +540,17 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
         v["t_assemble"] = json!(timers.seconds(Phase::IipsAssemble));
         v["t_solve"] = json!(timers.seconds(Phase::IipsSolve));
         v["t_update"] = json!(timers.seconds(Phase::Acs) + timers.seconds(Phase::Mls));
-        let iips_time: f64 = [Phase::Iips, Phase::IipsAssemble, Phase::IipsSolve, Phase::Acs, Phase::Mls].iter().map(|&p| timers.seconds(p)).sum();
+        let iips_time: f64 = [Phase::Iips, Phase::IipsAssemble, Phase::IipsSolve, Phase::Acs, Phase::Mls]
+            .iter()
+            .map(|&p| timers.seconds(p))
+            .sum();
         v["share_of_wall_time"] = json!(iips_time / wall.elapsed().as_secs_f64());
         summary["iips"] = v;
     }
     if let Some(f) = &failure {
         summary["failure"] = json!(f.to_string());
     }
-    output::write_atomic(
-        &out_dir.join("summary.json"),
-        serde_json::to_string_pretty(&summary).unwrap().as_bytes(),
-    )?;
+    output::write_atomic(&out_dir.join("summary.json"), serde_json::to_string_pretty(&summary).unwrap().as_bytes())?;
     match failure {
         Some(f) => Err(f),
         None => Ok(RunReport { out_dir, summary }),

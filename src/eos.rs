@@ -23,10 +23,7 @@ impl Tait {
             gamma,
             p0,
             b: rho0 * c0 * c0 / gamma,
-            odd_gamma: (gamma.fract() == 0.0
-                && gamma >= 1.0
-                && gamma <= 15.0
-                && (gamma as i32) % 2 == 1)
+            odd_gamma: (gamma.fract() == 0.0 && gamma >= 1.0 && gamma <= 15.0 && (gamma as i32) % 2 == 1)
                 .then_some(gamma as i32),
         }
     }
@@ -51,10 +48,7 @@ impl Tait {
     /// ρ(p) = ρ0 [1 + (p − p0)/B]^(1/γ), base clamped at 1e-6 (cavitation).
     #[inline]
     pub fn density(&self, p: f64) -> f64 {
-        self.rho0
-            * (1.0 + (p - self.p0) / self.b)
-                .max(CAVITATION_BASE)
-                .powf(1.0 / self.gamma)
+        self.rho0 * (1.0 + (p - self.p0) / self.b).max(CAVITATION_BASE).powf(1.0 / self.gamma)
     }
 }
 

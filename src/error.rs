@@ -10,28 +10,12 @@ pub enum Error {
     Input(String),
     /// A value out of its allowed range.
     #[error("{origin}: key `{key}` = {value}: {allowed}")]
-    InvalidValue {
-        origin: String,
-        key: String,
-        value: String,
-        allowed: String,
-    },
+    InvalidValue { origin: String, key: String, value: String, allowed: String },
     /// The state left the admissible set (non-finite value, density outside its band).
     #[error("numerical failure at step {step} (t = {time:.6e} s): particle {id}: {quantity} = {value:e} ({why}); last good snapshot kept{snapshot}")]
-    Numerical {
-        step: u64,
-        time: f64,
-        id: u64,
-        quantity: String,
-        value: f64,
-        why: String,
-        snapshot: String,
-    },
+    Numerical { step: u64, time: f64, id: u64, quantity: String, value: f64, why: String, snapshot: String },
     #[error("{path}: {source}")]
-    Io {
-        path: PathBuf,
-        source: std::io::Error,
-    },
+    Io { path: PathBuf, source: std::io::Error },
     #[error("{path}: HDF5: {source}")]
     Hdf5 { path: PathBuf, source: hdf5::Error },
 }
@@ -46,10 +30,7 @@ impl Error {
         }
     }
     pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
-        Error::Io {
-            path: path.into(),
-            source,
-        }
+        Error::Io { path: path.into(), source }
     }
 }
 

@@ -50,11 +50,7 @@ pub struct WendlandC2 {
 impl WendlandC2 {
     pub fn new(h: f64) -> Self {
         assert!(h > 0.0, "smoothing length must be positive");
-        Self {
-            h,
-            alpha: 7.0 / (4.0 * std::f64::consts::PI * h * h),
-            inv_h: 1.0 / h,
-        }
+        Self { h, alpha: 7.0 / (4.0 * std::f64::consts::PI * h * h), inv_h: 1.0 / h }
     }
 }
 
@@ -126,13 +122,7 @@ mod tests {
         let scale_g = k.w(0.0) / h;
         let scale_h = k.w(0.0) / (h * h);
         let eps = 1e-6 * h;
-        for &(x, y) in &[
-            (0.1, 0.05),
-            (-0.2, 0.31),
-            (0.45, -0.1),
-            (0.02, 0.0),
-            (0.0, -0.5),
-        ] {
+        for &(x, y) in &[(0.1, 0.05), (-0.2, 0.31), (0.45, -0.1), (0.02, 0.0), (0.0, -0.5)] {
             let p = Vec2::new(x, y);
             let wv = |p: Vec2| k.w(p.norm());
             let g = k.grad(p, p.norm());
@@ -141,20 +131,12 @@ mod tests {
                 let mut e = Vec2::zeros();
                 e[a] = eps;
                 let fd = (wv(p + e) - wv(p - e)) / (2.0 * eps);
-                assert!(
-                    (fd - g[a]).abs() < 1e-6 * scale_g,
-                    "grad {a} at {p:?}: {fd} vs {}",
-                    g[a]
-                );
+                assert!((fd - g[a]).abs() < 1e-6 * scale_g, "grad {a} at {p:?}: {fd} vs {}", g[a]);
                 let gp = k.grad(p + e, (p + e).norm());
                 let gm = k.grad(p - e, (p - e).norm());
                 for b in 0..2 {
                     let fdh = (gp[b] - gm[b]) / (2.0 * eps);
-                    assert!(
-                        (fdh - hm[(b, a)]).abs() < 1e-6 * scale_h,
-                        "hess {b}{a} at {p:?}: {fdh} vs {}",
-                        hm[(b, a)]
-                    );
+                    assert!((fdh - hm[(b, a)]).abs() < 1e-6 * scale_h, "hess {b}{a} at {p:?}: {fdh} vs {}", hm[(b, a)]);
                 }
             }
         }

@@ -62,17 +62,11 @@ impl NeighborList {
         }
     }
 
-    /// Smallest number of cells per periodic axis for which the 3×3 stencil never visits a
-    /// cell twice (the minimum-image convention needs the box to be ≥ 3 support radii wide).
-    pub const MIN_PERIODIC_CELLS: usize = 3;
-
     /// Rebuilds the list for positions `x` and cut-off radius `radius` from a cell list.
     pub fn build(&mut self, x: &[Vec2], domain: &Domain, radius: f64) {
         self.bin(x, domain, radius);
         let grid = std::mem::take(&mut self.cells);
-        self.fill(x.len(), domain, radius, x, |i, f| {
-            grid.for_each_candidate(i, f)
-        });
+        self.fill(x.len(), domain, radius, x, |i, f| grid.for_each_candidate(i, f));
         self.cells = grid;
     }
 
@@ -123,20 +117,17 @@ impl NeighborList {
         }
         self.lower.clear();
         self.lower.resize(n, 0);
-        rows.into_par_iter()
-            .zip(self.lower.par_iter_mut())
-            .enumerate()
-            .for_each(|(i, (row, low))| {
-                let mut k = 0;
-                candidates(i, &mut |j| {
-                    if j != i && domain.min_image(x[i] - x[j]).norm_squared() < radius * radius {
-                        row[k] = j as u32;
-                        k += 1;
-                    }
-                });
-                row.sort_unstable();
-                *low = row.partition_point(|&j| (j as usize) < i) as u32;
+        rows.into_par_iter().zip(self.lower.par_iter_mut()).enumerate().for_each(|(i, (row, low))| {
+            let mut k = 0;
+            candidates(i, &mut |j| {
+                if j != i && domain.min_image(x[i] - x[j]).norm_squared() < radius * radius {
+                    row[k] = j as u32;
+                    k += 1;
+                }
             });
+            row.sort_unstable();
+            *low = row.partition_point(|&j| (j as usize) < i) as u32;
+        });
 
         // Pair numbering: pairs (i, j > i) in row order.
         let mut pair_start = Vec::with_capacity(n + 1);
@@ -172,9 +163,7 @@ impl NeighborList {
                     (pair_start[i] + (k - lo)) as u32
                 } else {
                     let rj = &col[row_ptr[j]..row_ptr[j + 1]];
-                    let kk = rj
-                        .binary_search(&(i as u32))
-                        .expect("neighbour rows are symmetric");
+                    let kk = rj.binary_search(&(i as u32)).expect("neighbour rows are symmetric");
                     (pair_start[j] + (kk - lower[j] as usize)) as u32
                 };
             }
@@ -194,10 +183,9 @@ impl NeighborList {
             let len = (hi[a] - lo[a]).max(radius);
             g.n[a] = ((len / radius).floor() as usize).max(1);
             if domain.periodic[a] {
-                assert!(
-                    g.n[a] >= Self::MIN_PERIODIC_CELLS,
-                    "periodic box narrower than 3 support radii (validated at case load)"
-                );
+                // With fewer than 3 cells the stencil visits every cell once (see `axis_cells`);
+                // the minimum image stays unique while the radius is below half the box.
+                assert!(2.0 * radius < len, "periodic box narrower than two search radii");
             }
             g.size[a] = len / g.n[a] as f64;
         }
@@ -234,21 +222,33 @@ impl CellGrid {
     #[inline]
     fn for_each_candidate(&self, i: usize, f: &mut dyn FnMut(usize)) {
         let c = self.cell_of[i] as usize;
-        let (cx, cy) = ((c % self.n[0]) as isize, (c / self.n[0]) as isize);
-        for dy in -1isize..=1 {
-            let Some(yy) = self.axis(1, cy + dy) else {
-                continue;
-            };
-            for dx in -1isize..=1 {
-                let Some(xx) = self.axis(0, cx + dx) else {
-                    continue;
-                };
+        let (cx, cy) = (c % self.n[0], c / self.n[0]);
+        let (xs, nx) = self.axis_cells(0, cx);
+        let (ys, ny) = self.axis_cells(1, cy);
+        for &yy in &ys[..ny] {
+            for &xx in &xs[..nx] {
                 let cell = xx + self.n[0] * yy;
                 for &j in &self.items[self.start[cell]..self.start[cell + 1]] {
                     f(j as usize);
                 }
             }
         }
+    }
+
+    /// The distinct cells k−1, k, k+1 along axis a (wrapped on periodic axes, clipped otherwise).
+    #[inline]
+    fn axis_cells(&self, a: usize, k: usize) -> ([usize; 3], usize) {
+        let mut out = [0usize; 3];
+        let mut m = 0;
+        for d in -1isize..=1 {
+            if let Some(c) = self.axis(a, k as isize + d) {
+                if !out[..m].contains(&c) {
+                    out[m] = c;
+                    m += 1;
+                }
+            }
+        }
+        (out, m)
     }
 
     #[inline]
@@ -285,9 +285,9 @@ impl VerletList {
         let skin = Self::SKIN * radius;
         let stale = self.x_ref.len() != x.len()
             || self.radius != radius
-            || x.par_iter().zip(self.x_ref.par_iter()).any(|(a, b)| {
-                domain.min_image(a - b).norm_squared() > 0.25 * self.skin * self.skin
-            });
+            || x.par_iter()
+                .zip(self.x_ref.par_iter())
+                .any(|(a, b)| domain.min_image(a - b).norm_squared() > 0.25 * self.skin * self.skin);
         if stale {
             self.candidates.build(x, domain, radius + skin);
             self.x_ref.clear();
@@ -316,9 +316,7 @@ mod tests {
     }
 
     fn lcg(seed: &mut u64) -> f64 {
-        *seed = seed
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
+        *seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
         ((*seed >> 11) as f64) / ((1u64 << 53) as f64)
     }
 
@@ -348,37 +346,32 @@ mod tests {
 
     #[test]
     fn equals_brute_force_periodic_random() {
-        let d = Domain {
-            lo: Vec2::new(0.0, 0.0),
-            hi: Vec2::new(1.0, 0.7),
-            periodic: [true, true],
-        };
+        let d = Domain { lo: Vec2::new(0.0, 0.0), hi: Vec2::new(1.0, 0.7), periodic: [true, true] };
         let mut s = 7;
-        let x: Vec<Vec2> = (0..500)
-            .map(|_| Vec2::new(lcg(&mut s), 0.7 * lcg(&mut s)))
-            .collect();
+        let x: Vec<Vec2> = (0..500).map(|_| Vec2::new(lcg(&mut s), 0.7 * lcg(&mut s))).collect();
         check(&x, &d, 0.21);
-        let d2 = Domain {
-            periodic: [true, false],
-            ..d
-        };
+        let d2 = Domain { periodic: [true, false], ..d };
         check(&x, &d2, 0.13);
-        let d3 = Domain {
-            periodic: [false, false],
-            ..d
-        };
+        let d3 = Domain { periodic: [false, false], ..d };
         check(&x, &d3, 0.3);
+    }
+
+    /// Boxes only 2–3 search radii wide (one or two cells per axis) still match brute force.
+    #[test]
+    fn narrow_periodic_boxes() {
+        let d = Domain { lo: Vec2::new(0.0, 0.0), hi: Vec2::new(1.0, 1.0), periodic: [true, true] };
+        let mut s = 5;
+        let x: Vec<Vec2> = (0..200).map(|_| Vec2::new(lcg(&mut s), lcg(&mut s))).collect();
+        check(&x, &d, 0.49);
+        check(&x, &d, 0.4);
+        check(&x, &d, 0.34);
     }
 
     /// Lattice points at exactly the cut-off distance are excluded (r < R strictly), also across
     /// periodic edges; points just inside are included.
     #[test]
     fn cutoff_and_periodic_edges() {
-        let d = Domain {
-            lo: Vec2::new(0.0, 0.0),
-            hi: Vec2::new(1.0, 1.0),
-            periodic: [true, true],
-        };
+        let d = Domain { lo: Vec2::new(0.0, 0.0), hi: Vec2::new(1.0, 1.0), periodic: [true, true] };
         let dx = 0.125; // binary-exact spacing: r = 2dx is exactly representable
         let mut x = Vec::new();
         for i in 0..8 {
@@ -402,18 +395,10 @@ mod tests {
     /// The Verlet list equals a fresh build after every move, with and without rebuilds.
     #[test]
     fn verlet_equals_fresh_build() {
-        let d = Domain {
-            lo: Vec2::new(0.0, 0.0),
-            hi: Vec2::new(1.0, 1.0),
-            periodic: [true, true],
-        };
+        let d = Domain { lo: Vec2::new(0.0, 0.0), hi: Vec2::new(1.0, 1.0), periodic: [true, true] };
         let mut s = 3;
-        let mut x: Vec<Vec2> = (0..400)
-            .map(|_| Vec2::new(lcg(&mut s), lcg(&mut s)))
-            .collect();
-        let v: Vec<Vec2> = (0..400)
-            .map(|_| Vec2::new(lcg(&mut s) - 0.5, lcg(&mut s) - 0.5))
-            .collect();
+        let mut x: Vec<Vec2> = (0..400).map(|_| Vec2::new(lcg(&mut s), lcg(&mut s))).collect();
+        let v: Vec<Vec2> = (0..400).map(|_| Vec2::new(lcg(&mut s) - 0.5, lcg(&mut s) - 0.5)).collect();
         let mut vl = VerletList::default();
         for _ in 0..30 {
             vl.update(&x, &d, 0.2);
@@ -426,10 +411,6 @@ mod tests {
                 *p = d.wrap(*p + w * 0.01);
             }
         }
-        assert!(
-            vl.rebuilds > 1 && vl.rebuilds < 30,
-            "rebuilds {}",
-            vl.rebuilds
-        );
+        assert!(vl.rebuilds > 1 && vl.rebuilds < 30, "rebuilds {}", vl.rebuilds);
     }
 }

@@ -17,29 +17,20 @@ pub struct PairGeometry {
 }
 
 impl PairGeometry {
-    pub fn compute(
-        &mut self,
-        nl: &NeighborList,
-        x: &[Vec2],
-        domain: &Domain,
-        kernel: &impl Kernel,
-    ) {
+    pub fn compute(&mut self, nl: &NeighborList, x: &[Vec2], domain: &Domain, kernel: &impl Kernel) {
         let np = nl.pairs.len();
         self.x.resize(np, Vec2::zeros());
         self.r.resize(np, 0.0);
         self.fw.resize(np, 0.0);
-        self.x
-            .par_iter_mut()
-            .zip(self.r.par_iter_mut())
-            .zip(self.fw.par_iter_mut())
-            .zip(nl.pairs.par_iter())
-            .for_each(|(((xp, rp), fp), &[a, b])| {
+        self.x.par_iter_mut().zip(self.r.par_iter_mut()).zip(self.fw.par_iter_mut()).zip(nl.pairs.par_iter()).for_each(
+            |(((xp, rp), fp), &[a, b])| {
                 let x_ij = domain.min_image(x[a as usize] - x[b as usize]);
                 let r = x_ij.norm();
                 *xp = x_ij;
                 *rp = r;
                 *fp = kernel.dw_over_r(r);
-            });
+            },
+        );
     }
 
     /// ∇_i W_ij for CSR entry e of row i.

@@ -46,22 +46,10 @@ impl State {
         self.vol.resize(n, 0.0);
         self.mass.resize(n, 0.0);
         self.mom.resize(n, Vec2::zeros());
-        self.x
-            .par_iter_mut()
-            .enumerate()
-            .for_each(|(i, o)| *o = sa.x[i] * a + (sb.x[i] + k.x[i] * c) * b);
-        self.vol
-            .par_iter_mut()
-            .enumerate()
-            .for_each(|(i, o)| *o = a * sa.vol[i] + b * (sb.vol[i] + c * k.vol[i]));
-        self.mass
-            .par_iter_mut()
-            .enumerate()
-            .for_each(|(i, o)| *o = a * sa.mass[i] + b * (sb.mass[i] + c * k.mass[i]));
-        self.mom
-            .par_iter_mut()
-            .enumerate()
-            .for_each(|(i, o)| *o = sa.mom[i] * a + (sb.mom[i] + k.mom[i] * c) * b);
+        self.x.par_iter_mut().enumerate().for_each(|(i, o)| *o = sa.x[i] * a + (sb.x[i] + k.x[i] * c) * b);
+        self.vol.par_iter_mut().enumerate().for_each(|(i, o)| *o = a * sa.vol[i] + b * (sb.vol[i] + c * k.vol[i]));
+        self.mass.par_iter_mut().enumerate().for_each(|(i, o)| *o = a * sa.mass[i] + b * (sb.mass[i] + c * k.mass[i]));
+        self.mom.par_iter_mut().enumerate().for_each(|(i, o)| *o = sa.mom[i] * a + (sb.mom[i] + k.mom[i] * c) * b);
     }
 }
 

@@ -8,16 +8,7 @@ use crate::Vec2;
 pub trait Viscosity: Copy + Send + Sync {
     const ACTIVE: bool;
     /// ω_iω_j-weighted pair force on i.
-    fn pair(
-        &self,
-        w2: f64,
-        rho_i: f64,
-        rho_j: f64,
-        x_ij: Vec2,
-        r_ij: f64,
-        grad_w_ij: Vec2,
-        v_ij: Vec2,
-    ) -> Vec2;
+    fn pair(&self, w2: f64, rho_i: f64, rho_j: f64, x_ij: Vec2, r_ij: f64, grad_w_ij: Vec2, v_ij: Vec2) -> Vec2;
 }
 
 /// Inviscid: no viscous work at all.
@@ -44,16 +35,7 @@ pub struct Morris1997 {
 impl Viscosity for Morris1997 {
     const ACTIVE: bool = true;
     #[inline]
-    fn pair(
-        &self,
-        w2: f64,
-        rho_i: f64,
-        rho_j: f64,
-        x_ij: Vec2,
-        r_ij: f64,
-        grad_w_ij: Vec2,
-        v_ij: Vec2,
-    ) -> Vec2 {
+    fn pair(&self, w2: f64, rho_i: f64, rho_j: f64, x_ij: Vec2, r_ij: f64, grad_w_ij: Vec2, v_ij: Vec2) -> Vec2 {
         let mu = self.nu * 0.5 * (rho_i + rho_j);
         v_ij * (w2 * 2.0 * mu * x_ij.dot(&grad_w_ij) / (r_ij * r_ij + self.eta2))
     }

@@ -19,9 +19,7 @@ use crate::neighbors::{NeighborList, VerletList};
 use crate::pairs::PairGeometry;
 use crate::particles::{Rates, State};
 use crate::physics::{Inviscid, Morris1997, Viscosity};
-use crate::reconstruction::{
-    renormalisation_inverse, FirstOrder, Limiter, Minmod, Unlimited, VanLeer,
-};
+use crate::reconstruction::{renormalisation_inverse, FirstOrder, Limiter, Minmod, Unlimited, VanLeer};
 use crate::riemann::acoustic::{AcousticFull, AcousticLimited};
 use crate::riemann::exact::ExactTait;
 use crate::riemann::{RiemannSolver, Side};
@@ -82,9 +80,7 @@ impl Scheme {
         }
         match self.transport {
             Transport::Lagrangian => e.push("transport(v0=v)".into()),
-            Transport::Oger2016 { u_ref, .. } => {
-                e.push(format!("shifting(explicit oger2016, u_ref={u_ref})"))
-            }
+            Transport::Oger2016 { u_ref, .. } => e.push(format!("shifting(explicit oger2016, u_ref={u_ref})")),
         }
         e.push("periodic-boundaries".into());
         e
@@ -186,14 +182,12 @@ impl SemiDiscretization {
     pub fn prepare(&mut self, s: &State) {
         let n = s.len();
         let t = self.timers.start();
-        self.verlet
-            .update(&s.x, &self.domain, self.kernel.support());
+        self.verlet.update(&s.x, &self.domain, self.kernel.support());
         self.timers.stop(Phase::Neighbours, t);
 
         let t = self.timers.start();
         let pb = &mut self.pairs;
-        pb.geo
-            .compute(&self.verlet.list, &s.x, &self.domain, &self.kernel);
+        pb.geo.compute(&self.verlet.list, &s.x, &self.domain, &self.kernel);
 
         let aux = &mut self.aux;
         aux.rho.resize(n, 0.0);
@@ -245,37 +239,27 @@ impl SemiDiscretization {
             }
             let det_ref = self.det_b_ref.unwrap();
             let (rho, vel) = (&aux.rho, &aux.vel);
-            aux.grad_rho
-                .par_iter_mut()
-                .zip(aux.grad_v.par_iter_mut())
-                .enumerate()
-                .for_each(|(i, (gr, gv))| {
-                    let binv = renormalisation_inverse(
-                        &renormalisation_matrix(nl, &pb.geo, &s.vol, i),
-                        det_ref,
-                    );
-                    let mut g_rho = Vec2::zeros();
-                    let mut g_v = Mat2::zeros();
-                    for e in nl.row(i) {
-                        let j = nl.col[e] as usize;
-                        let gw_ij = pb.geo.grad_w(nl, i, e) * s.vol[j];
-                        g_rho += gw_ij * (rho[j] - rho[i]);
-                        g_v += (vel[j] - vel[i]) * gw_ij.transpose();
-                    }
-                    *gr = binv * g_rho;
-                    // row a of ∇v is B⁻¹ G(v_a):  ∇v = G_v B⁻ᵀ
-                    *gv = g_v * binv.transpose();
-                });
+            aux.grad_rho.par_iter_mut().zip(aux.grad_v.par_iter_mut()).enumerate().for_each(|(i, (gr, gv))| {
+                let binv = renormalisation_inverse(&renormalisation_matrix(nl, &pb.geo, &s.vol, i), det_ref);
+                let mut g_rho = Vec2::zeros();
+                let mut g_v = Mat2::zeros();
+                for e in nl.row(i) {
+                    let j = nl.col[e] as usize;
+                    let gw_ij = pb.geo.grad_w(nl, i, e) * s.vol[j];
+                    g_rho += gw_ij * (rho[j] - rho[i]);
+                    g_v += (vel[j] - vel[i]) * gw_ij.transpose();
+                }
+                *gr = binv * g_rho;
+                // row a of ∇v is B⁻¹ G(v_a):  ∇v = G_v B⁻ᵀ
+                *gv = g_v * binv.transpose();
+            });
         }
         self.timers.stop(Phase::Gradients, t);
 
         // Transport velocity.
         aux.v0.resize(n, Vec2::zeros());
         let tr = self.scheme.transport;
-        aux.v0
-            .par_iter_mut()
-            .enumerate()
-            .for_each(|(i, v0)| *v0 = tr.transport_velocity(aux.vel[i], aux.grad_c[i]));
+        aux.v0.par_iter_mut().enumerate().for_each(|(i, v0)| *v0 = tr.transport_velocity(aux.vel[i], aux.grad_c[i]));
 
         // Pair fluxes, once per unordered pair.
         let t = self.timers.start();
@@ -294,9 +278,7 @@ impl SemiDiscretization {
             .enumerate()
             .for_each(|(p, (((fm, fq), fv), &[a, b]))| {
                 let (i, j) = (a as usize, b as usize);
-                let (f_m, f_q, f_v) = pair_flux::<R, L, V>(
-                    &riemann, &visc, eos, aux_r, s, i, j, px[p], pr[p], pfw[p],
-                );
+                let (f_m, f_q, f_v) = pair_flux::<R, L, V>(&riemann, &visc, eos, aux_r, s, i, j, px[p], pr[p], pfw[p]);
                 *fm = f_m;
                 *fq = f_q;
                 *fv = f_v;
@@ -308,12 +290,8 @@ impl SemiDiscretization {
         out.resize(n);
         let g = self.scheme.gravity;
         out.x.copy_from_slice(&aux.v0);
-        out.vol
-            .par_iter_mut()
-            .zip(out.mass.par_iter_mut())
-            .zip(out.mom.par_iter_mut())
-            .enumerate()
-            .for_each(|(i, ((dv, dm), dq))| {
+        out.vol.par_iter_mut().zip(out.mass.par_iter_mut()).zip(out.mom.par_iter_mut()).enumerate().for_each(
+            |(i, ((dv, dm), dq))| {
                 let (mut a_v, mut a_m, mut a_q) = (0.0, 0.0, Vec2::zeros());
                 for e in nl.row(i) {
                     let p = nl.pair_of[e] as usize;
@@ -328,7 +306,8 @@ impl SemiDiscretization {
                     Some(g) => a_q + g * s.mass[i],
                     None => a_q,
                 };
-            });
+            },
+        );
         self.timers.stop(Phase::Fluxes, t);
     }
 }
@@ -371,12 +350,7 @@ fn pair_flux<R: RiemannSolver, L: Limiter, V: Viscosity>(
 
     // MUSCL to the midpoint (S-8); velocity limited in the pair frame.
     let (rho_l, rho_r, u_l, u_r, ut_l, ut_r);
-    let (vi_n, vj_n, vi_t, vj_t) = (
-        v_i.dot(&n_ij),
-        v_j.dot(&n_ij),
-        v_i.dot(&t_ij),
-        v_j.dot(&t_ij),
-    );
+    let (vi_n, vj_n, vi_t, vj_t) = (v_i.dot(&n_ij), v_j.dot(&n_ij), v_i.dot(&t_ij), v_j.dot(&t_ij));
     if L::FIRST_ORDER {
         (rho_l, rho_r, u_l, u_r, ut_l, ut_r) = (rho_i, rho_j, vi_n, vj_n, vi_t, vj_t);
     } else {

@@ -5,11 +5,7 @@ use std::path::Path;
 use std::process::{Command, Output};
 
 fn asphodel(args: &[&str], cwd: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_asphodel"))
-        .args(args)
-        .current_dir(cwd)
-        .output()
-        .unwrap()
+    Command::new(env!("CARGO_BIN_EXE_asphodel")).args(args).current_dir(cwd).output().unwrap()
 }
 
 fn case() -> String {
@@ -19,13 +15,7 @@ fn case() -> String {
 fn assert_rejected(extra: &[&str], needles: &[&str]) {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("out");
-    let mut args = vec![
-        "run",
-        case().leak() as &str,
-        "--quiet",
-        "--out",
-        out.to_str().unwrap(),
-    ];
+    let mut args = vec!["run", case().leak() as &str, "--quiet", "--out", out.to_str().unwrap()];
     args.extend_from_slice(extra);
     let o = asphodel(&args, dir.path());
     let err = String::from_utf8_lossy(&o.stderr);
@@ -34,42 +24,24 @@ fn assert_rejected(extra: &[&str], needles: &[&str]) {
         assert!(err.contains(n), "{extra:?}: `{n}` not in: {err}");
     }
     assert!(!out.exists(), "{extra:?}: output folder created");
-    assert!(
-        std::fs::read_dir(dir.path()).unwrap().next().is_none(),
-        "{extra:?}: something was created"
-    );
+    assert!(std::fs::read_dir(dir.path()).unwrap().next().is_none(), "{extra:?}: something was created");
 }
 
 #[test]
 fn malformed_input_exits_2_and_creates_nothing() {
     // unknown key, with a suggestion
-    assert_rejected(
-        &["--set", "resolution.dxx=0.1"],
-        &["dxx", "did you mean `dx`"],
-    );
+    assert_rejected(&["--set", "resolution.dxx=0.1"], &["dxx", "did you mean `dx`"]);
     // wrong type
     assert_rejected(&["--set", "fluid.c0=\"fast\""], &["c0"]);
     // unphysical values
-    assert_rejected(
-        &["--set", "resolution.dx=-1"],
-        &["resolution.dx", "-1", "> 0"],
-    );
-    assert_rejected(
-        &["--set", "resolution.h_over_dx=4"],
-        &["resolution.h_over_dx", "[1, 3]"],
-    );
+    assert_rejected(&["--set", "resolution.dx=-1"], &["resolution.dx", "-1", "> 0"]);
+    assert_rejected(&["--set", "resolution.h_over_dx=4"], &["resolution.h_over_dx", "[1, 3]"]);
     assert_rejected(&["--set", "fluid.c0=0"], &["fluid.c0"]);
     assert_rejected(&["--set", "time.t_end=0"], &["time.t_end"]);
     // periodic length not a whole multiple of dx
-    assert_rejected(
-        &["--set", "resolution.dx=0.03"],
-        &["resolution.dx", "whole multiple"],
-    );
+    assert_rejected(&["--set", "resolution.dx=0.03"], &["resolution.dx", "whole multiple"]);
     // unknown variant names the allowed ones
-    assert_rejected(
-        &["--set", "shifting.kind=\"sideways\""],
-        &["sideways", "explicit"],
-    );
+    assert_rejected(&["--set", "shifting.kind=\"sideways\""], &["sideways", "explicit"]);
     assert_rejected(&["--threads", "0"], &["--threads"]);
 }
 
@@ -77,18 +49,11 @@ fn malformed_input_exits_2_and_creates_nothing() {
 fn malformed_file_names_file_line_and_key() {
     let dir = tempfile::tempdir().unwrap();
     let f = dir.path().join("bad.toml");
-    std::fs::write(
-        &f,
-        "[setup]\nkind = \"taylor_green\"\n[resolution]\ndx = 0.05\nh_over_dxx = 2.0\n",
-    )
-    .unwrap();
+    std::fs::write(&f, "[setup]\nkind = \"taylor_green\"\n[resolution]\ndx = 0.05\nh_over_dxx = 2.0\n").unwrap();
     let o = asphodel(&["run", f.to_str().unwrap(), "--quiet"], dir.path());
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
-    assert!(
-        err.contains("bad.toml") && err.contains("line 5") && err.contains("h_over_dxx"),
-        "{err}"
-    );
+    assert!(err.contains("bad.toml") && err.contains("line 5") && err.contains("h_over_dxx"), "{err}");
     assert!(err.contains("did you mean `h_over_dx`"), "{err}");
     assert!(!dir.path().join("out").exists());
 }
@@ -96,10 +61,7 @@ fn malformed_file_names_file_line_and_key() {
 #[test]
 fn check_prints_summary_and_creates_nothing() {
     let dir = tempfile::tempdir().unwrap();
-    let o = asphodel(
-        &["check", &case(), "--set", "resolution.dx=0.025"],
-        dir.path(),
-    );
+    let o = asphodel(&["check", &case(), "--set", "resolution.dx=0.025"], dir.path());
     let s = String::from_utf8_lossy(&o.stdout);
     assert_eq!(o.status.code(), Some(0));
     for n in [
@@ -135,12 +97,7 @@ fn run_writes_snapshots_index_diagnostics_and_summary() {
         ],
         dir.path(),
     );
-    assert_eq!(
-        o.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
     let xmf = std::fs::read_to_string(out.join("snapshots.xmf")).unwrap();
     for k in 0..3 {
         let name = format!("snapshots/snap_{k:06}.h5");
@@ -155,10 +112,7 @@ fn run_writes_snapshots_index_diagnostics_and_summary() {
             assert_eq!(f.dataset(d).unwrap().shape(), vec![400]);
         }
         let t: f64 = f.attr("time").unwrap().read_scalar().unwrap();
-        assert!(
-            (t - 0.025 * k as f64).abs() < 1e-12,
-            "snapshot {k} at t = {t}"
-        );
+        assert!((t - 0.025 * k as f64).abs() < 1e-12, "snapshot {k} at t = {t}");
         let rho: Vec<f64> = f.dataset("density").unwrap().read_raw().unwrap();
         assert!(rho.iter().all(|r| (r - 1.0).abs() < 0.01));
     }
@@ -179,18 +133,9 @@ fn run_writes_snapshots_index_diagnostics_and_summary() {
         summary["steps"].as_u64().unwrap() + 2,
         "one row per step plus t = 0 and the header"
     );
-    for k in [
-        "case",
-        "overrides",
-        "version",
-        "particles",
-        "steps",
-        "t_end",
-        "wall_time_s",
-        "phases",
-        "effects",
-        "errors",
-    ] {
+    for k in
+        ["case", "overrides", "version", "particles", "steps", "t_end", "wall_time_s", "phases", "effects", "errors"]
+    {
         assert!(summary.get(k).is_some(), "summary lacks {k}");
     }
     assert!(summary["errors"]["l2_vx"].as_f64().unwrap() < 0.01);

@@ -20,15 +20,8 @@ fn totals(sim: &Simulation) -> (f64, [f64; 2], f64) {
 fn mass_and_momentum_conserved_on_random_cloud() {
     for extra in [
         &[][..],
-        &[
-            "riemann.dissipation=\"full\"",
-            "reconstruction.limiter=\"minmod\"",
-        ][..],
-        &[
-            "riemann.solver=\"exact\"",
-            "reconstruction.scheme=\"first-order\"",
-            "shifting.kind=\"none\"",
-        ][..],
+        &["riemann.dissipation=\"full\"", "reconstruction.limiter=\"minmod\""][..],
+        &["riemann.solver=\"exact\"", "reconstruction.scheme=\"first-order\"", "shifting.kind=\"none\""][..],
     ] {
         let mut o = vec!["setup.perturbation=0.25", "setup.seed=42", "time.t_end=1.0"];
         o.extend_from_slice(extra);
@@ -38,23 +31,10 @@ fn mass_and_momentum_conserved_on_random_cloud() {
             sim.step_once();
         }
         let (m1, q1, _) = totals(&sim);
-        assert!(
-            ((m1 - m0) / m0).abs() < 1e-12,
-            "{extra:?}: mass drift {}",
-            (m1 - m0) / m0
-        );
+        assert!(((m1 - m0) / m0).abs() < 1e-12, "{extra:?}: mass drift {}", (m1 - m0) / m0);
         for a in 0..2 {
-            assert!(
-                ((q1[a] - q0[a]) / qabs0).abs() < 1e-12,
-                "{extra:?}: momentum drift {}",
-                (q1[a] - q0[a]) / qabs0
-            );
+            assert!(((q1[a] - q0[a]) / qabs0).abs() < 1e-12, "{extra:?}: momentum drift {}", (q1[a] - q0[a]) / qabs0);
         }
-        assert!(sim
-            .fluid
-            .state
-            .x
-            .iter()
-            .all(|x| x.iter().all(|v| v.is_finite())));
+        assert!(sim.fluid.state.x.iter().all(|x| x.iter().all(|v| v.is_finite())));
     }
 }

@@ -12,26 +12,14 @@ fn data() -> Value {
 }
 
 fn arr1(v: &Value) -> Vec<f64> {
-    v.as_array()
-        .unwrap()
-        .iter()
-        .map(|x| x.as_f64().unwrap())
-        .collect()
+    v.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect()
 }
 fn arr2(v: &Value) -> Vec<[f64; 2]> {
-    v.as_array()
-        .unwrap()
-        .iter()
-        .map(|x| [x[0].as_f64().unwrap(), x[1].as_f64().unwrap()])
-        .collect()
+    v.as_array().unwrap().iter().map(|x| [x[0].as_f64().unwrap(), x[1].as_f64().unwrap()]).collect()
 }
 
 /// max |a − b| / max(max |b|, floor)
-fn rel_floor(
-    a: impl Iterator<Item = f64>,
-    b: impl Iterator<Item = f64> + Clone,
-    floor: f64,
-) -> f64 {
+fn rel_floor(a: impl Iterator<Item = f64>, b: impl Iterator<Item = f64> + Clone, floor: f64) -> f64 {
     let scale = b.clone().map(f64::abs).fold(floor, f64::max);
     a.zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max) / scale
 }
@@ -52,16 +40,9 @@ fn compare(diss: &str, key: &str, tol_rhs: f64, tol_state: f64) {
     // dω/dt = ω ∇·v0 is round-off (1e-16) on the initial lattice, where the field is discretely
     // divergence-free: compare against its natural scale ω·2πU/L instead of its own size.
     let floor = 0.05 * 0.05 * 2.0 * std::f64::consts::PI;
-    let e_v = rel_floor(
-        sim.k0.vol.iter().copied(),
-        arr1(&r["dvol"]).into_iter(),
-        floor,
-    );
+    let e_v = rel_floor(sim.k0.vol.iter().copied(), arr1(&r["dvol"]).into_iter(), floor);
     let dq = arr2(&r["dmom"]);
-    let e_q = rel(
-        sim.k0.mom.iter().flat_map(|q| [q[0], q[1]]),
-        dq.iter().flat_map(|q| q.iter().copied()),
-    );
+    let e_q = rel(sim.k0.mom.iter().flat_map(|q| [q[0], q[1]]), dq.iter().flat_map(|q| q.iter().copied()));
     eprintln!("{diss}: rhs rel. diff: mass {e_m:.2e}, vol {e_v:.2e}, mom {e_q:.2e}");
     assert!(e_m < tol_rhs && e_v < tol_rhs && e_q < tol_rhs);
 
@@ -76,22 +57,13 @@ fn compare(diss: &str, key: &str, tol_rhs: f64, tol_state: f64) {
     }
     let s = &sim.fluid.state;
     let mom = arr2(&a["mom"]);
-    let e_q = rel(
-        s.mom.iter().flat_map(|q| [q[0], q[1]]),
-        mom.iter().flat_map(|q| q.iter().copied()),
-    );
+    let e_q = rel(s.mom.iter().flat_map(|q| [q[0], q[1]]), mom.iter().flat_map(|q| q.iter().copied()));
     let e_m = rel(s.mass.iter().copied(), arr1(&a["mass"]).into_iter());
     let e_v = rel(s.vol.iter().copied(), arr1(&a["vol"]).into_iter());
     let x = arr2(&a["x"]);
     let e_x =
-        s.x.iter()
-            .zip(&x)
-            .map(|(p, q)| ((p[0] - q[0]).abs()).max((p[1] - q[1]).abs()))
-            .fold(0.0, f64::max)
-            / 0.05;
-    eprintln!(
-        "{diss}: after 10 steps: mom {e_q:.2e}, mass {e_m:.2e}, vol {e_v:.2e}, x/dx {e_x:.2e}"
-    );
+        s.x.iter().zip(&x).map(|(p, q)| ((p[0] - q[0]).abs()).max((p[1] - q[1]).abs())).fold(0.0, f64::max) / 0.05;
+    eprintln!("{diss}: after 10 steps: mom {e_q:.2e}, mass {e_m:.2e}, vol {e_v:.2e}, x/dx {e_x:.2e}");
     assert!(e_q < tol_state && e_m < tol_state && e_v < tol_state && e_x < tol_state);
 }
 

@@ -28,16 +28,10 @@ fn tgv_dx005_explicit() {
     // baseline is 0.1628. 0.03 leaves room for η² and the impedance-weighted p*, and still fails
     // on the plain dissipation form (0.15).
     assert!(lim <= 0.03, "l2_vx = {lim}");
-    assert!(
-        close(lim, STORED_005_LIMITED),
-        "l2_vx = {lim} vs stored {STORED_005_LIMITED}"
-    );
+    assert!(close(lim, STORED_005_LIMITED), "l2_vx = {lim} vs stored {STORED_005_LIMITED}");
     let full = l2(&["riemann.dissipation=\"full\""]);
     assert!(full > lim, "full {full} vs limited {lim}");
-    assert!(
-        close(full, STORED_005_FULL),
-        "full l2_vx = {full} vs stored {STORED_005_FULL}"
-    );
+    assert!(close(full, STORED_005_FULL), "full l2_vx = {full} vs stored {STORED_005_FULL}");
 }
 
 #[test]
@@ -45,8 +39,5 @@ fn tgv_dx0025_explicit() {
     let lim = l2(&["resolution.dx=0.025"]);
     // The paper's explicit-shifting value at this Δ.
     assert!(lim <= 0.0556, "l2_vx = {lim}");
-    assert!(
-        close(lim, STORED_0025_LIMITED),
-        "l2_vx = {lim} vs stored {STORED_0025_LIMITED}"
-    );
+    assert!(close(lim, STORED_0025_LIMITED), "l2_vx = {lim} vs stored {STORED_0025_LIMITED}");
 }

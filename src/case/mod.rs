@@ -11,6 +11,7 @@ use crate::particles::{Fluid, State};
 use crate::physics::Morris1997;
 use crate::semidiscretization::{LimiterKind, RiemannKind, Scheme};
 use crate::shifting::iips::{IipsParams, KrylovSolver};
+use crate::shifting::mls::MlsForm;
 use crate::shifting::{Correction, Transport};
 use crate::time::Integrator;
 use crate::Vec2;
@@ -39,16 +40,13 @@ pub struct Case {
     pub density_band: f64,
     /// IIPS and its field update, for the IIPS kinds.
     pub iips: Option<(IipsParams, Correction)>,
+    pub mls_form: MlsForm,
 }
 
 /// The particle setup and, where one exists, the exact solution.
 #[derive(Clone, Copy, Debug)]
 pub enum Setup {
-    TaylorGreen {
-        field: TaylorGreen,
-        perturbation: f64,
-        seed: u64,
-    },
+    TaylorGreen { field: TaylorGreen, perturbation: f64, seed: u64 },
 }
 
 impl Case {
@@ -63,14 +61,12 @@ impl Case {
     pub fn from_str(text: &str, path: &Path, overrides: &[String]) -> Result<Case> {
         let origin = path.display().to_string();
         // Parse the file alone first, so that its errors carry its own line numbers.
-        let file: CaseFile =
-            toml::from_str(text).map_err(|e| parse_error(&origin, &e.to_string()))?;
+        let file: CaseFile = toml::from_str(text).map_err(|e| parse_error(&origin, &e.to_string()))?;
         let mut overridden = Vec::new();
         let file = if overrides.is_empty() {
             file
         } else {
-            let mut table: toml::Table =
-                toml::from_str(text).map_err(|e| parse_error(&origin, &e.to_string()))?;
+            let mut table: toml::Table = toml::from_str(text).map_err(|e| parse_error(&origin, &e.to_string()))?;
             for o in overrides {
                 let key = apply_override(&mut table, o)?;
                 overridden.push(key);
@@ -79,9 +75,7 @@ impl Case {
                 .map_err(|e| parse_error(&format!("--set {}", overrides.join(" --set ")), &e))?
         };
         let name = file.name.clone().unwrap_or_else(|| {
-            path.file_stem()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_else(|| "case".into())
+            path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "case".into())
         });
         validate(file, name, path, overrides, &overridden, &origin)
     }
@@ -89,11 +83,9 @@ impl Case {
     /// The computational box.
     pub fn domain(&self) -> Domain {
         match self.setup {
-            Setup::TaylorGreen { field, .. } => Domain {
-                lo: Vec2::zeros(),
-                hi: Vec2::new(field.length, field.length),
-                periodic: [true, true],
-            },
+            Setup::TaylorGreen { field, .. } => {
+                Domain { lo: Vec2::zeros(), hi: Vec2::new(field.length, field.length), periodic: [true, true] }
+            }
         }
     }
 
@@ -108,22 +100,16 @@ impl Case {
     /// the initial pressure through the EOS, m = ρω, q = m v.
     pub fn particles(&self, eos: &crate::eos::Tait) -> Fluid {
         match self.setup {
-            Setup::TaylorGreen {
-                field,
-                perturbation,
-                seed,
-            } => {
+            Setup::TaylorGreen { field, perturbation, seed } => {
                 let n = (field.length / self.dx).round() as usize;
                 let mut rng = SplitMix64(seed);
                 let mut st = State::default();
                 let dom = self.domain();
                 for j in 0..n {
                     for i in 0..n {
-                        let mut x =
-                            Vec2::new((i as f64 + 0.5) * self.dx, (j as f64 + 0.5) * self.dx);
+                        let mut x = Vec2::new((i as f64 + 0.5) * self.dx, (j as f64 + 0.5) * self.dx);
                         if perturbation > 0.0 {
-                            x += Vec2::new(rng.uniform_pm1(), rng.uniform_pm1())
-                                * (perturbation * self.dx);
+                            x += Vec2::new(rng.uniform_pm1(), rng.uniform_pm1()) * (perturbation * self.dx);
                             x = dom.wrap(x);
                         }
                         let (v, p) = field.field(x, 0.0);
@@ -186,17 +172,13 @@ fn did_you_mean(msg: &str) -> Option<String> {
 
 /// Applies one `key.path=value` to the table; returns the key path.
 fn apply_override(table: &mut toml::Table, o: &str) -> Result<String> {
-    let (key, raw) = o.split_once('=').ok_or_else(|| {
-        Error::Input(format!(
-            "--set {o}: expected key.path=value, e.g. --set resolution.dx=0.025"
-        ))
-    })?;
+    let (key, raw) = o
+        .split_once('=')
+        .ok_or_else(|| Error::Input(format!("--set {o}: expected key.path=value, e.g. --set resolution.dx=0.025")))?;
     let key = key.trim();
     let raw = raw.trim();
     if key.is_empty() || key.split('.').any(|p| p.is_empty()) {
-        return Err(Error::Input(format!(
-            "--set {o}: the key path `{key}` is malformed"
-        )));
+        return Err(Error::Input(format!("--set {o}: the key path `{key}` is malformed")));
     }
     // The value in TOML syntax; a bare word (no quotes) is taken as a string.
     let value = match toml::from_str::<toml::Table>(&format!("v = {raw}")) {
@@ -210,15 +192,10 @@ fn apply_override(table: &mut toml::Table, o: &str) -> Result<String> {
             cur.insert(part.to_string(), value);
             break;
         }
-        let entry = cur
-            .entry(part.to_string())
-            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
-        cur = entry.as_table_mut().ok_or_else(|| {
-            Error::Input(format!(
-                "--set {o}: `{}` is a value, not a section",
-                parts[..=k].join(".")
-            ))
-        })?;
+        let entry = cur.entry(part.to_string()).or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        cur = entry
+            .as_table_mut()
+            .ok_or_else(|| Error::Input(format!("--set {o}: `{}` is a value, not a section", parts[..=k].join("."))))?;
     }
     Ok(key.to_string())
 }
@@ -262,11 +239,7 @@ fn validate(
     let dx = pos("resolution.dx", file.resolution.dx)?;
     let hdx = file.resolution.h_over_dx;
     if !(1.0..=3.0).contains(&hdx) {
-        return Err(bad(
-            "resolution.h_over_dx",
-            hdx.to_string(),
-            "must lie in [1, 3]",
-        ));
+        return Err(bad("resolution.h_over_dx", hdx.to_string(), "must lie in [1, 3]"));
     }
     let h = hdx * dx;
     let f = &file.fluid;
@@ -274,11 +247,7 @@ fn validate(
     pos("fluid.c0", f.c0)?;
     nonneg("fluid.nu", f.nu)?;
     if !(f.gamma.is_finite() && f.gamma >= 1.0 && f.gamma <= 10.0) {
-        return Err(bad(
-            "fluid.gamma",
-            f.gamma.to_string(),
-            "must lie in [1, 10]",
-        ));
+        return Err(bad("fluid.gamma", f.gamma.to_string(), "must lie in [1, 10]"));
     }
     if !f.p0.is_finite() {
         return Err(bad("fluid.p0", f.p0.to_string(), "must be finite"));
@@ -325,12 +294,7 @@ fn validate(
                 ));
             }
             Setup::TaylorGreen {
-                field: TaylorGreen {
-                    length,
-                    velocity,
-                    nu: f.nu,
-                    rho0: f.rho0,
-                },
+                field: TaylorGreen { length, velocity, nu: f.nu, rho0: f.rho0 },
                 perturbation: tg.perturbation,
                 seed: tg.seed,
             }
@@ -352,10 +316,7 @@ fn validate(
         (ReconstructionKey::Muscl, LimiterKey::None) => LimiterKind::Unlimited,
     };
     let eta2 = nonneg("viscosity.eta2_over_h2", file.viscosity.eta2_over_h2)?;
-    let viscosity = (f.nu > 0.0).then_some(Morris1997 {
-        nu: f.nu,
-        eta2: eta2 * h * h,
-    });
+    let viscosity = (f.nu > 0.0).then_some(Morris1997 { nu: f.nu, eta2: eta2 * h * h });
     let sh = &file.shifting;
     let transport = match sh.kind {
         ShiftingKind::Explicit => {
@@ -374,7 +335,11 @@ fn validate(
             let threshold = pos("shifting.threshold", sh.threshold.unwrap_or(1e-3))?;
             let stop = pos("shifting.stop", sh.stop.unwrap_or(0.5 * threshold))?;
             if stop >= threshold {
-                return Err(bad("shifting.stop", stop.to_string(), &format!("must be below shifting.threshold = {threshold}")));
+                return Err(bad(
+                    "shifting.stop",
+                    stop.to_string(),
+                    &format!("must be below shifting.threshold = {threshold}"),
+                ));
             }
             let max_outer = sh.max_outer.unwrap_or(20);
             if !(1..=1000).contains(&max_outer) {
@@ -397,7 +362,12 @@ fn validate(
                 SolverKey::Cg => KrylovSolver::Cg,
                 SolverKey::Bicgstab => KrylovSolver::Bicgstab,
                 SolverKey::Lsmr => KrylovSolver::Lsmr,
+                SolverKey::TikhonovCg => KrylovSolver::TikhonovCg,
             };
+            let damping = sh.damping.unwrap_or(0.1);
+            if !(damping > 0.0 && damping.is_finite()) {
+                return Err(bad("shifting.damping", damping.to_string(), "must be a finite number > 0"));
+            }
             let correction = match kind {
                 ShiftingKind::IipsAcs => Correction::Acs,
                 ShiftingKind::IipsMls => Correction::Mls,
@@ -413,6 +383,7 @@ fn validate(
                 polish: sh.polish.unwrap_or(false),
                 solver,
                 dx,
+                damping,
             };
             Some((params, correction))
         }
@@ -424,17 +395,17 @@ fn validate(
             ("shifting.polish", sh.polish.is_some()),
         ] {
             if set {
-                return Err(bad(key, "(set)".into(), "applies only to shifting.kind = \"iips\", \"iips-acs\" or \"iips-mls\""));
+                return Err(bad(
+                    key,
+                    "(set)".into(),
+                    "applies only to shifting.kind = \"iips\", \"iips-acs\" or \"iips-mls\"",
+                ));
             }
         }
     }
     let g = file.body_force.gravity;
     if !(g[0].is_finite() && g[1].is_finite()) {
-        return Err(bad(
-            "body_force.gravity",
-            format!("{g:?}"),
-            "must be two finite numbers [m/s²]",
-        ));
+        return Err(bad("body_force.gravity", format!("{g:?}"), "must be two finite numbers [m/s²]"));
     }
     let gravity = (g != [0.0, 0.0]).then_some(Vec2::new(g[0], g[1]));
 
@@ -444,31 +415,15 @@ fn validate(
         None => t_end / 10.0,
     };
     if output_dt > t_end * (1.0 + 1e-12) {
-        return Err(bad(
-            "output.dt",
-            output_dt.to_string(),
-            &format!("must not exceed time.t_end = {t_end}"),
-        ));
+        return Err(bad("output.dt", output_dt.to_string(), &format!("must not exceed time.t_end = {t_end}")));
     }
     if o.diagnostics_every == 0 {
-        return Err(bad(
-            "output.diagnostics_every",
-            "0".into(),
-            "must be an integer ≥ 1 (steps)",
-        ));
+        return Err(bad("output.diagnostics_every", "0".into(), "must be an integer ≥ 1 (steps)"));
     }
-    let output_dir = o
-        .dir
-        .clone()
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from("out").join(&name));
+    let output_dir = o.dir.clone().map(PathBuf::from).unwrap_or_else(|| PathBuf::from("out").join(&name));
     let band = file.guard.density_band;
     if !(band.is_finite() && band > 0.0 && band < 1.0) {
-        return Err(bad(
-            "guard.density_band",
-            band.to_string(),
-            "must lie in (0, 1) (fraction of rho0)",
-        ));
+        return Err(bad("guard.density_band", band.to_string(), "must lie in (0, 1) (fraction of rho0)"));
     }
 
     Ok(Case {
@@ -480,19 +435,17 @@ fn validate(
         t_end,
         cfl,
         integrator,
-        scheme: Scheme {
-            riemann,
-            limiter,
-            viscosity,
-            transport,
-            gravity,
-        },
+        scheme: Scheme { riemann, limiter, viscosity, transport, gravity },
         setup,
         output_dir,
         output_dt,
         diagnostics_every: o.diagnostics_every,
         density_band: band,
         iips,
+        mls_form: match sh.mls_form.unwrap_or_default() {
+            MlsFormKey::Value => MlsForm::Value,
+            MlsFormKey::Increment => MlsForm::Increment,
+        },
         file,
     })
 }

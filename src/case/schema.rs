@@ -30,9 +30,7 @@ pub struct CaseFile {
 
 impl CaseFile {
     pub fn deserialize_table(t: toml::Table) -> Result<CaseFile, String> {
-        toml::Value::Table(t)
-            .try_into::<CaseFile>()
-            .map_err(|e| e.to_string())
+        toml::Value::Table(t).try_into::<CaseFile>().map_err(|e| e.to_string())
     }
 }
 
@@ -164,9 +162,7 @@ pub struct ViscositySection {
 }
 impl Default for ViscositySection {
     fn default() -> Self {
-        Self {
-            eta2_over_h2: eta2(),
-        }
+        Self { eta2_over_h2: eta2() }
     }
 }
 
@@ -193,6 +189,18 @@ pub struct Shifting {
     pub polish: Option<bool>,
     /// Inner Krylov solver; default "minres".
     pub solver: Option<SolverKey>,
+    /// Tikhonov damping of solver = "tikhonov-cg", relative to the mean |diagonal| of S; default 0.1.
+    pub damping: Option<f64>,
+    /// MLS II: "value" (the paper's Eq. 18) or "increment"; default "value".
+    pub mls_form: Option<MlsFormKey>,
+}
+
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum MlsFormKey {
+    #[default]
+    Value,
+    Increment,
 }
 
 #[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
@@ -214,6 +222,7 @@ pub enum SolverKey {
     Cg,
     Bicgstab,
     Lsmr,
+    TikhonovCg,
 }
 
 #[derive(Clone, Debug, Default, Deserialize, Serialize)]
@@ -237,11 +246,7 @@ pub struct Output {
 }
 impl Default for Output {
     fn default() -> Self {
-        Self {
-            dir: None,
-            dt: None,
-            diagnostics_every: 1,
-        }
+        Self { dir: None, dt: None, diagnostics_every: 1 }
     }
 }
 
@@ -254,9 +259,7 @@ pub struct Guard {
 }
 impl Default for Guard {
     fn default() -> Self {
-        Self {
-            density_band: half(),
-        }
+        Self { density_band: half() }
     }
 }
 

@@ -57,11 +57,7 @@ impl TaylorGreen {
             linf = linf.max(d.abs());
         }
         let l2 = (se / sw).sqrt();
-        ErrorNorms {
-            l2_vx: l2,
-            l2_vx_rel: l2 / (su / sw).sqrt(),
-            linf_vx: linf,
-        }
+        ErrorNorms { l2_vx: l2, l2_vx_rel: l2 / (su / sw).sqrt(), linf_vx: linf }
     }
 }
 
@@ -71,12 +67,7 @@ mod tests {
     /// The corrected field is divergence-free and its pressure is lowest at the vortex centres.
     #[test]
     fn divergence_free_and_pressure_sign() {
-        let tg = TaylorGreen {
-            length: 1.0,
-            velocity: 1.0,
-            nu: 0.01,
-            rho0: 1.0,
-        };
+        let tg = TaylorGreen { length: 1.0, velocity: 1.0, nu: 0.01, rho0: 1.0 };
         let e = 1e-6;
         for &(x, y) in &[(0.1, 0.3), (0.77, 0.41), (0.5, 0.9)] {
             let d = |dx: f64, dy: f64| tg.field(Vec2::new(x + dx, y + dy), 0.3).0;

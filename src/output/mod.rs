@@ -45,11 +45,7 @@ pub fn xdmf(entries: &[XdmfEntry]) -> String {
             e.time, e.time
         ));
         for (name, vector) in snapshot::FIELDS {
-            let (ty, dims) = if *vector {
-                ("Vector", format!("{n} 2"))
-            } else {
-                ("Scalar", format!("{n}"))
-            };
+            let (ty, dims) = if *vector { ("Vector", format!("{n} 2")) } else { ("Scalar", format!("{n}")) };
             s.push_str(&format!(
                 "    <Attribute Name=\"{name}\" AttributeType=\"{ty}\" Center=\"Node\">\n     <DataItem Dimensions=\"{dims}\" NumberType=\"Float\" Precision=\"8\" Format=\"HDF\">{f}:/{name}</DataItem>\n    </Attribute>\n"
             ));
@@ -72,10 +68,7 @@ pub const DIAGNOSTICS_HEADER: &str =
 impl Diagnostics {
     pub fn create(path: &Path) -> Result<Self> {
         let f = std::fs::File::create(path).map_err(|e| Error::io(path, e))?;
-        let mut d = Self {
-            w: std::io::BufWriter::new(f),
-            path: path.to_path_buf(),
-        };
+        let mut d = Self { w: std::io::BufWriter::new(f), path: path.to_path_buf() };
         writeln!(d.w, "{DIAGNOSTICS_HEADER}").map_err(|e| Error::io(path, e))?;
         Ok(d)
     }

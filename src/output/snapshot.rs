@@ -43,10 +43,7 @@ fn flat(v: &[Vec2]) -> Vec<f64> {
 /// Writes the snapshot to `path` atomically.
 pub fn write(path: &Path, d: &SnapshotData) -> Result<()> {
     let tmp = tmp_path(path);
-    write_inner(&tmp, d).map_err(|source| Error::Hdf5 {
-        path: tmp.clone(),
-        source,
-    })?;
+    write_inner(&tmp, d).map_err(|source| Error::Hdf5 { path: tmp.clone(), source })?;
     std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))
 }
 
@@ -54,14 +51,10 @@ fn write_inner(path: &Path, d: &SnapshotData) -> hdf5::Result<()> {
     let n = d.position.len();
     let f = hdf5::File::create(path)?;
     let vec2 = |name: &str, v: &[Vec2]| -> hdf5::Result<()> {
-        f.new_dataset::<f64>()
-            .shape((n, 2))
-            .create(name)?
-            .write_raw(&flat(v)[..])
+        f.new_dataset::<f64>().shape((n, 2)).create(name)?.write_raw(&flat(v)[..])
     };
-    let scalar = |name: &str, v: &[f64]| -> hdf5::Result<()> {
-        f.new_dataset::<f64>().shape(n).create(name)?.write_raw(v)
-    };
+    let scalar =
+        |name: &str, v: &[f64]| -> hdf5::Result<()> { f.new_dataset::<f64>().shape(n).create(name)?.write_raw(v) };
     vec2("position", d.position)?;
     vec2("velocity", d.velocity)?;
     scalar("density", d.density)?;
@@ -70,21 +63,14 @@ fn write_inner(path: &Path, d: &SnapshotData) -> hdf5::Result<()> {
     scalar("mass", d.mass)?;
     vec2("momentum", d.momentum)?;
     vec2("grad_c", d.grad_c)?;
-    f.new_dataset::<u64>()
-        .shape(n)
-        .create("id")?
-        .write_raw(d.id)?;
+    f.new_dataset::<u64>().shape(n).create("id")?.write_raw(d.id)?;
     f.new_attr::<f64>().create("time")?.write_scalar(&d.time)?;
     f.new_attr::<u64>().create("step")?.write_scalar(&d.step)?;
     f.new_attr::<f64>().create("dx")?.write_scalar(&d.dx)?;
     f.new_attr::<f64>().create("h")?.write_scalar(&d.h)?;
     let s = |v: &str| v.parse::<VarLenUnicode>().unwrap_or_default();
-    f.new_attr::<VarLenUnicode>()
-        .create("case")?
-        .write_scalar(&s(d.case))?;
-    f.new_attr::<VarLenUnicode>()
-        .create("version")?
-        .write_scalar(&s(env!("CARGO_PKG_VERSION")))?;
+    f.new_attr::<VarLenUnicode>().create("case")?.write_scalar(&s(d.case))?;
+    f.new_attr::<VarLenUnicode>().create("version")?.write_scalar(&s(env!("CARGO_PKG_VERSION")))?;
     f.close()?;
     Ok(())
 }
@@ -117,8 +103,5 @@ pub fn read(path: &Path) -> Result<ReadBack> {
             step: f.attr("step")?.read_scalar()?,
         })
     })()
-    .map_err(|source| Error::Hdf5 {
-        path: path.to_path_buf(),
-        source,
-    })
+    .map_err(|source| Error::Hdf5 { path: path.to_path_buf(), source })
 }

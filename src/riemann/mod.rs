@@ -32,13 +32,7 @@ pub struct Side {
 impl Side {
     #[inline]
     pub fn new(rho: f64, u: f64, ut: f64, eos: &Tait) -> Self {
-        Self {
-            rho,
-            u,
-            ut,
-            p: eos.pressure(rho),
-            c: eos.sound_speed(rho),
-        }
+        Self { rho, u, ut, p: eos.pressure(rho), c: eos.sound_speed(rho) }
     }
 }
 
@@ -60,20 +54,10 @@ pub trait RiemannSolver: Copy + Send + Sync {
     #[inline]
     fn solve(&self, l: &Side, r: &Side, sigma: f64, eos: &Tait) -> Interface {
         if sigma <= l.u - l.c {
-            return Interface {
-                rho: l.rho,
-                un: l.u,
-                ut: l.ut,
-                p: l.p,
-            };
+            return Interface { rho: l.rho, un: l.u, ut: l.ut, p: l.p };
         }
         if sigma >= r.u + r.c {
-            return Interface {
-                rho: r.rho,
-                un: r.u,
-                ut: r.ut,
-                p: r.p,
-            };
+            return Interface { rho: r.rho, un: r.u, ut: r.ut, p: r.p };
         }
         let (us, ps) = self.star(l, r, eos);
         let cbar = 0.5 * (l.c + r.c);
@@ -86,12 +70,7 @@ pub trait RiemannSolver: Copy + Send + Sync {
         } else {
             r.ut
         };
-        Interface {
-            rho: eos.density(ps),
-            un: us,
-            ut,
-            p: ps,
-        }
+        Interface { rho: eos.density(ps), un: us, ut, p: ps }
     }
 }
 
@@ -131,11 +110,7 @@ mod tests {
         let e = eos();
         let l = Side::new(1001.0, 0.4, 0.1, &e);
         let r = Side::new(998.5, -0.3, -0.25, &e);
-        let flip = |s: &Side| Side {
-            u: -s.u,
-            ut: -s.ut,
-            ..*s
-        };
+        let flip = |s: &Side| Side { u: -s.u, ut: -s.ut, ..*s };
         for sigma in [0.05, -0.2] {
             let a = AcousticLimited.solve(&l, &r, sigma, &e);
             let b = AcousticLimited.solve(&flip(&r), &flip(&l), -sigma, &e);

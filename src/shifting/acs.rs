@@ -71,11 +71,7 @@ impl Acs {
             let s = &s;
             self.pair_vol
                 .par_iter_mut()
-                .zip(
-                    self.pair_mass
-                        .par_iter_mut()
-                        .zip(self.pair_mom.par_iter_mut()),
-                )
+                .zip(self.pair_mass.par_iter_mut().zip(self.pair_mom.par_iter_mut()))
                 .zip(nl.pairs.par_iter().enumerate())
                 .for_each(|((pv, (pm, pq)), (p, &[a, b]))| {
                     let (i, j) = (a as usize, b as usize);
@@ -93,10 +89,8 @@ impl Acs {
             let mut dvol = vec![0.0; np];
             let mut dm = vec![0.0; np];
             let mut dq = vec![Vec2::zeros(); np];
-            dvol.par_iter_mut()
-                .zip(dm.par_iter_mut().zip(dq.par_iter_mut()))
-                .enumerate()
-                .for_each(|(i, (v, (m, q)))| {
+            dvol.par_iter_mut().zip(dm.par_iter_mut().zip(dq.par_iter_mut())).enumerate().for_each(
+                |(i, (v, (m, q)))| {
                     for e in nl.row(i) {
                         let p = nl.pair_of[e] as usize;
                         let sg = nl.sign_of(i, e);
@@ -106,7 +100,8 @@ impl Acs {
                             *q += pq[p] * sg;
                         }
                     }
-                });
+                },
+            );
             for i in 0..np {
                 state.vol[i] += dvol[i];
                 if lines == AcsLines::All {
@@ -126,11 +121,7 @@ mod tests {
     use crate::kernel::Kernel;
 
     fn lattice(n: usize, dx: f64, jitter: f64, periodic: bool, seed: u64) -> (State, Domain) {
-        let dom = Domain {
-            lo: Vec2::zeros(),
-            hi: Vec2::new(n as f64 * dx, n as f64 * dx),
-            periodic: [periodic; 2],
-        };
+        let dom = Domain { lo: Vec2::zeros(), hi: Vec2::new(n as f64 * dx, n as f64 * dx), periodic: [periodic; 2] };
         let mut r = SplitMix64(seed);
         let mut st = State::default();
         for j in 0..n {
@@ -188,22 +179,14 @@ mod tests {
             st.mass[i] = (1.0 + 0.01 * r.uniform_pm1()) * st.vol[i];
             st.mom[i] = Vec2::new(r.uniform_pm1(), r.uniform_pm1()) * st.mass[i];
         }
-        let shift: Vec<Vec2> = (0..st.len())
-            .map(|_| Vec2::new(r.uniform_pm1(), r.uniform_pm1()) * (0.3 * dx))
-            .collect();
+        let shift: Vec<Vec2> =
+            (0..st.len()).map(|_| Vec2::new(r.uniform_pm1(), r.uniform_pm1()) * (0.3 * dx)).collect();
         let m0: f64 = st.mass.iter().sum();
         let q0 = st.mom.iter().fold(Vec2::zeros(), |a, b| a + b);
         let qs: f64 = st.mom.iter().map(|q| q.norm()).sum();
         let n = substeps(&shift, 0.4, dx);
         assert!(n >= 1);
-        Acs::default().apply(
-            &mut st,
-            &shift,
-            n,
-            AcsLines::All,
-            &dom,
-            &WendlandC2::new(2.0 * dx),
-        );
+        Acs::default().apply(&mut st, &shift, n, AcsLines::All, &dom, &WendlandC2::new(2.0 * dx));
         let m1: f64 = st.mass.iter().sum();
         let q1 = st.mom.iter().fold(Vec2::zeros(), |a, b| a + b);
         assert!(((m1 - m0) / m0).abs() < 1e-12);

@@ -24,7 +24,7 @@
 //! 1.17Δ on smooth disorder; BiCGSTAB did not converge on random 20 %; LSMR converges but needs
 //! 4–10× MINRES's inner iterations (two mat-vecs each).
 
-use super::minres::{minres, MinresWorkspace};
+use super::krylov::{minres, tikhonov_cg, MinresWorkspace};
 use crate::geometry::Domain;
 use crate::kernel::{Kernel, WendlandC2};
 use crate::neighbors::VerletList;
@@ -38,6 +38,8 @@ use std::time::Instant;
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum KrylovSolver {
     Minres,
+    /// Tikhonov-damped least squares by CG on the normal equations (see [`tikhonov_cg`]).
+    TikhonovCg,
     Cg,
     Bicgstab,
     Lsmr,
@@ -59,6 +61,8 @@ pub struct IipsParams {
     pub solver: KrylovSolver,
     /// Initial spacing Δ [m] (for the polish step cap 0.1Δ).
     pub dx: f64,
+    /// Tikhonov damping μ of `TikhonovCg`, relative to the mean |diagonal| of S.
+    pub damping: f64,
 }
 
 /// Statistics of one activation.
@@ -122,27 +126,16 @@ impl Iips {
 
     /// h·max_i |∇C_i| over the active particles, for ∇C in `g`.
     pub fn h_linf(&self, g: &[Vec2], active: &[bool]) -> f64 {
-        self.kernel.h()
-            * g.iter()
-                .zip(active)
-                .filter(|(_, &a)| a)
-                .map(|(v, _)| v.norm())
-                .fold(0.0, f64::max)
+        self.kernel.h() * g.iter().zip(active).filter(|(_, &a)| a).map(|(v, _)| v.norm()).fold(0.0, f64::max)
     }
 
     fn l2(g: &[Vec2], active: &[bool]) -> f64 {
-        g.iter()
-            .zip(active)
-            .filter(|(_, &a)| a)
-            .map(|(v, _)| v.norm_squared())
-            .sum::<f64>()
-            .sqrt()
+        g.iter().zip(active).filter(|(_, &a)| a).map(|(v, _)| v.norm_squared()).sum::<f64>().sqrt()
     }
 
     fn update_grad_c(&mut self, domain: &Domain, vol: &[f64]) {
         self.verlet.update(&self.y, domain, self.kernel.support());
-        self.geo
-            .compute(&self.verlet.list, &self.y, domain, &self.kernel);
+        self.geo.compute(&self.verlet.list, &self.y, domain, &self.kernel);
         self.geo.grad_c(&self.verlet.list, vol, &mut self.g);
     }
 
@@ -198,9 +191,7 @@ impl Iips {
             rep.t_solve += t.elapsed().as_secs_f64();
             rep.inner += its;
             rep.worst_inner_residual = rep.worst_inner_residual.max(res);
-            let mut d: Vec<Vec2> = (0..na)
-                .map(|k| Vec2::new(self.sol[2 * k], self.sol[2 * k + 1]))
-                .collect();
+            let mut d: Vec<Vec2> = (0..na).map(|k| Vec2::new(self.sol[2 * k], self.sol[2 * k + 1])).collect();
             if remove_mean && na > 0 {
                 let mean = d.iter().fold(Vec2::zeros(), |a, b| a + b) / na as f64;
                 d.iter_mut().for_each(|v| *v -= mean);
@@ -223,15 +214,8 @@ impl Iips {
         }
         rep.after = cur;
         rep.converged = cur < p.stop;
-        let shift: Vec<Vec2> = (0..n)
-            .map(|i| {
-                if active[i] {
-                    domain.min_image(self.y[i] - x[i])
-                } else {
-                    Vec2::zeros()
-                }
-            })
-            .collect();
+        let shift: Vec<Vec2> =
+            (0..n).map(|i| if active[i] { domain.min_image(self.y[i] - x[i]) } else { Vec2::zeros() }).collect();
         rep.max_shift = shift.iter().map(|v| v.norm()).fold(0.0, f64::max);
         let _ = h;
         (shift, rep)
@@ -239,13 +223,7 @@ impl Iips {
 
     /// Assembles S (S-13, row-scaled by ω) on the neighbour pattern of the current positions.
     /// S is symmetric, so its CSC arrays are also its CSR arrays.
-    fn assemble(
-        &mut self,
-        vol: &[f64],
-        active: &[bool],
-        unk: &[u32],
-        na: usize,
-    ) -> SparseColMat<u32, f64> {
+    fn assemble(&mut self, vol: &[f64], active: &[bool], unk: &[u32], na: usize) -> SparseColMat<u32, f64> {
         let nl = &self.verlet.list;
         let k = self.kernel;
         let geo = &self.geo;
@@ -265,10 +243,7 @@ impl Iips {
             if !active[i] {
                 continue;
             }
-            let m = 1 + nl.col[nl.row(i)]
-                .iter()
-                .filter(|&&j| active[j as usize])
-                .count();
+            let m = 1 + nl.col[nl.row(i)].iter().filter(|&&j| active[j as usize]).count();
             starts.push(total);
             total += 4 * m;
             col_ptr.push((total - 2 * m) as u32);
@@ -282,11 +257,7 @@ impl Iips {
         {
             let (mut ri, mut vv) = (&mut row_idx[..], &mut val[..]);
             for kk in 0..na {
-                let len = if kk + 1 < na {
-                    starts[kk + 1] - starts[kk]
-                } else {
-                    total - starts[kk]
-                };
+                let len = if kk + 1 < na { starts[kk + 1] - starts[kk] } else { total - starts[kk] };
                 let (a, b) = std::mem::take(&mut ri).split_at_mut(len);
                 let (c, d) = std::mem::take(&mut vv).split_at_mut(len);
                 chunks.push((a, c));
@@ -294,50 +265,47 @@ impl Iips {
                 vv = d;
             }
         }
-        chunks
-            .into_par_iter()
-            .zip(actives.par_iter())
-            .for_each(|((ri, vv), &i)| {
-                // Diagonal block ω_i Σ_j ω_j H_ij over all neighbours (active or not).
-                let mut diag = Mat2::zeros();
-                for e in nl.row(i) {
-                    let j = nl.col[e] as usize;
-                    diag += mat(hess[nl.pair_of[e] as usize]) * vol[j];
+        chunks.into_par_iter().zip(actives.par_iter()).for_each(|((ri, vv), &i)| {
+            // Diagonal block ω_i Σ_j ω_j H_ij over all neighbours (active or not).
+            let mut diag = Mat2::zeros();
+            for e in nl.row(i) {
+                let j = nl.col[e] as usize;
+                diag += mat(hess[nl.pair_of[e] as usize]) * vol[j];
+            }
+            diag *= vol[i];
+            let m = ri.len() / 4;
+            let ki = unk[i];
+            let mut slot = 0;
+            let mut diag_done = false;
+            let mut put = |slot: usize, kj: u32, blk: &Mat2| {
+                // column 2ki (a = 0) then 2ki+1 (a = 1); rows 2kj, 2kj+1
+                for a in 0..2 {
+                    let base = a * 2 * m + 2 * slot;
+                    ri[base] = 2 * kj;
+                    ri[base + 1] = 2 * kj + 1;
+                    vv[base] = blk[(0, a)];
+                    vv[base + 1] = blk[(1, a)];
                 }
-                diag *= vol[i];
-                let m = ri.len() / 4;
-                let ki = unk[i];
-                let mut slot = 0;
-                let mut diag_done = false;
-                let mut put = |slot: usize, kj: u32, blk: &Mat2| {
-                    // column 2ki (a = 0) then 2ki+1 (a = 1); rows 2kj, 2kj+1
-                    for a in 0..2 {
-                        let base = a * 2 * m + 2 * slot;
-                        ri[base] = 2 * kj;
-                        ri[base + 1] = 2 * kj + 1;
-                        vv[base] = blk[(0, a)];
-                        vv[base + 1] = blk[(1, a)];
-                    }
-                };
-                for e in nl.row(i) {
-                    let j = nl.col[e] as usize;
-                    if !active[j] {
-                        continue;
-                    }
-                    let kj = unk[j];
-                    if !diag_done && kj > ki {
-                        put(slot, ki, &diag);
-                        slot += 1;
-                        diag_done = true;
-                    }
-                    let blk = mat(hess[nl.pair_of[e] as usize]) * (-vol[i] * vol[j]);
-                    put(slot, kj, &blk);
-                    slot += 1;
+            };
+            for e in nl.row(i) {
+                let j = nl.col[e] as usize;
+                if !active[j] {
+                    continue;
                 }
-                if !diag_done {
+                let kj = unk[j];
+                if !diag_done && kj > ki {
                     put(slot, ki, &diag);
+                    slot += 1;
+                    diag_done = true;
                 }
-            });
+                let blk = mat(hess[nl.pair_of[e] as usize]) * (-vol[i] * vol[j]);
+                put(slot, kj, &blk);
+                slot += 1;
+            }
+            if !diag_done {
+                put(slot, ki, &diag);
+            }
+        });
         let sym = SymbolicSparseColMat::new_checked(2 * na, 2 * na, col_ptr, None, row_idx);
         SparseColMat::new(sym, val)
     }
@@ -349,26 +317,11 @@ impl Iips {
         use faer::{MatMut, MatRef, Par};
         let p = self.params;
         let sref = s.as_ref();
-        let apply = |x: &[f64], out: &mut [f64]| {
-            let n = x.len();
-            faer::sparse::linalg::matmul::sparse_dense_matmul(
-                MatMut::from_column_major_slice_mut(out, n, 1),
-                faer::Accum::Replace,
-                sref,
-                MatRef::from_column_major_slice(x, n, 1),
-                1.0,
-                Par::Seq,
-            );
-        };
+        let apply = |x: &[f64], out: &mut [f64]| symmetric_matvec(s, x, out);
         let true_residual = |sol: &[f64], rhs: &[f64]| {
             let mut o = vec![0.0; sol.len()];
             apply(sol, &mut o);
-            let r: f64 = o
-                .iter()
-                .zip(rhs)
-                .map(|(a, b)| (a - b) * (a - b))
-                .sum::<f64>()
-                .sqrt();
+            let r: f64 = o.iter().zip(rhs).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().sqrt();
             let bn: f64 = rhs.iter().map(|v| v * v).sum::<f64>().sqrt();
             if bn > 0.0 {
                 r / bn
@@ -379,14 +332,21 @@ impl Iips {
         let n = self.rhs.len();
         match p.solver {
             KrylovSolver::Minres => {
-                let info = minres(
-                    &apply,
-                    &self.rhs,
-                    &mut self.sol,
-                    p.rtol,
-                    p.max_inner,
-                    &mut self.ws,
-                );
+                let info = minres(&apply, &self.rhs, &mut self.sol, p.rtol, p.max_inner, &mut self.ws);
+                (info.iterations, info.rel_residual)
+            }
+            KrylovSolver::TikhonovCg => {
+                let sr = s.as_ref();
+                let mut diag = 0.0;
+                for c in 0..n {
+                    for (r, v) in sr.row_idx_of_col(c).zip(sr.val_of_col(c)) {
+                        if r == c {
+                            diag += v.abs();
+                        }
+                    }
+                }
+                let mu = p.damping * diag / n.max(1) as f64;
+                let info = tikhonov_cg(&apply, &self.rhs, &mut self.sol, mu, p.rtol, p.max_inner);
                 (info.iterations, info.rel_residual)
             }
             KrylovSolver::Cg | KrylovSolver::Bicgstab | KrylovSolver::Lsmr => {
@@ -396,14 +356,11 @@ impl Iips {
                 let precond = faer::matrix_free::IdentityPrecond { dim: n };
                 let its = match p.solver {
                     KrylovSolver::Cg => {
-                        let mut params =
-                            faer::matrix_free::conjugate_gradient::CgParams::<f64>::default();
+                        let mut params = faer::matrix_free::conjugate_gradient::CgParams::<f64>::default();
                         params.rel_tolerance = p.rtol;
                         params.max_iters = p.max_inner;
                         let mut mem = MemBuffer::new(
-                            faer::matrix_free::conjugate_gradient::conjugate_gradient_scratch(
-                                precond, sref, 1, par,
-                            ),
+                            faer::matrix_free::conjugate_gradient::conjugate_gradient_scratch(precond, sref, 1, par),
                         );
                         match faer::matrix_free::conjugate_gradient::conjugate_gradient(
                             out,
@@ -423,10 +380,9 @@ impl Iips {
                         let mut params = faer::matrix_free::bicgstab::BicgParams::<f64>::default();
                         params.rel_tolerance = p.rtol;
                         params.max_iters = p.max_inner;
-                        let mut mem =
-                            MemBuffer::new(faer::matrix_free::bicgstab::bicgstab_scratch(
-                                precond, precond, sref, 1, par,
-                            ));
+                        let mut mem = MemBuffer::new(faer::matrix_free::bicgstab::bicgstab_scratch(
+                            precond, precond, sref, 1, par,
+                        ));
                         match faer::matrix_free::bicgstab::bicgstab(
                             out,
                             precond,
@@ -491,9 +447,7 @@ impl Iips {
         for _sweep in 0..3 {
             let nl = &self.verlet.list;
             let mut g = self.g.clone();
-            let band: Vec<usize> = (0..nl.len())
-                .filter(|&i| active[i] && h * g[i].norm() >= p.stop)
-                .collect();
+            let band: Vec<usize> = (0..nl.len()).filter(|&i| active[i] && h * g[i].norm() >= p.stop).collect();
             if band.is_empty() {
                 break;
             }
@@ -562,6 +516,24 @@ impl Iips {
     }
 }
 
+/// out = S x for a symmetric sparse S. Because S = Sᵀ, column r of the CSC arrays is row r, so
+/// each output entry is a dot product over one column: row-parallel and deterministic (faer's
+/// sparse × dense product runs sequentially for a single right-hand side; it is the reference in
+/// the tests).
+pub fn symmetric_matvec(s: &SparseColMat<u32, f64>, x: &[f64], out: &mut [f64]) {
+    let s = s.as_ref();
+    let col_ptr = s.col_ptr();
+    let row_idx = s.row_idx();
+    let val = s.val();
+    out.par_chunks_mut(256).enumerate().for_each(|(c, chunk)| {
+        for (k, o) in chunk.iter_mut().enumerate() {
+            let r = c * 256 + k;
+            let (a, b) = (col_ptr[r] as usize, col_ptr[r + 1] as usize);
+            *o = row_idx[a..b].iter().zip(&val[a..b]).map(|(&j, v)| v * x[j as usize]).sum();
+        }
+    });
+}
+
 /// Inverse of a symmetric 2×2 matrix if it is positive definite.
 fn spd_inverse(a: &Mat2) -> Option<Mat2> {
     let det = a.determinant();
@@ -579,11 +551,7 @@ mod tests {
 
     fn cloud(n: usize, jitter: f64, seed: u64) -> (Vec<Vec2>, Vec<f64>, Domain, f64) {
         let dx = 1.0 / n as f64;
-        let dom = Domain {
-            lo: Vec2::zeros(),
-            hi: Vec2::new(1.0, 1.0),
-            periodic: [true, true],
-        };
+        let dom = Domain { lo: Vec2::zeros(), hi: Vec2::new(1.0, 1.0), periodic: [true, true] };
         let mut r = SplitMix64(seed);
         let mut x = Vec::new();
         for j in 0..n {
@@ -608,6 +576,7 @@ mod tests {
             polish: false,
             solver: KrylovSolver::Minres,
             dx,
+            damping: 0.1,
         };
         Iips::new(params, WendlandC2::new(hdx * dx))
     }
@@ -636,18 +605,12 @@ mod tests {
         it.update_grad_c(&dom, &vol);
         let s = it.assemble(&vol, &active, &unk, n);
         let mut r = SplitMix64(9);
-        let d: Vec<Vec2> = (0..n)
-            .map(|_| Vec2::new(r.uniform_pm1(), r.uniform_pm1()))
-            .collect();
+        let d: Vec<Vec2> = (0..n).map(|_| Vec2::new(r.uniform_pm1(), r.uniform_pm1())).collect();
         let flat: Vec<f64> = d.iter().flat_map(|v| [v[0], v[1]]).collect();
         let sd = dense_apply(&s, &flat);
         let eps = 1e-6 * dx;
         let grad_at = |it: &mut Iips, sign: f64| {
-            it.y = x
-                .iter()
-                .zip(&d)
-                .map(|(p, q)| dom.wrap(p + q * (sign * eps)))
-                .collect();
+            it.y = x.iter().zip(&d).map(|(p, q)| dom.wrap(p + q * (sign * eps))).collect();
             it.update_grad_c(&dom, &vol);
             it.g.clone()
         };
@@ -670,8 +633,7 @@ mod tests {
     fn symmetric_with_translation_null_space() {
         let (x, mut vol, dom, dx) = cloud(12, 0.2, 3);
         let mut r = SplitMix64(1);
-        vol.iter_mut()
-            .for_each(|v| *v *= 1.0 + 0.1 * r.uniform_pm1()); // non-uniform volumes
+        vol.iter_mut().for_each(|v| *v *= 1.0 + 0.1 * r.uniform_pm1()); // non-uniform volumes
         let mut it = iips(dx, 1.5);
         let n = x.len();
         let active = vec![true; n];
@@ -690,20 +652,42 @@ mod tests {
         }
         for a in 0..2 * n {
             for b in 0..a {
-                assert!(
-                    (dense[a][b] - dense[b][a]).abs() <= 1e-12 * maxv,
-                    "S[{a},{b}]"
-                );
+                assert!((dense[a][b] - dense[b][a]).abs() <= 1e-12 * maxv, "S[{a},{b}]");
             }
         }
         for t in [[1.0, 0.0], [0.3, -0.7]] {
             let flat: Vec<f64> = (0..n).flat_map(|_| t).collect();
             let st = dense_apply(&s, &flat);
-            assert!(
-                st.iter().all(|v| v.abs() <= 1e-12 * maxv * n as f64),
-                "translation not in null space"
-            );
+            assert!(st.iter().all(|v| v.abs() <= 1e-12 * maxv * n as f64), "translation not in null space");
         }
+    }
+
+    /// The row-parallel symmetric product equals faer's sparse × dense product.
+    #[test]
+    fn symmetric_matvec_matches_faer() {
+        use faer::{MatMut, MatRef, Par};
+        let (x, vol, dom, dx) = cloud(10, 0.2, 8);
+        let mut it = iips(dx, 2.0);
+        let n = x.len();
+        it.y = x.clone();
+        it.update_grad_c(&dom, &vol);
+        let unk: Vec<u32> = (0..n as u32).collect();
+        let s = it.assemble(&vol, &vec![true; n], &unk, n);
+        let mut r = SplitMix64(4);
+        let v: Vec<f64> = (0..2 * n).map(|_| r.uniform_pm1()).collect();
+        let mut a = vec![0.0; 2 * n];
+        let mut b = vec![0.0; 2 * n];
+        symmetric_matvec(&s, &v, &mut a);
+        faer::sparse::linalg::matmul::sparse_dense_matmul(
+            MatMut::from_column_major_slice_mut(&mut b, 2 * n, 1),
+            faer::Accum::Replace,
+            s.as_ref(),
+            MatRef::from_column_major_slice(&v, 2 * n, 1),
+            1.0,
+            Par::Seq,
+        );
+        let scale = b.iter().map(|v| v.abs()).fold(0.0, f64::max);
+        assert!(a.iter().zip(&b).all(|(p, q)| (p - q).abs() <= 1e-13 * scale));
     }
 
     /// A perfect lattice has ∇C = 0: no outer iteration and no shift.
@@ -729,17 +713,10 @@ mod tests {
                 let mut it = iips(dx, hdx);
                 it.params.polish = polish;
                 let (shift, rep) = it.solve(&x, &vol, &vec![true; x.len()], &dom, true);
-                eprintln!(
-                    "h/dx {hdx} polish {polish}: {rep:?}, max shift {:.3} dx",
-                    rep.max_shift / dx
-                );
+                eprintln!("h/dx {hdx} polish {polish}: {rep:?}, max shift {:.3} dx", rep.max_shift / dx);
                 assert!(rep.converged && rep.after < 5e-4, "{rep:?}");
                 assert!(rep.outer <= 20);
-                assert!(
-                    rep.max_shift < 0.5 * dx,
-                    "max shift {} dx",
-                    rep.max_shift / dx
-                );
+                assert!(rep.max_shift < 0.5 * dx, "max shift {} dx", rep.max_shift / dx);
                 // The returned shift is the displacement that reproduces the final positions.
                 let y: Vec<Vec2> = x.iter().zip(&shift).map(|(p, s)| dom.wrap(p + s)).collect();
                 it.y = y;

@@ -33,11 +33,7 @@ enum Fit {
 
 /// Solves the N×N MLS system for the three fields (ρ, v_x, v_y); returns the values a_0 or None
 /// if the estimated reciprocal condition number is below `rcond_min`.
-fn solve<const N: usize>(
-    m: SMatrix<f64, N, N>,
-    b: [SVector<f64, N>; 3],
-    rcond_min: f64,
-) -> Option<[f64; 3]> {
+fn solve<const N: usize>(m: SMatrix<f64, N, N>, b: [SVector<f64, N>; 3], rcond_min: f64) -> Option<[f64; 3]> {
     let tr = m.trace();
     let mut reg = m;
     for k in 0..N {
@@ -56,73 +52,107 @@ fn solve<const N: usize>(
     Some([ch.solve(&b[0])[0], ch.solve(&b[1])[0], ch.solve(&b[2])[0]])
 }
 
-/// Remaps (ρ, v) from the old cloud (x_old, vol_old, rho_old, vel_old) to the new positions
-/// `x_new` of the particles with `moved[i]`; the others keep their values. `max_shift` bounds
-/// |x_new − x_old|, so the old neighbours within R of x̄_i are within R + max_shift of x_i.
+/// How the fit is used (`shifting.mls_form`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum MlsForm {
+    /// φ̄_i = MLS(x̄_i): the paper's Eq. (18).
+    Value,
+    /// φ̄_i = φ_i + MLS(x̄_i) − MLS(x_i): the fit's own smoothing cancels, so a particle that does
+    /// not move keeps its values exactly (an asphodel option, not in the paper).
+    Increment,
+}
+
+/// The old cloud the fields are remapped from.
+pub struct Cloud<'a> {
+    pub x: &'a [Vec2],
+    pub vol: &'a [f64],
+    pub rho: &'a [f64],
+    pub vel: &'a [Vec2],
+}
+
+/// Fit of (ρ, v_x, v_y) at `point` over the old particles `cands`, with the fall-backs.
+fn fit(point: Vec2, cands: &[usize], c: &Cloud, domain: &Domain, kernel: &WendlandC2, own: usize) -> ([f64; 3], Fit) {
+    let h = kernel.h();
+    let mut m6 = SMatrix::<f64, 6, 6>::zeros();
+    let mut b6 = [SVector::<f64, 6>::zeros(); 3];
+    let mut m3 = SMatrix::<f64, 3, 3>::zeros();
+    let mut b3 = [SVector::<f64, 3>::zeros(); 3];
+    let (mut sw, mut swphi) = (0.0, [0.0; 3]);
+    let mut count = 0;
+    for &j in cands {
+        let d = domain.min_image(point - c.x[j]);
+        let w = kernel.w(d.norm());
+        if w <= 0.0 {
+            continue;
+        }
+        count += 1;
+        let ww = c.vol[j] * w;
+        let (dx, dy) = (d[0] / h, d[1] / h);
+        let psi = SVector::<f64, 6>::from([1.0, dx, dy, dx * dy, dx * dx, dy * dy]);
+        let psi3 = SVector::<f64, 3>::from([1.0, dx, dy]);
+        let phi = [c.rho[j], c.vel[j][0], c.vel[j][1]];
+        m6 += psi * psi.transpose() * ww;
+        m3 += psi3 * psi3.transpose() * ww;
+        for f in 0..3 {
+            b6[f] += psi * (ww * phi[f]);
+            b3[f] += psi3 * (ww * phi[f]);
+            swphi[f] += ww * phi[f];
+        }
+        sw += ww;
+    }
+    match (count >= 6).then(|| solve(m6, b6, 1e-6)).flatten() {
+        Some(v) => (v, Fit::Second),
+        None => match (count >= 3).then(|| solve(m3, b3, 1e-8)).flatten() {
+            Some(v) => (v, Fit::First),
+            None if sw > 0.0 => ([swphi[0] / sw, swphi[1] / sw, swphi[2] / sw], Fit::Shepard),
+            None => ([c.rho[own], c.vel[own][0], c.vel[own][1]], Fit::Shepard),
+        },
+    }
+}
+
+/// Remaps (ρ, v) from the old cloud to the new positions `x_new` of the particles with
+/// `moved[i]`; the others keep their values. `max_shift` bounds |x_new − x_old|, so the old
+/// neighbours within R of x̄_i are within R + max_shift of x_i.
 #[allow(clippy::too_many_arguments)]
 pub fn remap(
-    x_old: &[Vec2],
-    vol_old: &[f64],
-    rho_old: &[f64],
-    vel_old: &[Vec2],
+    c: &Cloud,
     x_new: &[Vec2],
     moved: &[bool],
     max_shift: f64,
+    form: MlsForm,
     domain: &Domain,
     kernel: &WendlandC2,
 ) -> (Vec<f64>, Vec<Vec2>, MlsReport) {
     let mut nl = NeighborList::default();
-    nl.build(x_old, domain, kernel.support() + max_shift * (1.0 + 1e-9));
-    let h = kernel.h();
-    let res: Vec<(f64, Vec2, Fit)> = (0..x_old.len())
+    nl.build(c.x, domain, kernel.support() + max_shift * (1.0 + 1e-9));
+    let res: Vec<(f64, Vec2, Fit)> = (0..c.x.len())
         .into_par_iter()
         .map(|i| {
             if !moved[i] {
-                return (rho_old[i], vel_old[i], Fit::Second);
+                return (c.rho[i], c.vel[i], Fit::Second);
             }
-            let cands = std::iter::once(i).chain(nl.col[nl.row(i)].iter().map(|&j| j as usize));
-            let mut m6 = SMatrix::<f64, 6, 6>::zeros();
-            let mut b6 = [SVector::<f64, 6>::zeros(); 3];
-            let mut m3 = SMatrix::<f64, 3, 3>::zeros();
-            let mut b3 = [SVector::<f64, 3>::zeros(); 3];
-            let (mut sw, mut swphi) = (0.0, [0.0; 3]);
-            let mut count = 0;
-            for j in cands {
-                let d = domain.min_image(x_new[i] - x_old[j]);
-                let w = kernel.w(d.norm());
-                if w <= 0.0 {
-                    continue;
+            let cands: Vec<usize> = std::iter::once(i).chain(nl.col[nl.row(i)].iter().map(|&j| j as usize)).collect();
+            let (new, f_new) = fit(x_new[i], &cands, c, domain, kernel, i);
+            let (vals, f) = match form {
+                MlsForm::Value => (new, f_new),
+                MlsForm::Increment => {
+                    let (old, f_old) = fit(c.x[i], &cands, c, domain, kernel, i);
+                    let own = [c.rho[i], c.vel[i][0], c.vel[i][1]];
+                    let worst = if matches!(f_new, Fit::Shepard) || matches!(f_old, Fit::Shepard) {
+                        Fit::Shepard
+                    } else if matches!(f_new, Fit::First) || matches!(f_old, Fit::First) {
+                        Fit::First
+                    } else {
+                        Fit::Second
+                    };
+                    ([own[0] + new[0] - old[0], own[1] + new[1] - old[1], own[2] + new[2] - old[2]], worst)
                 }
-                count += 1;
-                let ww = vol_old[j] * w;
-                let (dx, dy) = (d[0] / h, d[1] / h);
-                let psi = SVector::<f64, 6>::from([1.0, dx, dy, dx * dy, dx * dx, dy * dy]);
-                let psi3 = SVector::<f64, 3>::from([1.0, dx, dy]);
-                let phi = [rho_old[j], vel_old[j][0], vel_old[j][1]];
-                m6 += psi * psi.transpose() * ww;
-                m3 += psi3 * psi3.transpose() * ww;
-                for f in 0..3 {
-                    b6[f] += psi * (ww * phi[f]);
-                    b3[f] += psi3 * (ww * phi[f]);
-                    swphi[f] += ww * phi[f];
-                }
-                sw += ww;
-            }
-            let (vals, fit) = match (count >= 6).then(|| solve(m6, b6, 1e-6)).flatten() {
-                Some(v) => (v, Fit::Second),
-                None => match (count >= 3).then(|| solve(m3, b3, 1e-8)).flatten() {
-                    Some(v) => (v, Fit::First),
-                    None if sw > 0.0 => {
-                        ([swphi[0] / sw, swphi[1] / sw, swphi[2] / sw], Fit::Shepard)
-                    }
-                    None => ([rho_old[i], vel_old[i][0], vel_old[i][1]], Fit::Shepard),
-                },
             };
-            (vals[0], Vec2::new(vals[1], vals[2]), fit)
+            (vals[0], Vec2::new(vals[1], vals[2]), f)
         })
         .collect();
     let mut rep = MlsReport::default();
-    let mut rho = Vec::with_capacity(res.len());
+    let mut rho: Vec<f64> = Vec::with_capacity(res.len());
     let mut vel = Vec::with_capacity(res.len());
     for (r, v, f) in res {
         match f {
@@ -146,11 +176,7 @@ mod tests {
     fn exact_on_quadratics() {
         let dx = 0.1;
         let n = 24;
-        let dom = Domain {
-            lo: Vec2::zeros(),
-            hi: Vec2::new(2.4, 2.4),
-            periodic: [false, false],
-        };
+        let dom = Domain { lo: Vec2::zeros(), hi: Vec2::new(2.4, 2.4), periodic: [false, false] };
         let k = WendlandC2::new(1.5 * dx);
         let mut r = SplitMix64(2);
         let x: Vec<Vec2> = (0..n * n)
@@ -159,35 +185,23 @@ mod tests {
                     + Vec2::new(r.uniform_pm1(), r.uniform_pm1()) * (0.2 * dx)
             })
             .collect();
-        let f = |p: Vec2| {
-            1.0 + 0.3 * p[0] - 0.7 * p[1] + 0.5 * p[0] * p[1] + 0.2 * p[0] * p[0]
-                - 0.4 * p[1] * p[1]
-        };
+        let f = |p: Vec2| 1.0 + 0.3 * p[0] - 0.7 * p[1] + 0.5 * p[0] * p[1] + 0.2 * p[0] * p[0] - 0.4 * p[1] * p[1];
         let g = |p: Vec2| Vec2::new(-0.1 + p[0] * p[0], 0.3 * p[0] * p[1] - p[1]);
         let rho: Vec<f64> = x.iter().map(|&p| f(p)).collect();
         let vel: Vec<Vec2> = x.iter().map(|&p| g(p)).collect();
-        let x_new: Vec<Vec2> = x
-            .iter()
-            .map(|&p| p + Vec2::new(r.uniform_pm1(), r.uniform_pm1()) * (0.25 * dx))
-            .collect();
+        let x_new: Vec<Vec2> =
+            x.iter().map(|&p| p + Vec2::new(r.uniform_pm1(), r.uniform_pm1()) * (0.25 * dx)).collect();
         let vol = vec![dx * dx; n * n];
-        let (rn, vn, rep) = remap(
-            &x,
-            &vol,
-            &rho,
-            &vel,
-            &x_new,
-            &vec![true; n * n],
-            0.36 * dx,
-            &dom,
-            &k,
-        );
+        let cloud = Cloud { x: &x, vol: &vol, rho: &rho, vel: &vel };
+        let (rn, vn, rep) = remap(&cloud, &x_new, &vec![true; n * n], 0.36 * dx, MlsForm::Value, &dom, &k);
+        let (ri, vi, _) = remap(&cloud, &x_new, &vec![true; n * n], 0.36 * dx, MlsForm::Increment, &dom, &k);
         let mut worst: f64 = 0.0;
         for i in 0..n * n {
             let p = x_new[i];
             let m = k.support() + dx;
             if p[0] > m && p[0] < 2.4 - m && p[1] > m && p[1] < 2.4 - m {
                 worst = worst.max((rn[i] - f(p)).abs()).max((vn[i] - g(p)).norm());
+                worst = worst.max((ri[i] - f(p)).abs()).max((vi[i] - g(p)).norm());
             }
         }
         assert!(worst < 1e-10, "max error {worst}");
@@ -197,28 +211,39 @@ mod tests {
     /// A particle with fewer than 6 neighbours falls back (first order, then Shepard) without NaN.
     #[test]
     fn sparse_neighbourhood_falls_back() {
-        let dom = Domain {
-            lo: Vec2::zeros(),
-            hi: Vec2::new(10.0, 10.0),
-            periodic: [false, false],
-        };
+        let dom = Domain { lo: Vec2::zeros(), hi: Vec2::new(10.0, 10.0), periodic: [false, false] };
         let k = WendlandC2::new(1.0);
-        let x = vec![
-            Vec2::new(5.0, 5.0),
-            Vec2::new(5.5, 5.0),
-            Vec2::new(5.0, 5.6),
-            Vec2::new(8.0, 8.0),
-        ];
+        let x = vec![Vec2::new(5.0, 5.0), Vec2::new(5.5, 5.0), Vec2::new(5.0, 5.6), Vec2::new(8.0, 8.0)];
         let rho = vec![1.0, 2.0, 3.0, 4.0];
         let vel = vec![Vec2::new(1.0, 0.0); 4];
         let x_new = vec![Vec2::new(5.1, 5.1), x[1], x[2], Vec2::new(8.2, 8.0)];
         let moved = vec![true, false, false, true];
-        let (rn, vn, rep) = remap(&x, &[1.0; 4], &rho, &vel, &x_new, &moved, 0.3, &dom, &k);
-        assert!(
-            rn.iter().all(|v| v.is_finite()) && vn.iter().all(|v| v.iter().all(|c| c.is_finite()))
-        );
+        let cloud = Cloud { x: &x, vol: &[1.0; 4], rho: &rho, vel: &vel };
+        let (rn, vn, rep) = remap(&cloud, &x_new, &moved, 0.3, MlsForm::Value, &dom, &k);
+        assert!(rn.iter().all(|v| v.is_finite()) && vn.iter().all(|v| v.iter().all(|c| c.is_finite())));
         assert!(rep.first_order + rep.shepard == 2, "{rep:?}");
         assert_eq!(rn[3], 4.0); // alone: Shepard on itself
         assert!(rn[0] > 1.0 && rn[0] < 3.0);
+    }
+
+    /// The increment form leaves a particle that does not move exactly unchanged, whatever the
+    /// field; the value form smooths it.
+    #[test]
+    fn increment_form_is_exact_at_zero_shift() {
+        let dx = 0.1;
+        let n = 12;
+        let dom = Domain { lo: Vec2::zeros(), hi: Vec2::new(1.2, 1.2), periodic: [true, true] };
+        let k = WendlandC2::new(2.0 * dx);
+        let x: Vec<Vec2> =
+            (0..n * n).map(|i| Vec2::new(((i % n) as f64 + 0.5) * dx, ((i / n) as f64 + 0.5) * dx)).collect();
+        let rho: Vec<f64> = x.iter().map(|p| 1.0 + 0.01 * (10.0 * p[0]).sin()).collect();
+        let vel = vec![Vec2::new(0.5, 0.0); n * n];
+        let cloud = Cloud { x: &x, vol: &vec![dx * dx; n * n], rho: &rho, vel: &vel };
+        let (ri, _, _) = remap(&cloud, &x, &vec![true; n * n], 0.0, MlsForm::Increment, &dom, &k);
+        let (rv, _, _) = remap(&cloud, &x, &vec![true; n * n], 0.0, MlsForm::Value, &dom, &k);
+        let di = ri.iter().zip(&rho).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        let dv = rv.iter().zip(&rho).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        assert!(di < 1e-14, "increment form changed an unmoved particle by {di}");
+        assert!(dv > 1e-6, "value form expected to smooth a short wave ({dv})");
     }
 }

@@ -3,11 +3,11 @@
 //! * [`transport`]: transport-velocity laws inside the right-hand side (v0 = v, Oger 2016).
 //! * [`iips`]: implicit iterative particle shifting, a per-step pass triggered by L∞(∇C).
 //! * [`acs`], [`mls`]: the consistent updates of the fields after an IIPS displacement.
-//! * [`minres`]: the Krylov solver of the IIPS Newton loop.
+//! * [`krylov`]: MINRES and a Tikhonov-damped CG for the IIPS Newton loop.
 
 pub mod acs;
 pub mod iips;
-pub mod minres;
+pub mod krylov;
 pub mod mls;
 pub mod transport;
 

@@ -45,9 +45,6 @@ mod tests {
         // large ∇C: capped at 0.25 |v|
         let v0 = t.transport_velocity(v, Vec2::new(0.0, 50.0));
         assert!(((v0 - v).norm() - 0.25).abs() < 1e-15);
-        assert_eq!(
-            Transport::Lagrangian.transport_velocity(v, Vec2::new(3.0, 1.0)),
-            v
-        );
+        assert_eq!(Transport::Lagrangian.transport_velocity(v, Vec2::new(3.0, 1.0)), v);
     }
 }

@@ -4,9 +4,7 @@ use asphodel::driver::Simulation;
 use std::path::PathBuf;
 
 pub fn case_path(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("cases")
-        .join(name)
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("cases").join(name)
 }
 
 /// The shipped Taylor–Green case with overrides (never a copied case).

@@ -1,3 +1,5 @@
+//! Krylov solvers of the IIPS Newton loop.
+//!
 //! MINRES (Paige & Saunders 1975) for symmetric, possibly indefinite and singular-but-consistent
 //! systems, from a zero initial guess.
 //!
@@ -42,19 +44,9 @@ pub fn minres(
     y.iter_mut().for_each(|v| *v = 0.0);
     let beta1 = dot(b, b).sqrt();
     if beta1 == 0.0 {
-        return MinresInfo {
-            iterations: 0,
-            rel_residual: 0.0,
-            converged: true,
-        };
+        return MinresInfo { iterations: 0, rel_residual: 0.0, converged: true };
     }
-    let MinresWorkspace {
-        v_prev,
-        v,
-        p,
-        w_prev2,
-        w_prev,
-    } = ws;
+    let MinresWorkspace { v_prev, v, p, w_prev2, w_prev } = ws;
     for buf in [&mut *v_prev, &mut *v, &mut *p, &mut *w_prev2, &mut *w_prev] {
         buf.clear();
         buf.resize(n, 0.0);
@@ -114,11 +106,58 @@ pub fn minres(
     apply(y, p);
     let r2: f64 = p.iter().zip(b).map(|(s, bi)| (bi - s) * (bi - s)).sum();
     let rel = r2.sqrt() / beta1;
-    MinresInfo {
-        iterations: it,
-        rel_residual: rel,
-        converged: converged && rel <= 2.0 * rtol,
+    MinresInfo { iterations: it, rel_residual: rel, converged: converged && rel <= 2.0 * rtol }
+}
+
+/// Tikhonov-damped least squares, min ‖S y − b‖² + μ²‖y‖², for symmetric S: conjugate gradients
+/// on the normal equations (S² + μ²I) y = S b (SPD for μ > 0), from zero, stopping on the
+/// normal-equation residual ≤ rtol ‖S b‖. Components of b along eigenvectors with |λ| ≪ μ — the
+/// near-null solenoidal modes of the IIPS matrix (§8.3) — are damped instead of amplified.
+/// Returns (iterations, true relative residual ‖b − S y‖/‖b‖).
+pub fn tikhonov_cg(
+    apply: &dyn Fn(&[f64], &mut [f64]),
+    b: &[f64],
+    y: &mut [f64],
+    mu: f64,
+    rtol: f64,
+    max_iter: usize,
+) -> MinresInfo {
+    let n = b.len();
+    y.iter_mut().for_each(|v| *v = 0.0);
+    let mut c = vec![0.0; n];
+    apply(b, &mut c);
+    let mut r = c.clone();
+    let mut p = r.clone();
+    let mut t = vec![0.0; n];
+    let mut q = vec![0.0; n];
+    let c_norm = dot(&c, &c).sqrt();
+    let mut rr = dot(&r, &r);
+    let mut it = 0;
+    let mut converged = c_norm == 0.0;
+    while !converged && it < max_iter {
+        it += 1;
+        apply(&p, &mut t);
+        apply(&t, &mut q);
+        for k in 0..n {
+            q[k] += mu * mu * p[k];
+        }
+        let alpha = rr / dot(&p, &q);
+        for k in 0..n {
+            y[k] += alpha * p[k];
+            r[k] -= alpha * q[k];
+        }
+        let rr_new = dot(&r, &r);
+        converged = rr_new.sqrt() <= rtol * c_norm;
+        let beta = rr_new / rr;
+        rr = rr_new;
+        for k in 0..n {
+            p[k] = r[k] + beta * p[k];
+        }
     }
+    apply(y, &mut t);
+    let bn = dot(b, b).sqrt();
+    let res: f64 = t.iter().zip(b).map(|(s, bi)| (bi - s) * (bi - s)).sum::<f64>().sqrt();
+    MinresInfo { iterations: it, rel_residual: if bn > 0.0 { res / bn } else { 0.0 }, converged }
 }
 
 #[cfg(test)]
@@ -137,11 +176,7 @@ mod tests {
     /// true residual (full convergence within n iterations in exact arithmetic).
     #[test]
     fn solves_indefinite_and_singular_consistent() {
-        let a = vec![
-            vec![2.0, 1.0, 0.0],
-            vec![1.0, -3.0, 0.5],
-            vec![0.0, 0.5, 1.0],
-        ];
+        let a = vec![vec![2.0, 1.0, 0.0], vec![1.0, -3.0, 0.5], vec![0.0, 0.5, 1.0]];
         let b = [1.0, 2.0, -1.0];
         let mut y = [0.0; 3];
         let mut ws = MinresWorkspace::default();
@@ -172,5 +207,21 @@ mod tests {
         assert!(info.converged && info.rel_residual < 1e-9, "{info:?}");
         // Started from 0 with a zero-mean rhs, the iterate stays in the range: zero mean.
         assert!(y.iter().sum::<f64>().abs() < 1e-9);
+    }
+
+    /// The damped solution of a diagonal system is λb/(λ² + μ²) component by component.
+    #[test]
+    fn tikhonov_matches_closed_form() {
+        let lam = [3.0, -2.0, 0.01, 1.0];
+        let a: Vec<Vec<f64>> = (0..4).map(|i| (0..4).map(|j| if i == j { lam[i] } else { 0.0 }).collect()).collect();
+        let b = [1.0, 1.0, 1.0, -2.0];
+        let mut y = [0.0; 4];
+        let mu = 0.5;
+        let info = tikhonov_cg(&dense_apply(&a), &b, &mut y, mu, 1e-12, 50);
+        assert!(info.converged);
+        for k in 0..4 {
+            let exact = lam[k] * b[k] / (lam[k] * lam[k] + mu * mu);
+            assert!((y[k] - exact).abs() < 1e-10, "{k}: {} vs {exact}", y[k]);
+        }
     }
 }
