@@ -19,6 +19,36 @@ pub enum Command {
     Run(RunArgs),
     /// Validate a case and print its summary; runs nothing and creates nothing.
     Check(CaseArgs),
+    /// Run the cartesian product of --vary lists, one folder per run, into sweep.csv and figures.
+    Sweep(SweepArgs),
+    /// Redraw the figures of a sweep folder from its sweep.csv.
+    Plot {
+        /// The sweep folder.
+        dir: PathBuf,
+    },
+    /// Print a readable table of a finished run or sweep folder.
+    Report {
+        /// A run folder (summary.json) or a sweep folder (sweep.csv).
+        dir: PathBuf,
+    },
+}
+
+#[derive(Args, Debug)]
+pub struct SweepArgs {
+    #[command(flatten)]
+    pub case: CaseArgs,
+    /// A key and its values, e.g. --vary resolution.dx=0.05,0.025 (repeatable; cartesian product).
+    #[arg(long = "vary", value_name = "KEY=V1,V2,...", required = true)]
+    pub vary: Vec<crate::sweep::Vary>,
+    /// Runs side by side (default 1).
+    #[arg(long, default_value_t = 1)]
+    pub jobs: usize,
+    /// Threads per run (default: all cores divided by --jobs).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Sweep folder (default out/sweep_<case file stem>).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
 }
 
 #[derive(Args, Debug)]
@@ -56,6 +86,27 @@ pub fn main_with(cli: Cli) -> i32 {
             let mut sim = Simulation::new(case);
             println!("{}", driver::describe(&mut sim));
         }),
+        Command::Sweep(a) => (|| {
+            if a.jobs == 0 || a.threads == Some(0) {
+                return Err(Error::InvalidValue {
+                    origin: "command line".into(),
+                    key: if a.jobs == 0 { "--jobs".into() } else { "--threads".into() },
+                    value: "0".into(),
+                    allowed: "must be an integer ≥ 1".into(),
+                });
+            }
+            let out = a.out.clone().unwrap_or_else(|| crate::sweep::default_out(&a.case.case));
+            if out.exists() && !out.is_dir() {
+                return Err(Error::Input(format!("--out {}: exists and is not a folder", out.display())));
+            }
+            let threads = a.threads.unwrap_or_else(|| (rayon::current_num_threads() / a.jobs).max(1));
+            crate::sweep::sweep(&a.case.case, &a.case.set, &a.vary, a.jobs, threads, &out)?;
+            print!("{}", crate::report::report(&out)?);
+            eprintln!("sweep written to {} (sweep.csv, {})", out.display(), crate::plot::FIGURES.join(", "));
+            Ok(())
+        })(),
+        Command::Plot { dir } => crate::sweep::Table::read(&dir.join("sweep.csv")).and_then(|t| crate::plot::all(&t, &dir)),
+        Command::Report { dir } => crate::report::report(&dir).map(|s| print!("{s}")),
         Command::Run(a) => (|| {
             if a.threads == Some(0) {
                 return Err(Error::InvalidValue {

@@ -33,11 +33,14 @@ pub mod neighbors;
 pub mod output;
 pub mod pairs;
 pub mod particles;
+pub mod report;
 pub mod physics;
 pub mod reconstruction;
+pub mod plot;
 pub mod riemann;
 pub mod semidiscretization;
 pub mod shifting;
+pub mod sweep;
 pub mod time;
 pub mod timing;
 

@@ -191,15 +191,15 @@ pub struct Shifting {
     pub solver: Option<SolverKey>,
     /// Tikhonov damping of solver = "tikhonov-cg", relative to the mean |diagonal| of S; default 0.1.
     pub damping: Option<f64>,
-    /// MLS II: "value" (the paper's Eq. 18) or "increment"; default "value".
+    /// MLS II: "increment" (default) or "value" (the paper's Eq. 18).
     pub mls_form: Option<MlsFormKey>,
 }
 
 #[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
 #[serde(rename_all = "kebab-case")]
 pub enum MlsFormKey {
-    #[default]
     Value,
+    #[default]
     Increment,
 }
 

@@ -1,0 +1,155 @@
+//! PNG figures of a sweep (plotters): L2 error against Δ with reference slopes 1 and 2, L2 error
+//! against wall time (the accuracy-cost front), and the per-phase time of every run, stacked.
+
+use crate::error::{Error, Result};
+use crate::sweep::Table;
+use crate::timing::Phase;
+use plotters::prelude::*;
+use std::collections::BTreeMap;
+use std::path::Path;
+
+fn perr<E: std::fmt::Display>(path: &Path) -> impl Fn(E) -> Error + '_ {
+    move |e| Error::Input(format!("{}: cannot draw: {e}", path.display()))
+}
+
+/// Points per series, (x, l2) with x taken from `xcol` ("dx" or a numeric column).
+fn series(t: &Table, xcol: &str) -> BTreeMap<String, Vec<(f64, f64)>> {
+    let mut m: BTreeMap<String, Vec<(f64, f64)>> = BTreeMap::new();
+    for r in &t.rows {
+        let x = if xcol == "dx" { t.dx(r) } else { t.num(r, xcol) };
+        if let (Some(x), Some(e)) = (x, t.num(r, "l2_vx")) {
+            if x > 0.0 && e > 0.0 {
+                m.entry(t.series(r)).or_default().push((x, e));
+            }
+        }
+    }
+    for v in m.values_mut() {
+        v.sort_by(|a, b| a.0.total_cmp(&b.0));
+    }
+    m
+}
+
+fn bounds(m: &BTreeMap<String, Vec<(f64, f64)>>) -> Option<((f64, f64), (f64, f64))> {
+    let pts: Vec<&(f64, f64)> = m.values().flatten().collect();
+    if pts.is_empty() {
+        return None;
+    }
+    let f = |g: fn(&(f64, f64)) -> f64| {
+        let lo = pts.iter().map(|p| g(p)).fold(f64::INFINITY, f64::min);
+        let hi = pts.iter().map(|p| g(p)).fold(f64::NEG_INFINITY, f64::max);
+        (lo / 1.6, hi * 1.6)
+    };
+    Some((f(|p| p.0), f(|p| p.1)))
+}
+
+fn loglog(path: &Path, t: &Table, xcol: &str, title: &str, xdesc: &str, slopes: bool) -> Result<()> {
+    let m = series(t, xcol);
+    let e = perr(path);
+    let root = BitMapBackend::new(path, (900, 620)).into_drawing_area();
+    root.fill(&WHITE).map_err(&e)?;
+    let Some(((x0, x1), (y0, y1))) = bounds(&m) else {
+        root.present().map_err(&e)?;
+        return Ok(());
+    };
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 24))
+        .margin(12)
+        .x_label_area_size(45)
+        .y_label_area_size(70)
+        .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())
+        .map_err(&e)?;
+    chart.configure_mesh().x_desc(xdesc).y_desc("L2 error of vx").draw().map_err(&e)?;
+    if slopes {
+        // Reference slopes through the geometric middle of the data.
+        let (xm, ym) = ((x0 * x1).sqrt(), (y0 * y1).sqrt());
+        for (p, style) in [(1.0, BLACK.mix(0.5)), (2.0, BLACK.mix(0.8))] {
+            let pts: Vec<(f64, f64)> = [x0, x1].iter().map(|&x| (x, ym * (x / xm).powf(p))).collect();
+            chart
+                .draw_series(LineSeries::new(pts, style.stroke_width(1)))
+                .map_err(&e)?
+                .label(format!("slope {p}"))
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
+        }
+    }
+    for (k, (name, pts)) in m.iter().enumerate() {
+        let c = Palette99::pick(k).to_rgba();
+        chart
+            .draw_series(LineSeries::new(pts.clone(), c.stroke_width(2)))
+            .map_err(&e)?
+            .label(name.clone())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+        chart.draw_series(pts.iter().map(|p| Circle::new(*p, 4, c.filled()))).map_err(&e)?;
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::LowerRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(&e)?;
+    root.present().map_err(&e)?;
+    Ok(())
+}
+
+fn phases(path: &Path, t: &Table) -> Result<()> {
+    let e = perr(path);
+    let root = BitMapBackend::new(path, (1000, 620)).into_drawing_area();
+    root.fill(&WHITE).map_err(&e)?;
+    let n = t.rows.len();
+    let totals: Vec<Vec<f64>> = t
+        .rows
+        .iter()
+        .map(|r| Phase::ALL.iter().map(|p| t.num(r, &format!("phase_{}", p.name())).unwrap_or(0.0)).collect())
+        .collect();
+    let ymax = totals.iter().map(|v| v.iter().sum::<f64>()).fold(0.0, f64::max).max(1e-6) * 1.1;
+    let mut chart = ChartBuilder::on(&root)
+        .caption("Time per phase (runs in sweep.csv order)", ("sans-serif", 24))
+        .margin(12)
+        .x_label_area_size(45)
+        .y_label_area_size(70)
+        .build_cartesian_2d(-0.5f64..(n as f64 - 0.5).max(0.5), 0.0..ymax)
+        .map_err(&e)?;
+    chart
+        .configure_mesh()
+        .x_desc("run (row of sweep.csv)")
+        .y_desc("seconds")
+        .x_labels(n.min(30))
+        .x_label_formatter(&|x| format!("{}", x.round() as i64))
+        .draw()
+        .map_err(&e)?;
+    for (k, p) in Phase::ALL.iter().enumerate() {
+        let c = Palette99::pick(k).to_rgba();
+        let rects: Vec<Rectangle<(f64, f64)>> = totals
+            .iter()
+            .enumerate()
+            .map(|(i, v)| {
+                let lo: f64 = v[..k].iter().sum();
+                Rectangle::new([(i as f64 - 0.4, lo), (i as f64 + 0.4, lo + v[k])], c.filled())
+            })
+            .collect();
+        chart
+            .draw_series(rects)
+            .map_err(&e)?
+            .label(p.name())
+            .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 15, y + 5)], c.filled()));
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(&e)?;
+    root.present().map_err(&e)?;
+    Ok(())
+}
+
+/// Names of the figure files, as written into a sweep folder.
+pub const FIGURES: [&str; 3] = ["l2_vs_dx.png", "l2_vs_wall_time.png", "phases.png"];
+
+/// Draws the three figures into `dir`.
+pub fn all(t: &Table, dir: &Path) -> Result<()> {
+    loglog(&dir.join(FIGURES[0]), t, "dx", "L2 error of vx against resolution", "particle spacing dx [m]", true)?;
+    loglog(&dir.join(FIGURES[1]), t, "wall_time_s", "Accuracy against cost", "wall time [s]", false)?;
+    phases(&dir.join(FIGURES[2]), t)
+}

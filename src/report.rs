@@ -1,0 +1,92 @@
+//! `asphodel report DIR`: a readable table of a finished run (summary.json) or sweep (sweep.csv).
+
+use crate::error::{Error, Result};
+use crate::sweep::Table;
+use crate::timing::Phase;
+use std::fmt::Write;
+use std::path::Path;
+
+/// The report text for a run or sweep folder.
+pub fn report(dir: &Path) -> Result<String> {
+    if dir.join("sweep.csv").exists() {
+        sweep_report(&Table::read(&dir.join("sweep.csv"))?)
+    } else if dir.join("summary.json").exists() {
+        let p = dir.join("summary.json");
+        let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&p).map_err(|e| Error::io(&p, e))?)
+            .map_err(|e| Error::Input(format!("{}: {e}", p.display())))?;
+        Ok(run_report(&s))
+    } else {
+        Err(Error::Input(format!("{}: neither sweep.csv nor summary.json found", dir.display())))
+    }
+}
+
+fn f(v: &serde_json::Value) -> f64 {
+    v.as_f64().unwrap_or(f64::NAN)
+}
+
+fn run_report(s: &serde_json::Value) -> String {
+    let mut o = String::new();
+    let wall = f(&s["wall_time_s"]);
+    let _ = writeln!(o, "case {}  status {}  overrides {}", s["case"], s["status"], s["overrides"]);
+    let _ = writeln!(
+        o,
+        "particles {}  steps {}  t {} s  wall {:.2} s  {:.3e} particle-steps/s  threads {}",
+        s["particles"], s["steps"], s["t"], wall, f(&s["particle_steps_per_s"]), s["threads"]
+    );
+    if s.get("errors").is_some() {
+        let e = &s["errors"];
+        let _ = writeln!(o, "l2_vx {:.4e}  l2_vx_rel {:.4e}  linf_vx {:.4e}", f(&e["l2_vx"]), f(&e["l2_vx_rel"]), f(&e["linf_vx"]));
+    }
+    let _ = writeln!(o, "phases (share of wall time):");
+    for p in Phase::ALL {
+        let t = f(&s["phases"][p.name()]);
+        if t > 0.0 {
+            let _ = writeln!(o, "  {:<14} {:>9.3} s  {:>5.1} %", p.name(), t, 100.0 * t / wall);
+        }
+    }
+    if let Some(i) = s.get("iips") {
+        let _ = writeln!(
+            o,
+            "iips: {} activations ({} unconverged), mean outer {:.2}, mean inner {:.1}, max shift {:.3} dx, share {:.1} %",
+            i["activations"],
+            i["unconverged"],
+            f(&i["mean_outer"]),
+            f(&i["mean_inner"]),
+            f(&i["max_shift_over_dx"]),
+            100.0 * f(&i["share_of_wall_time"])
+        );
+    }
+    if let Some(x) = s.get("failure") {
+        let _ = writeln!(o, "failure: {}", x.as_str().unwrap_or(""));
+    }
+    o
+}
+
+fn sweep_report(t: &Table) -> Result<String> {
+    let mut o = String::new();
+    let mut head: Vec<String> = t.keys.clone();
+    head.extend(["status", "particles", "steps", "wall [s]", "l2_vx", "order", "p-steps/s", "iips act.", "iips share"].map(String::from));
+    let mut rows: Vec<Vec<String>> = Vec::new();
+    for r in &t.rows {
+        let g = |c: &str| r.fields.get(t.col(c).unwrap()).cloned().unwrap_or_default();
+        let short = |c: &str, prec: usize| t.num(r, c).map(|v| format!("{v:.prec$e}")).unwrap_or_else(|| "—".into());
+        let mut v = r.varied.clone();
+        v.push(g("status"));
+        v.push(g("particles"));
+        v.push(g("steps"));
+        v.push(g("wall_time_s"));
+        v.push(short("l2_vx", 3));
+        v.push(if g("order").is_empty() { "—".into() } else { g("order") });
+        v.push(short("particle_steps_per_s", 2));
+        v.push(if g("iips_activations").is_empty() { "—".into() } else { g("iips_activations") });
+        v.push(t.num(r, "iips_share").map(|s| format!("{:.0} %", 100.0 * s)).unwrap_or_else(|| "—".into()));
+        rows.push(v);
+    }
+    let w: Vec<usize> = (0..head.len()).map(|k| rows.iter().map(|r| r[k].chars().count()).chain([head[k].chars().count()]).max().unwrap()).collect();
+    let line = |cells: &[String]| cells.iter().zip(&w).map(|(c, w)| format!("{c:<w$}")).collect::<Vec<_>>().join("  ");
+    let _ = writeln!(o, "{}", line(&head));
+    for r in &rows {
+        let _ = writeln!(o, "{}", line(r));
+    }
+    Ok(o)
+}

@@ -1,0 +1,258 @@
+//! `asphodel sweep`: the cartesian product of `--vary key=v1,v2,…` lists, each run in its own
+//! folder, collected into `sweep.csv` (one row per run) with the observed order against the
+//! next-coarser run of the same scheme, and the three PNG figures of [`crate::plot`].
+
+use crate::case::Case;
+use crate::driver::{self, RunOptions};
+use crate::error::{Error, Result};
+use crate::timing::Phase;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+
+/// One `--vary key=v1,v2,…`.
+#[derive(Clone, Debug)]
+pub struct Vary {
+    pub key: String,
+    pub values: Vec<String>,
+}
+
+impl std::str::FromStr for Vary {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        let (k, v) = s.split_once('=').ok_or_else(|| format!("--vary {s}: expected key=v1,v2,…"))?;
+        let values: Vec<String> = v.split(',').map(|x| x.trim().to_string()).filter(|x| !x.is_empty()).collect();
+        if k.trim().is_empty() || values.is_empty() {
+            return Err(format!("--vary {s}: expected key=v1,v2,…"));
+        }
+        Ok(Vary { key: k.trim().to_string(), values })
+    }
+}
+
+/// Columns of sweep.csv after the varied keys.
+pub fn fixed_columns() -> Vec<String> {
+    let mut c: Vec<String> = [
+        "status",
+        "particles",
+        "steps",
+        "wall_time_s",
+        "particle_steps_per_s",
+        "l2_vx",
+        "l2_vx_rel",
+        "linf_vx",
+        "order",
+        "iips_activations",
+        "iips_unconverged",
+        "iips_mean_outer",
+        "iips_mean_inner",
+        "iips_share",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    c.extend(Phase::ALL.iter().map(|p| format!("phase_{}", p.name())));
+    c
+}
+
+/// A row of sweep.csv: the varied values, then the fixed columns as strings.
+#[derive(Clone, Debug)]
+pub struct Row {
+    pub varied: Vec<String>,
+    pub fields: Vec<String>,
+}
+
+/// A parsed sweep.csv.
+#[derive(Clone, Debug)]
+pub struct Table {
+    pub keys: Vec<String>,
+    pub rows: Vec<Row>,
+}
+
+impl Table {
+    pub fn col(&self, name: &str) -> Option<usize> {
+        fixed_columns().iter().position(|c| c == name)
+    }
+    pub fn num(&self, row: &Row, name: &str) -> Option<f64> {
+        row.fields.get(self.col(name)?)?.parse::<f64>().ok().filter(|v| v.is_finite())
+    }
+    /// The series a row belongs to: every varied value except resolution.dx.
+    pub fn series(&self, row: &Row) -> String {
+        let s: Vec<String> = self
+            .keys
+            .iter()
+            .zip(&row.varied)
+            .filter(|(k, _)| k.as_str() != "resolution.dx")
+            .map(|(k, v)| format!("{}={v}", k.rsplit('.').next().unwrap_or(k)))
+            .collect();
+        if s.is_empty() {
+            "run".into()
+        } else {
+            s.join(", ")
+        }
+    }
+    pub fn dx(&self, row: &Row) -> Option<f64> {
+        let k = self.keys.iter().position(|k| k == "resolution.dx")?;
+        row.varied[k].parse().ok()
+    }
+
+    pub fn to_csv(&self) -> String {
+        let mut s = self.keys.join(",");
+        s.push(',');
+        s.push_str(&fixed_columns().join(","));
+        s.push('\n');
+        for r in &self.rows {
+            s.push_str(&r.varied.join(","));
+            s.push(',');
+            s.push_str(&r.fields.join(","));
+            s.push('\n');
+        }
+        s
+    }
+
+    pub fn read(path: &Path) -> Result<Table> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let mut lines = text.lines();
+        let header: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
+        let nfixed = fixed_columns().len();
+        if header.len() < nfixed || header[header.len() - nfixed..] != fixed_columns().iter().map(|s| s.as_str()).collect::<Vec<_>>()[..] {
+            return Err(Error::Input(format!("{}: not a sweep.csv of this version (header differs)", path.display())));
+        }
+        let nk = header.len() - nfixed;
+        let keys = header[..nk].iter().map(|s| s.to_string()).collect();
+        let rows = lines
+            .filter(|l| !l.trim().is_empty())
+            .map(|l| {
+                let v: Vec<String> = l.split(',').map(|s| s.to_string()).collect();
+                Row { varied: v[..nk.min(v.len())].to_vec(), fields: v[nk.min(v.len())..].to_vec() }
+            })
+            .collect();
+        Ok(Table { keys, rows })
+    }
+
+    /// Fills the `order` column: θ = ln(e_coarse/e)/ln(Δ_coarse/Δ) against the next-coarser Δ of
+    /// the same series.
+    pub fn compute_orders(&mut self) {
+        let oc = self.col("order").unwrap();
+        let rows = self.rows.clone();
+        for r in self.rows.iter_mut() {
+            r.fields[oc] = String::new();
+        }
+        for (i, r) in rows.iter().enumerate() {
+            let (Some(dx), Some(e)) = (self.dx(r), self.num(r, "l2_vx")) else { continue };
+            let series = self.series(r);
+            let coarser = rows
+                .iter()
+                .filter(|q| self.series(q) == series)
+                .filter_map(|q| Some((self.dx(q)?, self.num(q, "l2_vx")?)))
+                .filter(|(d, _)| *d > dx * (1.0 + 1e-12))
+                .min_by(|a, b| a.0.total_cmp(&b.0));
+            if let Some((dc, ec)) = coarser {
+                self.rows[i].fields[oc] = format!("{:.4}", (ec / e).ln() / (dc / dx).ln());
+            }
+        }
+    }
+}
+
+fn label(keys: &[String], values: &[String]) -> String {
+    keys.iter()
+        .zip(values)
+        .map(|(k, v)| format!("{k}={v}"))
+        .collect::<Vec<_>>()
+        .join("__")
+        .chars()
+        .map(|c| if c.is_ascii_alphanumeric() || "._=-".contains(c) { c } else { '_' })
+        .collect()
+}
+
+/// Runs the sweep; returns the table (also written to `out/sweep.csv`).
+pub fn sweep(case_path: &Path, base: &[String], varies: &[Vary], jobs: usize, threads: usize, out: &Path) -> Result<Table> {
+    let keys: Vec<String> = varies.iter().map(|v| v.key.clone()).collect();
+    // Cartesian product, last key fastest.
+    let mut combos: Vec<Vec<String>> = vec![vec![]];
+    for v in varies {
+        combos = combos.into_iter().flat_map(|c| v.values.iter().map(move |x| [c.clone(), vec![x.clone()]].concat())).collect();
+    }
+    // Validate every run before running any.
+    let mut cases = Vec::new();
+    for c in &combos {
+        let mut o = base.to_vec();
+        o.extend(keys.iter().zip(c).map(|(k, v)| format!("{k}={v}")));
+        let mut case = Case::load(case_path, &o)?;
+        case.output_dir = out.join("runs").join(label(&keys, c));
+        cases.push(case);
+    }
+    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+    let n = cases.len();
+    let queue = Mutex::new(cases.into_iter().enumerate().collect::<Vec<_>>());
+    let results: Mutex<Vec<(usize, Vec<String>)>> = Mutex::new(Vec::new());
+    let done = Mutex::new(0usize);
+    std::thread::scope(|s| {
+        for _ in 0..jobs.max(1).min(n) {
+            s.spawn(|| {
+                let pool = rayon::ThreadPoolBuilder::new().num_threads(threads.max(1)).build().expect("thread pool");
+                loop {
+                    let Some((k, case)) = queue.lock().unwrap().pop() else { break };
+                    let lab = label(&keys, &combos[k]);
+                    let dir = case.output_dir.clone();
+                    let res = pool.install(|| driver::run(case, &RunOptions { quiet: true }));
+                    let fields = row_fields(&dir, &res);
+                    let mut d = done.lock().unwrap();
+                    *d += 1;
+                    eprintln!(
+                        "[{}/{n}] {lab}: {} ({} s, l2_vx {})",
+                        *d,
+                        fields[0],
+                        fields[3],
+                        if fields[5].is_empty() { "—" } else { &fields[5] }
+                    );
+                    results.lock().unwrap().push((k, fields));
+                }
+            });
+        }
+    });
+    let mut res = results.into_inner().unwrap();
+    res.sort_by_key(|r| r.0);
+    let mut table = Table { keys, rows: res.into_iter().map(|(k, f)| Row { varied: combos[k].clone(), fields: f }).collect() };
+    table.compute_orders();
+    crate::output::write_atomic(&out.join("sweep.csv"), table.to_csv().as_bytes())?;
+    crate::plot::all(&table, out)?;
+    Ok(table)
+}
+
+/// The fixed columns of one run, from its summary.json (or the error if it has none).
+fn row_fields(dir: &Path, res: &Result<driver::RunReport>) -> Vec<String> {
+    let cols = fixed_columns();
+    let mut f = vec![String::new(); cols.len()];
+    let summary: Option<serde_json::Value> =
+        std::fs::read_to_string(dir.join("summary.json")).ok().and_then(|t| serde_json::from_str(&t).ok());
+    let status = match (res, &summary) {
+        (Ok(_), _) => "completed".to_string(),
+        (Err(e), Some(s)) if s["status"] == "failed" => format!("failed (exit {})", e.exit_code()),
+        (Err(e), _) => format!("error (exit {})", e.exit_code()),
+    };
+    f[0] = status;
+    let Some(s) = summary else { return f };
+    let num = |v: &serde_json::Value| v.as_f64().map(|x| format!("{x:.6e}")).unwrap_or_default();
+    let int = |v: &serde_json::Value| v.as_u64().map(|x| x.to_string()).unwrap_or_default();
+    f[1] = int(&s["particles"]);
+    f[2] = int(&s["steps"]);
+    f[3] = s["wall_time_s"].as_f64().map(|x| format!("{x:.3}")).unwrap_or_default();
+    f[4] = num(&s["particle_steps_per_s"]);
+    f[5] = num(&s["errors"]["l2_vx"]);
+    f[6] = num(&s["errors"]["l2_vx_rel"]);
+    f[7] = num(&s["errors"]["linf_vx"]);
+    f[9] = int(&s["iips"]["activations"]);
+    f[10] = int(&s["iips"]["unconverged"]);
+    f[11] = num(&s["iips"]["mean_outer"]);
+    f[12] = num(&s["iips"]["mean_inner"]);
+    f[13] = num(&s["iips"]["share_of_wall_time"]);
+    for (k, p) in Phase::ALL.iter().enumerate() {
+        f[14 + k] = num(&s["phases"][p.name()]);
+    }
+    f
+}
+
+/// Default sweep folder: out/sweep_<case name>.
+pub fn default_out(case_path: &Path) -> PathBuf {
+    let stem = case_path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "case".into());
+    PathBuf::from("out").join(format!("sweep_{stem}"))
+}
