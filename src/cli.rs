@@ -73,6 +73,9 @@ pub struct RunArgs {
     /// No start-up box and no progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// Continue from a snapshot of this case (out/<case>/snapshots/snap_NNNNNN.h5).
+    #[arg(long, value_name = "SNAPSHOT")]
+    pub restart: Option<PathBuf>,
 }
 
 fn load(a: &CaseArgs) -> Result<Case, Error> {
@@ -105,7 +108,9 @@ pub fn main_with(cli: Cli) -> i32 {
             eprintln!("sweep written to {} (sweep.csv, {})", out.display(), crate::plot::FIGURES.join(", "));
             Ok(())
         })(),
-        Command::Plot { dir } => crate::sweep::Table::read(&dir.join("sweep.csv")).and_then(|t| crate::plot::all(&t, &dir)),
+        Command::Plot { dir } => {
+            crate::sweep::Table::read(&dir.join("sweep.csv")).and_then(|t| crate::plot::all(&t, &dir))
+        }
         Command::Report { dir } => crate::report::report(&dir).map(|s| print!("{s}")),
         Command::Run(a) => (|| {
             if a.threads == Some(0) {
@@ -120,7 +125,18 @@ pub fn main_with(cli: Cli) -> i32 {
             if let Some(o) = &a.out {
                 case.output_dir = o.clone();
             }
-            let opts = RunOptions { quiet: a.quiet };
+            if let Some(r) = &a.restart {
+                if !r.is_file() {
+                    return Err(Error::Input(format!("--restart {}: no such snapshot file", r.display())));
+                }
+            }
+            // SIGINT/SIGTERM finish the current step, write a snapshot and a summary, exit 130.
+            let flag = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+            for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+                signal_hook::flag::register(sig, flag.clone())
+                    .map_err(|e| Error::Input(format!("signal handler: {e}")))?;
+            }
+            let opts = RunOptions { quiet: a.quiet, restart: a.restart.clone(), interrupt: Some(flag) };
             let pool = rayon::ThreadPoolBuilder::new()
                 .num_threads(a.threads.unwrap_or(0))
                 .build()

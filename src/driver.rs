@@ -114,7 +114,7 @@ impl Simulation {
         let eos = case.eos();
         let fluid = case.particles(&eos);
         let kernel = WendlandC2::new(case.h);
-        let rhs = SemiDiscretization::new(kernel, eos, case.domain(), case.scheme);
+        let rhs = SemiDiscretization::new(kernel, eos, case.domain(), case.scheme, case.dx);
         let n = fluid.state.len();
         let shifting = case.iips.map(|(params, correction)| ShiftingPass {
             iips: Iips::new(params, kernel),
@@ -330,7 +330,7 @@ impl Simulation {
         None
     }
 
-    fn snapshot_data(&self) -> snapshot::SnapshotData<'_> {
+    fn snapshot_data(&self, output_index: u64) -> snapshot::SnapshotData<'_> {
         let s = &self.fluid.state;
         let aux = &self.rhs.aux;
         snapshot::SnapshotData {
@@ -345,6 +345,7 @@ impl Simulation {
             id: &self.fluid.id,
             time: self.t,
             step: self.step,
+            output_index,
             dx: self.case.dx,
             h: self.case.h,
             case: &self.case.name,
@@ -356,6 +357,57 @@ impl Simulation {
 #[derive(Clone, Debug, Default)]
 pub struct RunOptions {
     pub quiet: bool,
+    /// Continue from this snapshot (its integrated state, time, step and output index).
+    pub restart: Option<PathBuf>,
+    /// Set by SIGINT/SIGTERM: finish the step, write a snapshot and a summary, stop.
+    pub interrupt: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
+}
+
+impl Simulation {
+    /// Loads the state of a snapshot written by this case (same particle count, Δ and h).
+    /// Returns the snapshot's output index.
+    pub fn restart_from(&mut self, path: &Path) -> Result<usize> {
+        let r = snapshot::read(path)?;
+        let c = &self.case;
+        let bad = |what: String| Error::Input(format!("--restart {}: {what}", path.display()));
+        if r.position.len() != self.particles() {
+            return Err(bad(format!("has {} particles, the case has {}", r.position.len(), self.particles())));
+        }
+        if (r.dx / c.dx - 1.0).abs() > 1e-12 || (r.h / c.h - 1.0).abs() > 1e-12 {
+            return Err(bad(format!(
+                "was written with dx = {}, h = {}; the case has dx = {}, h = {}",
+                r.dx, r.h, c.dx, c.h
+            )));
+        }
+        if r.time > c.t_end {
+            return Err(bad(format!("is at t = {} s, past time.t_end = {}", r.time, c.t_end)));
+        }
+        let st = &mut self.fluid.state;
+        st.x = r.position;
+        st.vol = r.volume;
+        st.mass = r.mass;
+        st.mom = r.momentum;
+        self.fluid.id = r.id;
+        self.t = r.time;
+        self.step = r.step;
+        Ok(r.output_index as usize)
+    }
+}
+
+/// Keeps the header and the rows whose integer column `col` is below `step` (the rows a
+/// restarted run will write again are dropped).
+fn truncate_log(path: &Path, col: usize, step: u64) -> Result<Option<String>> {
+    let Ok(text) = std::fs::read_to_string(path) else { return Ok(None) };
+    let mut out = String::new();
+    for (k, line) in text.lines().enumerate() {
+        let keep =
+            k == 0 || line.split(',').nth(col).and_then(|v| v.parse::<f64>().ok()).is_some_and(|s| (s as u64) < step);
+        if keep {
+            out.push_str(line);
+            out.push('\n');
+        }
+    }
+    Ok(Some(out))
 }
 
 /// What a finished run reports (also written as summary.json).
@@ -402,19 +454,42 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
         return Err(Error::Input(format!("output.dir = {}: exists and is not a folder", out_dir.display())));
     }
     let mut sim = Simulation::new(case);
+    let snap_dir = out_dir.join("snapshots");
+    // Restart: state, clock and output index from the snapshot; the logs keep their earlier rows.
+    let mut next_out = 0usize;
+    let mut xmf: Vec<XdmfEntry> = Vec::new();
+    let mut kept_diag = None;
+    let mut kept_iips = None;
+    if let Some(p) = &opts.restart {
+        let index = sim.restart_from(p)?;
+        next_out = index + 1;
+        for k in 0..=index {
+            let name = format!("snap_{k:06}.h5");
+            if let Ok(r) = snapshot::read(&snap_dir.join(&name)) {
+                xmf.push(XdmfEntry { file: format!("snapshots/{name}"), time: r.time, n: r.position.len() });
+            }
+        }
+        kept_diag = truncate_log(&out_dir.join("diagnostics.csv"), 2, sim.step)?;
+        kept_iips = truncate_log(&out_dir.join("iips.csv"), 0, sim.step)?;
+    }
     let header = describe(&mut sim);
     if !opts.quiet {
         eprintln!("{header}");
+        if let Some(p) = &opts.restart {
+            eprintln!("restarted from {} at t = {} s, step {}", p.display(), sim.t, sim.step);
+        }
     }
-    let snap_dir = out_dir.join("snapshots");
     create_dir(&snap_dir)?;
-    let mut diag = Diagnostics::create(&out_dir.join("diagnostics.csv"))?;
-    let mut xmf: Vec<XdmfEntry> = Vec::new();
+    let mut diag = Diagnostics::create(&out_dir.join("diagnostics.csv"), kept_diag.as_deref())?;
     let mut iips_log = match sim.shifting {
         Some(_) => {
             let p = out_dir.join("iips.csv");
             let mut f = std::io::BufWriter::new(std::fs::File::create(&p).map_err(|e| Error::io(&p, e))?);
-            writeln!(f, "{}", IIPS_HEADER).map_err(|e| Error::io(&p, e))?;
+            match &kept_iips {
+                Some(k) => write!(f, "{k}"),
+                None => writeln!(f, "{}", IIPS_HEADER),
+            }
+            .map_err(|e| Error::io(&p, e))?;
             Some((f, p))
         }
         None => None,
@@ -423,7 +498,6 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
     let t_end = sim.case.t_end;
     let out_dt = sim.case.output_dt;
     // Output times k·output.dt, and t_end itself.
-    let mut next_out = 0usize;
     let out_time = |k: usize| ((k as f64) * out_dt).min(t_end);
     let eps = 1e-12 * t_end;
     let progress = progress_bar(opts.quiet, t_end);
@@ -447,7 +521,7 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
         let red = sim.reduce();
         if let Some((i, q, v, why)) = sim.check() {
             let path = out_dir.join("failed_state.h5");
-            let written = snapshot::write(&path, &sim.snapshot_data()).is_ok();
+            let written = snapshot::write(&path, &sim.snapshot_data(next_out as u64)).is_ok();
             failure = Some(Error::Numerical {
                 step: sim.step,
                 time: sim.t,
@@ -461,19 +535,28 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
             break;
         }
         let done = sim.t >= t_end - eps;
-        if sim.step % sim.case.diagnostics_every == 0 || done {
+        let interrupted = opts.interrupt.as_ref().is_some_and(|f| f.load(std::sync::atomic::Ordering::Relaxed));
+        if sim.step % sim.case.diagnostics_every == 0 || done || interrupted {
             diag_row(&mut diag, &sim, last_dt, &red)?;
         }
         sim.timers.stop(Phase::Diagnostics, td);
-        if sim.t >= out_time(next_out) - eps {
+        if sim.t >= out_time(next_out) - eps || interrupted {
             let to = Instant::now();
             let name = format!("snap_{next_out:06}.h5");
-            snapshot::write(&snap_dir.join(&name), &sim.snapshot_data())?;
+            snapshot::write(&snap_dir.join(&name), &sim.snapshot_data(next_out as u64))?;
             xmf.push(XdmfEntry { file: format!("snapshots/{name}"), time: sim.t, n: sim.particles() });
             output::write_atomic(&out_dir.join("snapshots.xmf"), output::xdmf(&xmf).as_bytes())?;
             diag.flush()?;
             next_out += 1;
             sim.timers.stop(Phase::Output, to);
+            if interrupted {
+                failure = Some(Error::Interrupted {
+                    step: sim.step,
+                    time: sim.t,
+                    snapshot: snap_dir.join(&name).display().to_string(),
+                });
+                break;
+            }
         }
         if done {
             break;
@@ -500,7 +583,11 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
     timers.merge(&sim.rhs.timers);
     let phases: serde_json::Map<String, serde_json::Value> =
         Phase::ALL.iter().map(|p| (p.name().to_string(), json!(timers.seconds(*p)))).collect();
-    let status = if failure.is_some() { "failed" } else { "completed" };
+    let status = match &failure {
+        None => "completed",
+        Some(Error::Interrupted { .. }) => "interrupted",
+        Some(_) => "failed",
+    };
     let mut summary = json!({
         "status": status,
         "case": sim.case.name,
@@ -527,6 +614,7 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
         "h_linf_grad_c": red.h_linf_grad_c,
         "max_density_deviation": red.max_density_deviation,
         "snapshots": xmf.len(),
+        "restart": opts.restart.as_ref().map(|p| p.display().to_string()),
     });
     if let Some(e) = red.errors {
         summary["errors"] = serde_json::to_value(e).unwrap();

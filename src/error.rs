@@ -14,6 +14,11 @@ pub enum Error {
     /// The state left the admissible set (non-finite value, density outside its band).
     #[error("numerical failure at step {step} (t = {time:.6e} s): particle {id}: {quantity} = {value:e} ({why}); last good snapshot kept{snapshot}")]
     Numerical { step: u64, time: f64, id: u64, quantity: String, value: f64, why: String, snapshot: String },
+    /// SIGINT/SIGTERM: the run stopped after a complete step and wrote a snapshot.
+    #[error(
+        "interrupted at step {step} (t = {time:.6e} s); state saved in {snapshot} (continue with --restart {snapshot})"
+    )]
+    Interrupted { step: u64, time: f64, snapshot: String },
     #[error("{path}: {source}")]
     Io { path: PathBuf, source: std::io::Error },
     #[error("{path}: HDF5: {source}")]
@@ -21,11 +26,12 @@ pub enum Error {
 }
 
 impl Error {
-    /// Process exit code: 2 invalid input, 3 numerical failure, 1 anything else.
+    /// Process exit code: 2 invalid input, 3 numerical failure, 130 interrupted, 1 anything else.
     pub fn exit_code(&self) -> i32 {
         match self {
             Error::Input(_) | Error::InvalidValue { .. } => 2,
             Error::Numerical { .. } => 3,
+            Error::Interrupted { .. } => 130,
             _ => 1,
         }
     }

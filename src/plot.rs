@@ -80,15 +80,7 @@ fn loglog(path: &Path, t: &Table, xcol: &str, title: &str, xdesc: &str, slopes: 
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
         chart.draw_series(pts.iter().map(|p| Circle::new(*p, 4, c.filled()))).map_err(&e)?;
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::LowerRight)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()
-        .map_err(&e)?;
-    root.present().map_err(&e)?;
-    Ok(())
+    finish(chart, &root, SeriesLabelPosition::LowerRight, path)
 }
 
 fn phases(path: &Path, t: &Table) -> Result<()> {
@@ -133,9 +125,20 @@ fn phases(path: &Path, t: &Table) -> Result<()> {
             .label(p.name())
             .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 15, y + 5)], c.filled()));
     }
+    finish(chart, &root, SeriesLabelPosition::UpperLeft, path)
+}
+
+/// Draws the legend and writes the PNG.
+fn finish<'a, 'b: 'a, X: Ranged, Y: Ranged>(
+    mut chart: ChartContext<'a, BitMapBackend<'b>, Cartesian2d<X, Y>>,
+    root: &DrawingArea<BitMapBackend<'b>, plotters::coord::Shift>,
+    pos: SeriesLabelPosition,
+    path: &Path,
+) -> Result<()> {
+    let e = perr(path);
     chart
         .configure_series_labels()
-        .position(SeriesLabelPosition::UpperLeft)
+        .position(pos)
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
         .draw()

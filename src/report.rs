@@ -31,11 +31,22 @@ fn run_report(s: &serde_json::Value) -> String {
     let _ = writeln!(
         o,
         "particles {}  steps {}  t {} s  wall {:.2} s  {:.3e} particle-steps/s  threads {}",
-        s["particles"], s["steps"], s["t"], wall, f(&s["particle_steps_per_s"]), s["threads"]
+        s["particles"],
+        s["steps"],
+        s["t"],
+        wall,
+        f(&s["particle_steps_per_s"]),
+        s["threads"]
     );
     if s.get("errors").is_some() {
         let e = &s["errors"];
-        let _ = writeln!(o, "l2_vx {:.4e}  l2_vx_rel {:.4e}  linf_vx {:.4e}", f(&e["l2_vx"]), f(&e["l2_vx_rel"]), f(&e["linf_vx"]));
+        let _ = writeln!(
+            o,
+            "l2_vx {:.4e}  l2_vx_rel {:.4e}  linf_vx {:.4e}",
+            f(&e["l2_vx"]),
+            f(&e["l2_vx_rel"]),
+            f(&e["linf_vx"])
+        );
     }
     let _ = writeln!(o, "phases (share of wall time):");
     for p in Phase::ALL {
@@ -65,7 +76,10 @@ fn run_report(s: &serde_json::Value) -> String {
 fn sweep_report(t: &Table) -> Result<String> {
     let mut o = String::new();
     let mut head: Vec<String> = t.keys.clone();
-    head.extend(["status", "particles", "steps", "wall [s]", "l2_vx", "order", "p-steps/s", "iips act.", "iips share"].map(String::from));
+    head.extend(
+        ["status", "particles", "steps", "wall [s]", "l2_vx", "order", "p-steps/s", "iips act.", "iips share"]
+            .map(String::from),
+    );
     let mut rows: Vec<Vec<String>> = Vec::new();
     for r in &t.rows {
         let g = |c: &str| r.fields.get(t.col(c).unwrap()).cloned().unwrap_or_default();
@@ -82,7 +96,9 @@ fn sweep_report(t: &Table) -> Result<String> {
         v.push(t.num(r, "iips_share").map(|s| format!("{:.0} %", 100.0 * s)).unwrap_or_else(|| "—".into()));
         rows.push(v);
     }
-    let w: Vec<usize> = (0..head.len()).map(|k| rows.iter().map(|r| r[k].chars().count()).chain([head[k].chars().count()]).max().unwrap()).collect();
+    let w: Vec<usize> = (0..head.len())
+        .map(|k| rows.iter().map(|r| r[k].chars().count()).chain([head[k].chars().count()]).max().unwrap())
+        .collect();
     let line = |cells: &[String]| cells.iter().zip(&w).map(|(c, w)| format!("{c:<w$}")).collect::<Vec<_>>().join("  ");
     let _ = writeln!(o, "{}", line(&head));
     for r in &rows {

@@ -127,7 +127,8 @@ pub struct SemiDiscretization {
 }
 
 impl SemiDiscretization {
-    pub fn new(kernel: WendlandC2, eos: Tait, domain: Domain, scheme: Scheme) -> Self {
+    /// `dx` is the initial lattice spacing: det B_ref of §4.1 is taken on that ideal lattice.
+    pub fn new(kernel: WendlandC2, eos: Tait, domain: Domain, scheme: Scheme, dx: f64) -> Self {
         Self {
             kernel,
             eos,
@@ -137,7 +138,7 @@ impl SemiDiscretization {
             aux: Aux::default(),
             timers: PhaseTimers::default(),
             pairs: PairBuffers::default(),
-            det_b_ref: None,
+            det_b_ref: Some(lattice_det_b(&kernel, dx)),
         }
     }
 
@@ -146,8 +147,9 @@ impl SemiDiscretization {
         &self.verlet.list
     }
 
-    /// Reference det B for the first-order fallback of §4.1: the median over the first state
-    /// evaluated (the initial lattice). Fixed afterwards so that it never depends on the flow.
+    /// Reference det B for the first-order fallback of §4.1: det B on the ideal square lattice of
+    /// spacing Δ with ω = Δ². It depends on the case only, never on the state (so a restarted run
+    /// is bitwise the same as an uninterrupted one).
     pub fn det_b_ref(&self) -> Option<f64> {
         self.det_b_ref
     }
@@ -229,14 +231,6 @@ impl SemiDiscretization {
         aux.grad_rho.resize(n, Vec2::zeros());
         aux.grad_v.resize(n, Mat2::zeros());
         if !L::FIRST_ORDER {
-            if self.det_b_ref.is_none() {
-                let mut dets: Vec<f64> = (0..n)
-                    .into_par_iter()
-                    .map(|i| renormalisation_matrix(nl, &pb.geo, &s.vol, i).determinant())
-                    .collect();
-                dets.sort_by(f64::total_cmp);
-                self.det_b_ref = Some(dets[n / 2]);
-            }
             let det_ref = self.det_b_ref.unwrap();
             let (rho, vel) = (&aux.rho, &aux.vel);
             aux.grad_rho.par_iter_mut().zip(aux.grad_v.par_iter_mut()).enumerate().for_each(|(i, (gr, gv))| {
@@ -310,6 +304,22 @@ impl SemiDiscretization {
         );
         self.timers.stop(Phase::Fluxes, t);
     }
+}
+
+/// det B (S-7a) on the ideal square lattice of spacing Δ, ω = Δ².
+pub fn lattice_det_b(kernel: &WendlandC2, dx: f64) -> f64 {
+    let m = (kernel.support() / dx).ceil() as i64 + 1;
+    let mut b = Mat2::zeros();
+    for a in -m..=m {
+        for c in -m..=m {
+            if a == 0 && c == 0 {
+                continue;
+            }
+            let x = Vec2::new(a as f64 * dx, c as f64 * dx);
+            b -= (x * x.transpose()) * (kernel.dw_over_r(x.norm()) * dx * dx);
+        }
+    }
+    b.determinant()
 }
 
 /// B_i = Σ_j ω_j ∇W_ij ⊗ (x_j − x_i) (S-7a). With x_j − x_i = −x_ij and ∇W_ij = (W'/r) x_ij the

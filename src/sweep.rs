@@ -113,7 +113,9 @@ impl Table {
         let mut lines = text.lines();
         let header: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
         let nfixed = fixed_columns().len();
-        if header.len() < nfixed || header[header.len() - nfixed..] != fixed_columns().iter().map(|s| s.as_str()).collect::<Vec<_>>()[..] {
+        if header.len() < nfixed
+            || header[header.len() - nfixed..] != fixed_columns().iter().map(|s| s.as_str()).collect::<Vec<_>>()[..]
+        {
             return Err(Error::Input(format!("{}: not a sweep.csv of this version (header differs)", path.display())));
         }
         let nk = header.len() - nfixed;
@@ -164,12 +166,22 @@ fn label(keys: &[String], values: &[String]) -> String {
 }
 
 /// Runs the sweep; returns the table (also written to `out/sweep.csv`).
-pub fn sweep(case_path: &Path, base: &[String], varies: &[Vary], jobs: usize, threads: usize, out: &Path) -> Result<Table> {
+pub fn sweep(
+    case_path: &Path,
+    base: &[String],
+    varies: &[Vary],
+    jobs: usize,
+    threads: usize,
+    out: &Path,
+) -> Result<Table> {
     let keys: Vec<String> = varies.iter().map(|v| v.key.clone()).collect();
     // Cartesian product, last key fastest.
     let mut combos: Vec<Vec<String>> = vec![vec![]];
     for v in varies {
-        combos = combos.into_iter().flat_map(|c| v.values.iter().map(move |x| [c.clone(), vec![x.clone()]].concat())).collect();
+        combos = combos
+            .into_iter()
+            .flat_map(|c| v.values.iter().map(move |x| [c.clone(), vec![x.clone()]].concat()))
+            .collect();
     }
     // Validate every run before running any.
     let mut cases = Vec::new();
@@ -193,7 +205,7 @@ pub fn sweep(case_path: &Path, base: &[String], varies: &[Vary], jobs: usize, th
                     let Some((k, case)) = queue.lock().unwrap().pop() else { break };
                     let lab = label(&keys, &combos[k]);
                     let dir = case.output_dir.clone();
-                    let res = pool.install(|| driver::run(case, &RunOptions { quiet: true }));
+                    let res = pool.install(|| driver::run(case, &RunOptions { quiet: true, ..Default::default() }));
                     let fields = row_fields(&dir, &res);
                     let mut d = done.lock().unwrap();
                     *d += 1;
@@ -211,7 +223,8 @@ pub fn sweep(case_path: &Path, base: &[String], varies: &[Vary], jobs: usize, th
     });
     let mut res = results.into_inner().unwrap();
     res.sort_by_key(|r| r.0);
-    let mut table = Table { keys, rows: res.into_iter().map(|(k, f)| Row { varied: combos[k].clone(), fields: f }).collect() };
+    let mut table =
+        Table { keys, rows: res.into_iter().map(|(k, f)| Row { varied: combos[k].clone(), fields: f }).collect() };
     table.compute_orders();
     crate::output::write_atomic(&out.join("sweep.csv"), table.to_csv().as_bytes())?;
     crate::plot::all(&table, out)?;

@@ -66,10 +66,15 @@ pub const DIAGNOSTICS_HEADER: &str =
     "t,dt,step,kinetic_energy,total_mass,momentum_x,momentum_y,h_linf_grad_c,max_density_deviation,l2_vx,l2_vx_rel,linf_vx";
 
 impl Diagnostics {
-    pub fn create(path: &Path) -> Result<Self> {
+    /// Creates the table; `kept` (header included) is written first when continuing a run.
+    pub fn create(path: &Path, kept: Option<&str>) -> Result<Self> {
         let f = std::fs::File::create(path).map_err(|e| Error::io(path, e))?;
         let mut d = Self { w: std::io::BufWriter::new(f), path: path.to_path_buf() };
-        writeln!(d.w, "{DIAGNOSTICS_HEADER}").map_err(|e| Error::io(path, e))?;
+        match kept {
+            Some(k) => write!(d.w, "{k}"),
+            None => writeln!(d.w, "{DIAGNOSTICS_HEADER}"),
+        }
+        .map_err(|e| Error::io(path, e))?;
         Ok(d)
     }
     /// Appends one row (values in the header's order; NaN where a norm does not apply).

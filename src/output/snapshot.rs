@@ -1,7 +1,7 @@
 //! One HDF5 file per output time: the full integrated state plus derived fields.
 //!
 //! Datasets: `position` (N×2), `velocity` (N×2), `density`, `pressure`, `volume`, `mass`,
-//! `momentum` (N×2, q = m v as integrated, so that a restart is exact), `grad_c` (N×2), `id` (u64). Attributes: `time`, `step`, `dx`, `h`, `case`, `version`.
+//! `momentum` (N×2, q = m v as integrated, so that a restart is exact), `grad_c` (N×2), `id` (u64). Attributes: `time`, `step`, `output_index`, `dx`, `h`, `case`, `version`.
 
 use crate::error::{Error, Result};
 use crate::output::tmp_path;
@@ -31,6 +31,8 @@ pub struct SnapshotData<'a> {
     pub id: &'a [u64],
     pub time: f64,
     pub step: u64,
+    /// Index NNNNNN of the file.
+    pub output_index: u64,
     pub dx: f64,
     pub h: f64,
     pub case: &'a str,
@@ -66,6 +68,7 @@ fn write_inner(path: &Path, d: &SnapshotData) -> hdf5::Result<()> {
     f.new_dataset::<u64>().shape(n).create("id")?.write_raw(d.id)?;
     f.new_attr::<f64>().create("time")?.write_scalar(&d.time)?;
     f.new_attr::<u64>().create("step")?.write_scalar(&d.step)?;
+    f.new_attr::<u64>().create("output_index")?.write_scalar(&d.output_index)?;
     f.new_attr::<f64>().create("dx")?.write_scalar(&d.dx)?;
     f.new_attr::<f64>().create("h")?.write_scalar(&d.h)?;
     let s = |v: &str| v.parse::<VarLenUnicode>().unwrap_or_default();
@@ -84,6 +87,9 @@ pub struct ReadBack {
     pub id: Vec<u64>,
     pub time: f64,
     pub step: u64,
+    pub output_index: u64,
+    pub dx: f64,
+    pub h: f64,
 }
 
 pub fn read(path: &Path) -> Result<ReadBack> {
@@ -101,6 +107,9 @@ pub fn read(path: &Path) -> Result<ReadBack> {
             id: f.dataset("id")?.read_raw()?,
             time: f.attr("time")?.read_scalar()?,
             step: f.attr("step")?.read_scalar()?,
+            output_index: f.attr("output_index")?.read_scalar()?,
+            dx: f.attr("dx")?.read_scalar()?,
+            h: f.attr("h")?.read_scalar()?,
         })
     })()
     .map_err(|source| Error::Hdf5 { path: path.to_path_buf(), source })

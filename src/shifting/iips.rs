@@ -313,7 +313,6 @@ impl Iips {
     /// Solves S sol = rhs; returns (iterations, true relative residual).
     fn inner_solve(&mut self, s: &SparseColMat<u32, f64>) -> (usize, f64) {
         use faer::dyn_stack::{MemBuffer, MemStack};
-        use faer::matrix_free::LinOp;
         use faer::{MatMut, MatRef, Par};
         let p = self.params;
         let sref = s.as_ref();
@@ -422,7 +421,6 @@ impl Iips {
                         }
                     }
                 };
-                let _ = LinOp::<f64>::nrows(&sref);
                 if self.sol.iter().any(|v| !v.is_finite()) {
                     self.sol.iter_mut().for_each(|v| *v = 0.0);
                 }

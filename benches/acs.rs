@@ -1,0 +1,30 @@
+//! One ACS pass (S-14) for a typical IIPS displacement field (the one IIPS computes from the 20 %
+//! perturbed TGV lattice).
+use asphodel::shifting::acs::{self, Acs, AcsLines};
+use asphodel::shifting::iips::Iips;
+use criterion::{criterion_group, criterion_main, Criterion};
+mod common;
+
+fn bench(c: &mut Criterion) {
+    for dx in common::RESOLUTIONS {
+        let mut g = c.benchmark_group(format!("acs_dx{dx}"));
+        g.sample_size(10);
+        let s = common::sim(dx, &["shifting.kind=\"iips-acs\""]);
+        let (params, _) = s.case.iips.unwrap();
+        let dom = s.rhs.domain;
+        let st = s.fluid.state.clone();
+        let (shift, _) = Iips::new(params, s.rhs.kernel).solve(&st.x, &st.vol, &vec![true; st.len()], &dom, true);
+        let n = acs::substeps(&shift, s.case.cfl, s.case.dx);
+        let mut a = Acs::default();
+        g.bench_function(format!("pass_{n}_substeps"), |b| {
+            b.iter(|| {
+                let mut state = st.clone();
+                a.apply(&mut state, &shift, n, AcsLines::All, &dom, &s.rhs.kernel)
+            })
+        });
+        g.finish();
+    }
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

@@ -1,0 +1,15 @@
+//! Shared set-up of the benches: the Taylor–Green layout with a 20 % perturbed lattice.
+use asphodel::case::Case;
+use asphodel::driver::Simulation;
+use std::path::PathBuf;
+
+pub const RESOLUTIONS: [f64; 2] = [0.0125, 0.00625];
+
+pub fn sim(dx: f64, extra: &[&str]) -> Simulation {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("cases/taylor_green.toml");
+    let mut o = vec![format!("resolution.dx={dx}"), "setup.perturbation=0.2".to_string()];
+    o.extend(extra.iter().map(|s| s.to_string()));
+    let mut s = Simulation::new(Case::load(&path, &o).unwrap());
+    s.evaluate();
+    s
+}

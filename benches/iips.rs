@@ -1,0 +1,23 @@
+//! One IIPS activation (assembly + inner solves, the whole Newton loop) from the 20 % perturbed
+//! TGV lattice, with the case's IIPS settings.
+use asphodel::shifting::iips::Iips;
+use criterion::{criterion_group, criterion_main, Criterion};
+mod common;
+
+fn iips(c: &mut Criterion) {
+    for dx in common::RESOLUTIONS {
+        let mut g = c.benchmark_group(format!("iips_dx{dx}"));
+        g.sample_size(10);
+        let s = common::sim(dx, &["shifting.kind=\"iips-acs\""]);
+        let (params, _) = s.case.iips.unwrap();
+        let dom = s.rhs.domain;
+        let st = s.fluid.state.clone();
+        let active = vec![true; st.len()];
+        let mut it = Iips::new(params, s.rhs.kernel);
+        g.bench_function("activation", |b| b.iter(|| it.solve(&st.x, &st.vol, &active, &dom, true)));
+        g.finish();
+    }
+}
+
+criterion_group!(benches, iips);
+criterion_main!(benches);

@@ -1,0 +1,30 @@
+//! One MLS II remap (S-15) for a typical IIPS displacement of the 20 % perturbed TGV lattice.
+use asphodel::shifting::iips::Iips;
+use asphodel::shifting::mls::{self, Cloud, MlsForm};
+use criterion::{criterion_group, criterion_main, Criterion};
+mod common;
+
+fn bench(c: &mut Criterion) {
+    for dx in common::RESOLUTIONS {
+        let mut g = c.benchmark_group(format!("mls_dx{dx}"));
+        g.sample_size(10);
+        let s = common::sim(dx, &["shifting.kind=\"iips-mls\""]);
+        let (params, _) = s.case.iips.unwrap();
+        let dom = s.rhs.domain;
+        let st = s.fluid.state.clone();
+        let active = vec![true; st.len()];
+        let (shift, rep) = Iips::new(params, s.rhs.kernel).solve(&st.x, &st.vol, &active, &dom, true);
+        let x_new: Vec<_> = st.x.iter().zip(&shift).map(|(x, d)| dom.wrap(x + d)).collect();
+        let aux = &s.rhs.aux;
+        let cloud = Cloud { x: &st.x, vol: &st.vol, rho: &aux.rho, vel: &aux.vel };
+        for (name, form) in [("value", MlsForm::Value), ("increment", MlsForm::Increment)] {
+            g.bench_function(name, |b| {
+                b.iter(|| mls::remap(&cloud, &x_new, &active, rep.max_shift, form, &dom, &s.rhs.kernel))
+            });
+        }
+        g.finish();
+    }
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

@@ -1,0 +1,84 @@
+//! `asphodel sweep`, `plot` and `report` on a small sweep (two resolutions × two schemes,
+//! coarse and short).
+mod common;
+use std::process::Command;
+
+#[test]
+fn small_sweep_table_figures_and_report() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("sw");
+    let case = common::case_path("taylor_green.toml");
+    let o = Command::new(env!("CARGO_BIN_EXE_asphodel"))
+        .args([
+            "sweep",
+            case.to_str().unwrap(),
+            "--vary",
+            "resolution.dx=0.05,0.025",
+            "--vary",
+            "shifting.kind=explicit,iips-acs",
+        ])
+        .args(["--set", "time.t_end=0.05", "--jobs", "2", "--threads", "1", "--out", out.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let t = asphodel::sweep::Table::read(&out.join("sweep.csv")).unwrap();
+    assert_eq!(t.keys, vec!["resolution.dx", "shifting.kind"]);
+    assert_eq!(t.rows.len(), 4);
+    let combos: Vec<(String, String)> = t.rows.iter().map(|r| (r.varied[0].clone(), r.varied[1].clone())).collect();
+    for c in [("0.05", "explicit"), ("0.05", "iips-acs"), ("0.025", "explicit"), ("0.025", "iips-acs")] {
+        assert!(combos.contains(&(c.0.to_string(), c.1.to_string())), "missing {c:?}");
+    }
+    for r in &t.rows {
+        assert_eq!(r.fields.len(), asphodel::sweep::fixed_columns().len());
+        assert_eq!(r.fields[0], "completed");
+        assert!(t.num(r, "l2_vx").unwrap() > 0.0 && t.num(r, "wall_time_s").unwrap() > 0.0);
+        let kind = &r.varied[1];
+        assert_eq!(t.num(r, "iips_activations").is_some(), kind == "iips-acs", "{kind}");
+        // The observed order against the next-coarser run of the same scheme, from its own columns.
+        if r.varied[0] == "0.025" {
+            let coarse = t.rows.iter().find(|q| q.varied[0] == "0.05" && &q.varied[1] == kind).unwrap();
+            let expect = (t.num(coarse, "l2_vx").unwrap() / t.num(r, "l2_vx").unwrap()).ln() / 2f64.ln();
+            assert!((t.num(r, "order").unwrap() - expect).abs() < 1e-3, "order {:?} vs {expect}", t.num(r, "order"));
+        } else {
+            assert!(t.num(r, "order").is_none());
+        }
+    }
+    for f in asphodel::plot::FIGURES {
+        let m = std::fs::metadata(out.join(f)).unwrap();
+        assert!(m.len() > 1000, "{f} is {} bytes", m.len());
+    }
+    // Every run has its own folder with a summary.
+    assert_eq!(std::fs::read_dir(out.join("runs")).unwrap().count(), 4);
+
+    // report prints every run; plot redraws the figures.
+    let rep = Command::new(env!("CARGO_BIN_EXE_asphodel")).args(["report", out.to_str().unwrap()]).output().unwrap();
+    let text = String::from_utf8_lossy(&rep.stdout);
+    assert_eq!(rep.status.code(), Some(0));
+    assert_eq!(text.lines().count(), 5, "{text}");
+    assert!(text.contains("iips-acs") && text.contains("0.025"));
+    std::fs::remove_file(out.join("phases.png")).unwrap();
+    let p = Command::new(env!("CARGO_BIN_EXE_asphodel")).args(["plot", out.to_str().unwrap()]).output().unwrap();
+    assert_eq!(p.status.code(), Some(0));
+    assert!(out.join("phases.png").exists());
+    // report on a single run
+    let run_dir = std::fs::read_dir(out.join("runs")).unwrap().next().unwrap().unwrap().path();
+    let rep =
+        Command::new(env!("CARGO_BIN_EXE_asphodel")).args(["report", run_dir.to_str().unwrap()]).output().unwrap();
+    let text = String::from_utf8_lossy(&rep.stdout);
+    assert!(text.contains("particles") && text.contains("l2_vx") && text.contains("phases"), "{text}");
+}
+
+/// A sweep with an invalid value anywhere is rejected before anything runs or is created.
+#[test]
+fn invalid_sweep_value_creates_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("sw");
+    let case = common::case_path("taylor_green.toml");
+    let o = Command::new(env!("CARGO_BIN_EXE_asphodel"))
+        .args(["sweep", case.to_str().unwrap(), "--vary", "resolution.dx=0.05,-1", "--out", out.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("resolution.dx"));
+    assert!(!out.exists());
+}
