@@ -38,6 +38,8 @@ pub struct ShiftingPass {
     pub iips: Iips,
     pub correction: Correction,
     pub mls_form: mls::MlsForm,
+    /// IIPS + update rounds per activation (`shifting.max_rounds`).
+    pub max_rounds: usize,
     acs: Acs,
     /// Unknowns of the IIPS (all fluid particles in the periodic cases).
     active: Vec<bool>,
@@ -54,34 +56,44 @@ pub struct Activation {
     pub acs_substeps: usize,
     pub mls: MlsReport,
     pub t_update: f64,
+    /// IIPS + update rounds in this activation.
+    pub rounds: usize,
+    /// h·L∞(∇C) of the updated state (volumes from the ACS/MLS volume line).
+    pub after_update: f64,
 }
 
 /// Totals over the run (summary.json `iips`).
 #[derive(Clone, Copy, Debug, Default, serde::Serialize)]
 pub struct IipsTotals {
     pub activations: u64,
+    /// Activations whose last IIPS solve ended above the stop level.
     pub unconverged: u64,
+    /// Activations that left h·L∞(∇C) above the threshold once the volumes were updated.
+    pub above_threshold_after_update: u64,
+    pub rounds: u64,
     pub outer: u64,
     pub inner: u64,
     pub max_shift_over_dx: f64,
-    /// Largest h·L∞(∇C) left by an activation.
+    /// Largest h·L∞(∇C) left by an activation (after the field update).
     pub worst_after: f64,
     pub acs_substeps: u64,
     pub mls_first_order: u64,
     pub mls_shepard: u64,
 }
 
-pub const IIPS_HEADER: &str = "step,t,before,after,outer,inner,max_shift_over_dx,converged,worst_inner_residual,polish_accepted,acs_substeps,mls_first_order,mls_shepard,t_assemble,t_solve,t_update";
+pub const IIPS_HEADER: &str = "step,t,before,after,after_update,rounds,outer,inner,max_shift_over_dx,converged,worst_inner_residual,polish_accepted,acs_substeps,mls_first_order,mls_shepard,t_assemble,t_solve,t_update";
 
 impl Activation {
     pub fn csv_row(&self, dx: f64) -> String {
         let r = &self.report;
         format!(
-            "{},{:.10e},{:.6e},{:.6e},{},{},{:.6e},{},{:.4e},{},{},{},{},{:.4e},{:.4e},{:.4e}",
+            "{},{:.10e},{:.6e},{:.6e},{:.6e},{},{},{},{:.6e},{},{:.4e},{},{},{},{},{:.4e},{:.4e},{:.4e}",
             self.step,
             self.t,
             r.before,
             r.after,
+            self.after_update,
+            self.rounds,
             r.outer,
             r.inner,
             r.max_shift / dx,
@@ -120,6 +132,7 @@ impl Simulation {
             iips: Iips::new(params, kernel),
             correction,
             mls_form: case.mls_form,
+            max_rounds: case.iips_rounds,
             acs: Acs::default(),
             active: vec![true; n],
             remove_mean: rhs.domain.periodic == [true, true],
@@ -170,12 +183,71 @@ impl Simulation {
         Some(act)
     }
 
+    /// IIPS + field update, repeated (up to `shifting.max_rounds`) while the ∇C of the updated
+    /// state — with the volumes the ACS/MLS volume line has just changed — is still above the
+    /// threshold.
     fn regularise(&mut self) -> Option<Activation> {
-        let sp = self.shifting.as_mut()?;
-        let level = sp.iips.h_linf(&self.rhs.aux.grad_c, &sp.active);
-        if level <= sp.iips.params.threshold {
+        let sp = self.shifting.as_ref()?;
+        let threshold = sp.iips.params.threshold;
+        if sp.iips.h_linf(&self.rhs.aux.grad_c, &sp.active) <= threshold {
             return None;
         }
+        let rounds = sp.max_rounds;
+        let mut act: Option<Activation> = None;
+        for _ in 0..rounds {
+            let a = self.regularise_once();
+            act = Some(match act {
+                None => a,
+                Some(mut p) => {
+                    let (r, q) = (&mut p.report, &a.report);
+                    r.after = q.after;
+                    r.converged = q.converged;
+                    r.outer += q.outer;
+                    r.inner += q.inner;
+                    r.max_shift = r.max_shift.max(q.max_shift);
+                    r.worst_inner_residual = r.worst_inner_residual.max(q.worst_inner_residual);
+                    r.polish_accepted += q.polish_accepted;
+                    r.t_assemble += q.t_assemble;
+                    r.t_solve += q.t_solve;
+                    p.acs_substeps += a.acs_substeps;
+                    p.mls.first_order += a.mls.first_order;
+                    p.mls.shepard += a.mls.shepard;
+                    p.t_update += a.t_update;
+                    p.rounds += 1;
+                    p
+                }
+            });
+            // ∇C of the updated state (new positions and, after ACS/MLS, new volumes).
+            let t = Instant::now();
+            self.rhs.prepare(&self.fluid.state);
+            self.timers.add_seconds(Phase::Iips, t.elapsed().as_secs_f64());
+            let sp = self.shifting.as_ref().unwrap();
+            let level = sp.iips.h_linf(&self.rhs.aux.grad_c, &sp.active);
+            act.as_mut().unwrap().after_update = level;
+            if level <= threshold {
+                break;
+            }
+        }
+        let act = act.unwrap();
+        let tot = &mut self.shifting.as_mut().unwrap().totals;
+        let report = act.report;
+        tot.activations += 1;
+        tot.unconverged += (!report.converged) as u64;
+        tot.above_threshold_after_update += (act.after_update > threshold) as u64;
+        tot.rounds += act.rounds as u64;
+        tot.outer += report.outer as u64;
+        tot.inner += report.inner as u64;
+        tot.max_shift_over_dx = tot.max_shift_over_dx.max(report.max_shift / self.case.dx);
+        tot.worst_after = tot.worst_after.max(act.after_update);
+        tot.acs_substeps += act.acs_substeps as u64;
+        tot.mls_first_order += act.mls.first_order as u64;
+        tot.mls_shepard += act.mls.shepard as u64;
+        Some(act)
+    }
+
+    /// One IIPS solve and its field update (§9). Uses `rhs.aux` of the current state (MLS).
+    fn regularise_once(&mut self) -> Activation {
+        let sp = self.shifting.as_mut().unwrap();
         let t0 = Instant::now();
         let dom = self.rhs.domain;
         let st = &mut self.fluid.state;
@@ -193,6 +265,8 @@ impl Simulation {
             acs_substeps: 0,
             mls: MlsReport::default(),
             t_update: 0.0,
+            rounds: 1,
+            after_update: f64::NAN,
         };
         match sp.correction {
             Correction::None => {
@@ -223,17 +297,7 @@ impl Simulation {
         }
         act.t_update = tu.elapsed().as_secs_f64();
         self.timers.add_seconds(if sp.correction == Correction::Mls { Phase::Mls } else { Phase::Acs }, act.t_update);
-        let tot = &mut sp.totals;
-        tot.activations += 1;
-        tot.unconverged += (!report.converged) as u64;
-        tot.outer += report.outer as u64;
-        tot.inner += report.inner as u64;
-        tot.max_shift_over_dx = tot.max_shift_over_dx.max(report.max_shift / self.case.dx);
-        tot.worst_after = tot.worst_after.max(report.after);
-        tot.acs_substeps += act.acs_substeps as u64;
-        tot.mls_first_order += act.mls.first_order as u64;
-        tot.mls_shepard += act.mls.shepard as u64;
-        Some(act)
+        act
     }
 
     pub fn particles(&self) -> usize {
@@ -442,8 +506,10 @@ pub fn describe(sim: &mut Simulation) -> String {
     s
 }
 
+/// Creates an output folder; failing to (unwritable parent, a file in the way) is an input error:
+/// nothing has been written yet.
 fn create_dir(p: &Path) -> Result<()> {
-    std::fs::create_dir_all(p).map_err(|e| Error::io(p, e))
+    std::fs::create_dir_all(p).map_err(|e| Error::Input(format!("output.dir: cannot create {}: {e}", p.display())))
 }
 
 /// Runs a validated case to t_end with full output under `case.output_dir`.

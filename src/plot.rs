@@ -42,7 +42,15 @@ fn bounds(m: &BTreeMap<String, Vec<(f64, f64)>>) -> Option<((f64, f64), (f64, f6
     Some((f(|p| p.0), f(|p| p.1)))
 }
 
-fn loglog(path: &Path, t: &Table, xcol: &str, title: &str, xdesc: &str, slopes: bool) -> Result<()> {
+fn loglog(
+    path: &Path,
+    t: &Table,
+    xcol: &str,
+    title: &str,
+    xdesc: &str,
+    slopes: bool,
+    legend: SeriesLabelPosition,
+) -> Result<()> {
     let m = series(t, xcol);
     let e = perr(path);
     let root = BitMapBackend::new(path, (900, 620)).into_drawing_area();
@@ -58,7 +66,14 @@ fn loglog(path: &Path, t: &Table, xcol: &str, title: &str, xdesc: &str, slopes: 
         .y_label_area_size(70)
         .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())
         .map_err(&e)?;
-    chart.configure_mesh().x_desc(xdesc).y_desc("L2 error of vx").draw().map_err(&e)?;
+    chart
+        .configure_mesh()
+        .x_desc(xdesc)
+        .y_desc("L2 error of vx")
+        .x_label_formatter(&|v| format!("{v:.3}"))
+        .y_label_formatter(&|v| format!("{v:.1e}"))
+        .draw()
+        .map_err(&e)?;
     if slopes {
         // Reference slopes through the geometric middle of the data.
         let (xm, ym) = ((x0 * x1).sqrt(), (y0 * y1).sqrt());
@@ -80,7 +95,7 @@ fn loglog(path: &Path, t: &Table, xcol: &str, title: &str, xdesc: &str, slopes: 
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
         chart.draw_series(pts.iter().map(|p| Circle::new(*p, 4, c.filled()))).map_err(&e)?;
     }
-    finish(chart, &root, SeriesLabelPosition::LowerRight, path)
+    finish(chart, &root, legend, path)
 }
 
 fn phases(path: &Path, t: &Table) -> Result<()> {
@@ -152,7 +167,8 @@ pub const FIGURES: [&str; 3] = ["l2_vs_dx.png", "l2_vs_wall_time.png", "phases.p
 
 /// Draws the three figures into `dir`.
 pub fn all(t: &Table, dir: &Path) -> Result<()> {
-    loglog(&dir.join(FIGURES[0]), t, "dx", "L2 error of vx against resolution", "particle spacing dx [m]", true)?;
-    loglog(&dir.join(FIGURES[1]), t, "wall_time_s", "Accuracy against cost", "wall time [s]", false)?;
+    let (lr, ur) = (SeriesLabelPosition::LowerRight, SeriesLabelPosition::UpperRight);
+    loglog(&dir.join(FIGURES[0]), t, "dx", "L2 error of vx against resolution", "particle spacing dx [m]", true, lr)?;
+    loglog(&dir.join(FIGURES[1]), t, "wall_time_s", "Accuracy against cost", "wall time [s]", false, ur)?;
     phases(&dir.join(FIGURES[2]), t)
 }

@@ -17,7 +17,18 @@ fn small_sweep_table_figures_and_report() {
             "--vary",
             "shifting.kind=explicit,iips-acs",
         ])
-        .args(["--set", "time.t_end=0.05", "--jobs", "2", "--threads", "1", "--out", out.to_str().unwrap()])
+        .args([
+            "--set",
+            "time.t_end=0.05",
+            "--set",
+            "output.dt=0.05",
+            "--jobs",
+            "2",
+            "--threads",
+            "1",
+            "--out",
+            out.to_str().unwrap(),
+        ])
         .output()
         .unwrap();
     assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));

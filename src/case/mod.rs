@@ -19,6 +19,9 @@ use schema::*;
 use std::path::{Path, PathBuf};
 use taylor_green::TaylorGreen;
 
+/// The largest particle count a case may ask for (about 10 GB of state and neighbour lists).
+pub const MAX_PARTICLES: f64 = 5e7;
+
 /// A validated case: every value concrete and in range.
 #[derive(Clone, Debug)]
 pub struct Case {
@@ -41,6 +44,8 @@ pub struct Case {
     /// IIPS and its field update, for the IIPS kinds.
     pub iips: Option<(IipsParams, Correction)>,
     pub mls_form: MlsForm,
+    /// IIPS + field-update rounds per activation.
+    pub iips_rounds: usize,
 }
 
 /// The particle setup and, where one exists, the exact solution.
@@ -276,6 +281,14 @@ fn validate(
                     &format!("the periodic length setup.length = {length} must be a whole multiple of dx (length/dx = {cells})"),
                 ));
             }
+            let particles = cells.round() * cells.round();
+            if particles > MAX_PARTICLES {
+                return Err(bad(
+                    "resolution.dx",
+                    dx.to_string(),
+                    &format!("gives {particles:.3e} particles; at most {MAX_PARTICLES:.0e} are allowed"),
+                ));
+            }
             if length < 3.0 * 2.0 * h {
                 return Err(bad(
                     "resolution.dx",
@@ -442,6 +455,10 @@ fn validate(
         diagnostics_every: o.diagnostics_every,
         density_band: band,
         iips,
+        iips_rounds: match sh.max_rounds.unwrap_or(10) {
+            r @ 1..=20 => r as usize,
+            r => return Err(bad("shifting.max_rounds", r.to_string(), "must lie in [1, 20]")),
+        },
         mls_form: match sh.mls_form.unwrap_or_default() {
             MlsFormKey::Value => MlsForm::Value,
             MlsFormKey::Increment => MlsForm::Increment,

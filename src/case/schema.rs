@@ -189,6 +189,8 @@ pub struct Shifting {
     pub polish: Option<bool>,
     /// Inner Krylov solver; default "minres".
     pub solver: Option<SolverKey>,
+    /// IIPS + field-update rounds per activation while the updated ∇C is above the threshold; default 10.
+    pub max_rounds: Option<u64>,
     /// Tikhonov damping of solver = "tikhonov-cg", relative to the mean |diagonal| of S; default 0.1.
     pub damping: Option<f64>,
     /// MLS II: "increment" (default) or "value" (the paper's Eq. 18).
