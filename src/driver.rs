@@ -365,6 +365,18 @@ impl Simulation {
         r
     }
 
+    /// The particle that limits the time step most: largest c + |v − v0| or acceleration.
+    pub fn fastest_particle(&self) -> usize {
+        let aux = &self.rhs.aux;
+        let s = &self.fluid.state;
+        let h = self.case.h;
+        let key = |i: usize| {
+            let a = (self.k0.mom[i] / s.mass[i]).norm();
+            ((aux.c[i] + (aux.vel[i] - aux.v0[i]).norm()) / h).max((a / h).sqrt())
+        };
+        (0..s.len()).max_by(|&a, &b| key(a).total_cmp(&key(b))).unwrap_or(0)
+    }
+
     /// The per-step guard (cheap reductions): positions, velocities and densities finite, the
     /// density within its band. Returns the first offending particle, as (index, quantity,
     /// value, reason).
@@ -569,6 +581,7 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
     let progress = progress_bar(opts.quiet, t_end);
     let mut last_dt = 0.0;
     let mut failure: Option<Error> = None;
+    let mut min_dt: Option<f64> = None;
 
     loop {
         if let Some(act) = sim.evaluate_and_regularise() {
@@ -627,7 +640,21 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
         if done {
             break;
         }
-        let dt = sim.stable_dt().min(out_time(next_out) - sim.t).min(t_end - sim.t);
+        let stable = sim.stable_dt();
+        let min_dt = *min_dt.get_or_insert_with(|| sim.case.min_dt.unwrap_or(1e-3 * stable));
+        if !(stable >= min_dt) {
+            failure = Some(Error::Numerical {
+                step: sim.step,
+                time: sim.t,
+                id: sim.fluid.id[sim.fastest_particle()],
+                quantity: "dt".into(),
+                value: stable,
+                why: format!("stable time step below guard.min_dt = {min_dt:e} s"),
+                snapshot: String::new(),
+            });
+            break;
+        }
+        let dt = stable.min(out_time(next_out) - sim.t).min(t_end - sim.t);
         sim.advance(dt);
         last_dt = dt;
         if let Some(pb) = &progress {

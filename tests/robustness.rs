@@ -165,3 +165,46 @@ fn density_guard_stops_with_exit_3() {
     assert!(a.join("snapshots/snap_000000.h5").exists());
     assert!(a.join("failed_state.h5").exists());
 }
+
+/// kill -9 at any moment leaves every earlier snapshot and the XDMF index readable: they are
+/// written under a temporary name and renamed.
+#[test]
+fn kill_9_leaves_snapshots_readable() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = dir.path().join("a");
+    let c = common::case_path("taylor_green.toml");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_asphodel"))
+        .args(["run", c.to_str().unwrap(), "--quiet", "--out", a.to_str().unwrap()])
+        .args(["--set", "resolution.dx=0.025", "--set", "time.t_end=100", "--set", "output.dt=0.005"])
+        .spawn()
+        .unwrap();
+    let third = a.join("snapshots/snap_000003.h5");
+    let t0 = std::time::Instant::now();
+    while !third.exists() && t0.elapsed().as_secs() < 120 {
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    child.kill().unwrap(); // SIGKILL
+    child.wait().unwrap();
+    let xmf = std::fs::read_to_string(a.join("snapshots.xmf")).unwrap();
+    assert!(xmf.trim_end().ends_with("</Xdmf>"), "XDMF index truncated");
+    let listed = xmf.matches("<Time Value").count();
+    assert!(listed >= 3);
+    for k in 0..listed {
+        let f = hdf5::File::open(a.join(format!("snapshots/snap_{k:06}.h5"))).unwrap();
+        assert_eq!(f.dataset("position").unwrap().shape(), vec![1600, 2]);
+    }
+}
+
+/// A stable time step that collapses below guard.min_dt stops the run with exit 3.
+#[test]
+fn min_dt_guard() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = dir.path().join("a");
+    let c = common::case_path("taylor_green.toml");
+    // The initial stable step is 3.9e-3 s: a floor of 1 s trips at once.
+    let o =
+        asphodel(&["run", c.to_str().unwrap(), "--quiet", "--out", a.to_str().unwrap(), "--set", "guard.min_dt=1.0"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(3), "{err}");
+    assert!(err.contains("dt") && err.contains("guard.min_dt") && err.contains("particle"), "{err}");
+}

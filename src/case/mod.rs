@@ -41,6 +41,8 @@ pub struct Case {
     pub output_dt: f64,
     pub diagnostics_every: u64,
     pub density_band: f64,
+    /// Smallest admissible stable time step [s]; `None`: 1e-3 × the initial one.
+    pub min_dt: Option<f64>,
     /// IIPS and its field update, for the IIPS kinds.
     pub iips: Option<(IipsParams, Correction)>,
     pub mls_form: MlsForm,
@@ -454,6 +456,10 @@ fn validate(
         output_dt,
         diagnostics_every: o.diagnostics_every,
         density_band: band,
+        min_dt: match file.guard.min_dt {
+            Some(m) => Some(pos("guard.min_dt", m)?),
+            None => None,
+        },
         iips,
         iips_rounds: match sh.max_rounds.unwrap_or(10) {
             r @ 1..=20 => r as usize,

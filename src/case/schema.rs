@@ -258,10 +258,12 @@ pub struct Guard {
     /// The run stops if |ρ/ρ0 − 1| exceeds this anywhere.
     #[serde(default = "half")]
     pub density_band: f64,
+    /// The run stops if the stable time step falls below this [s]; default 1e-3 × the initial one.
+    pub min_dt: Option<f64>,
 }
 impl Default for Guard {
     fn default() -> Self {
-        Self { density_band: half() }
+        Self { density_band: half(), min_dt: None }
     }
 }
 
