@@ -1,7 +1,6 @@
 //! One ACS pass (S-14) for a typical IIPS displacement field (the one IIPS computes from the 20 %
 //! perturbed TGV lattice).
 use asphodel::shifting::acs::{self, Acs, AcsLines};
-use asphodel::shifting::iips::Iips;
 use criterion::{criterion_group, criterion_main, Criterion};
 mod common;
 
@@ -10,10 +9,9 @@ fn bench(c: &mut Criterion) {
         let mut g = c.benchmark_group(format!("acs_dx{dx}"));
         g.sample_size(10);
         let s = common::sim(dx, &["shifting.kind=\"iips-acs\""]);
-        let (params, _) = s.case.iips.unwrap();
         let dom = s.rhs.domain;
         let st = s.fluid.state.clone();
-        let (shift, _) = Iips::new(params, s.rhs.kernel).solve(&st.x, &st.vol, &vec![true; st.len()], &dom, true);
+        let (shift, _) = common::iips_shift(&s);
         let n = acs::substeps(&shift, s.case.cfl, s.case.dx);
         let mut a = Acs::default();
         g.bench_function(format!("pass_{n}_substeps"), |b| {

@@ -1,5 +1,4 @@
 //! One MLS II remap (S-15) for a typical IIPS displacement of the 20 % perturbed TGV lattice.
-use asphodel::shifting::iips::Iips;
 use asphodel::shifting::mls::{self, Cloud, MlsForm};
 use criterion::{criterion_group, criterion_main, Criterion};
 mod common;
@@ -9,11 +8,10 @@ fn bench(c: &mut Criterion) {
         let mut g = c.benchmark_group(format!("mls_dx{dx}"));
         g.sample_size(10);
         let s = common::sim(dx, &["shifting.kind=\"iips-mls\""]);
-        let (params, _) = s.case.iips.unwrap();
         let dom = s.rhs.domain;
         let st = s.fluid.state.clone();
         let active = vec![true; st.len()];
-        let (shift, rep) = Iips::new(params, s.rhs.kernel).solve(&st.x, &st.vol, &active, &dom, true);
+        let (shift, rep) = common::iips_shift(&s);
         let x_new: Vec<_> = st.x.iter().zip(&shift).map(|(x, d)| dom.wrap(x + d)).collect();
         let aux = &s.rhs.aux;
         let cloud = Cloud { x: &st.x, vol: &st.vol, rho: &aux.rho, vel: &aux.vel };

@@ -13,3 +13,18 @@ pub fn sim(dx: f64, extra: &[&str]) -> Simulation {
     s.evaluate();
     s
 }
+
+/// The IIPS displacement of the 20 % perturbed layout (the field ACS and MLS are benched on),
+/// with the IIPS report.
+#[allow(dead_code)]
+pub fn iips_shift(s: &Simulation) -> (Vec<asphodel::Vec2>, asphodel::shifting::iips::IipsReport) {
+    let (params, _) = s.case.iips.expect("an IIPS kind");
+    let st = &s.fluid.state;
+    asphodel::shifting::iips::Iips::new(params, s.rhs.kernel).solve(
+        &st.x,
+        &st.vol,
+        &vec![true; st.len()],
+        &s.rhs.domain,
+        true,
+    )
+}
