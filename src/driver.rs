@@ -3,7 +3,7 @@
 use crate::case::Case;
 use crate::error::{Error, Result};
 use crate::kernel::WendlandC2;
-use crate::output::{self, snapshot, Diagnostics, XdmfEntry};
+use crate::output::{self, snapshot, CsvLog, XdmfEntry};
 use crate::particles::{Fluid, Rates};
 use crate::semidiscretization::SemiDiscretization;
 use crate::shifting::acs::{self, Acs, AcsLines};
@@ -13,7 +13,6 @@ use crate::shifting::Correction;
 use crate::time::{self, RkWorkspace};
 use crate::timing::{Phase, PhaseTimers};
 use serde_json::json;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -311,6 +310,11 @@ impl Simulation {
 
     /// The stable Δt of (S-10) for the current state; requires [`Simulation::evaluate`].
     pub fn stable_dt(&self) -> f64 {
+        self.stable_dt_limit().0
+    }
+
+    /// The stable Δt and the particle that limits it most.
+    pub fn stable_dt_limit(&self) -> (f64, usize) {
         let nu = self.case.file.fluid.nu;
         time::stable_dt(self.case.cfl, self.case.h, nu, &self.rhs.aux, &self.k0, &self.fluid.state)
     }
@@ -363,18 +367,6 @@ impl Simulation {
         r.h_linf_grad_c = self.case.h * gmax;
         r.errors = self.case.exact().map(|tg| tg.errors(&s.x, &s.vol, &aux.vel, self.t));
         r
-    }
-
-    /// The particle that limits the time step most: largest c + |v − v0| or acceleration.
-    pub fn fastest_particle(&self) -> usize {
-        let aux = &self.rhs.aux;
-        let s = &self.fluid.state;
-        let h = self.case.h;
-        let key = |i: usize| {
-            let a = (self.k0.mom[i] / s.mass[i]).norm();
-            ((aux.c[i] + (aux.vel[i] - aux.v0[i]).norm()) / h).max((a / h).sqrt())
-        };
-        (0..s.len()).max_by(|&a, &b| key(a).total_cmp(&key(b))).unwrap_or(0)
     }
 
     /// The per-step guard (cheap reductions): positions, velocities and densities finite, the
@@ -558,18 +550,9 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
         }
     }
     create_dir(&snap_dir)?;
-    let mut diag = Diagnostics::create(&out_dir.join("diagnostics.csv"), kept_diag.as_deref())?;
+    let mut diag = CsvLog::create(&out_dir.join("diagnostics.csv"), output::DIAGNOSTICS_HEADER, kept_diag.as_deref())?;
     let mut iips_log = match sim.shifting {
-        Some(_) => {
-            let p = out_dir.join("iips.csv");
-            let mut f = std::io::BufWriter::new(std::fs::File::create(&p).map_err(|e| Error::io(&p, e))?);
-            match &kept_iips {
-                Some(k) => write!(f, "{k}"),
-                None => writeln!(f, "{}", IIPS_HEADER),
-            }
-            .map_err(|e| Error::io(&p, e))?;
-            Some((f, p))
-        }
+        Some(_) => Some(CsvLog::create(&out_dir.join("iips.csv"), IIPS_HEADER, kept_iips.as_deref())?),
         None => None,
     };
 
@@ -592,8 +575,8 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
                     act.step, act.t, r.outer, r.after, sim.shifting.as_ref().map(|s| s.iips.params.stop).unwrap_or(0.0)
                 );
             }
-            if let Some((f, p)) = &mut iips_log {
-                writeln!(f, "{}", act.csv_row(sim.case.dx)).map_err(|e| Error::io(&*p, e))?;
+            if let Some(log) = &mut iips_log {
+                log.line(&act.csv_row(sim.case.dx))?;
             }
         }
         let td = Instant::now();
@@ -640,13 +623,13 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
         if done {
             break;
         }
-        let stable = sim.stable_dt();
+        let (stable, limiting) = sim.stable_dt_limit();
         let min_dt = *min_dt.get_or_insert_with(|| sim.case.min_dt.unwrap_or(1e-3 * stable));
         if !(stable >= min_dt) {
             failure = Some(Error::Numerical {
                 step: sim.step,
                 time: sim.t,
-                id: sim.fluid.id[sim.fastest_particle()],
+                id: sim.fluid.id[limiting],
                 quantity: "dt".into(),
                 value: stable,
                 why: format!("stable time step below guard.min_dt = {min_dt:e} s"),
@@ -667,8 +650,8 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
         pb.finish_and_clear();
     }
     diag.flush()?;
-    if let Some((f, p)) = &mut iips_log {
-        f.flush().map_err(|e| Error::io(&*p, e))?;
+    if let Some(log) = &mut iips_log {
+        log.flush()?;
     }
 
     let red = sim.reduce();
@@ -738,7 +721,7 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
     }
 }
 
-fn diag_row(diag: &mut Diagnostics, sim: &Simulation, dt: f64, r: &Reduced) -> Result<()> {
+fn diag_row(diag: &mut CsvLog, sim: &Simulation, dt: f64, r: &Reduced) -> Result<()> {
     let e = r.errors.unwrap_or(crate::case::taylor_green::ErrorNorms {
         l2_vx: f64::NAN,
         l2_vx_rel: f64::NAN,

@@ -123,7 +123,7 @@ pub struct SemiDiscretization {
     pub aux: Aux,
     pub timers: PhaseTimers,
     pairs: PairBuffers,
-    det_b_ref: Option<f64>,
+    det_b_ref: f64,
 }
 
 impl SemiDiscretization {
@@ -138,7 +138,7 @@ impl SemiDiscretization {
             aux: Aux::default(),
             timers: PhaseTimers::default(),
             pairs: PairBuffers::default(),
-            det_b_ref: Some(lattice_det_b(&kernel, dx)),
+            det_b_ref: lattice_det_b(&kernel, dx),
         }
     }
 
@@ -150,7 +150,7 @@ impl SemiDiscretization {
     /// Reference det B for the first-order fallback of §4.1: det B on the ideal square lattice of
     /// spacing Δ with ω = Δ². It depends on the case only, never on the state (so a restarted run
     /// is bitwise the same as an uninterrupted one).
-    pub fn det_b_ref(&self) -> Option<f64> {
+    pub fn det_b_ref(&self) -> f64 {
         self.det_b_ref
     }
 
@@ -231,7 +231,7 @@ impl SemiDiscretization {
         aux.grad_rho.resize(n, Vec2::zeros());
         aux.grad_v.resize(n, Mat2::zeros());
         if !L::FIRST_ORDER {
-            let det_ref = self.det_b_ref.unwrap();
+            let det_ref = self.det_b_ref;
             let (rho, vel) = (&aux.rho, &aux.vel);
             aux.grad_rho.par_iter_mut().zip(aux.grad_v.par_iter_mut()).enumerate().for_each(|(i, (gr, gv))| {
                 let binv = renormalisation_inverse(&renormalisation_matrix(nl, &pb.geo, &s.vol, i), det_ref);

@@ -53,6 +53,11 @@ pub fn fixed_columns() -> Vec<String> {
     c
 }
 
+/// Index of a fixed column among [`fixed_columns`].
+pub fn column(name: &str) -> Option<usize> {
+    fixed_columns().iter().position(|c| c == name)
+}
+
 /// A row of sweep.csv: the varied values, then the fixed columns as strings.
 #[derive(Clone, Debug)]
 pub struct Row {
@@ -69,7 +74,7 @@ pub struct Table {
 
 impl Table {
     pub fn col(&self, name: &str) -> Option<usize> {
-        fixed_columns().iter().position(|c| c == name)
+        column(name)
     }
     pub fn num(&self, row: &Row, name: &str) -> Option<f64> {
         row.fields.get(self.col(name)?)?.parse::<f64>().ok().filter(|v| v.is_finite())
@@ -212,9 +217,9 @@ pub fn sweep(
                     eprintln!(
                         "[{}/{n}] {lab}: {} ({} s, l2_vx {})",
                         *d,
-                        fields[0],
-                        fields[3],
-                        if fields[5].is_empty() { "—" } else { &fields[5] }
+                        fields[column("status").unwrap()],
+                        fields[column("wall_time_s").unwrap()],
+                        Some(&fields[column("l2_vx").unwrap()]).filter(|v| !v.is_empty()).map_or("—", |v| v.as_str())
                     );
                     results.lock().unwrap().push((k, fields));
                 }
@@ -233,33 +238,32 @@ pub fn sweep(
 
 /// The fixed columns of one run, from its summary.json (or the error if it has none).
 fn row_fields(dir: &Path, res: &Result<driver::RunReport>) -> Vec<String> {
-    let cols = fixed_columns();
-    let mut f = vec![String::new(); cols.len()];
+    let mut f = vec![String::new(); fixed_columns().len()];
+    let at = |name: &str| column(name).expect("a sweep.csv column");
     let summary: Option<serde_json::Value> =
         std::fs::read_to_string(dir.join("summary.json")).ok().and_then(|t| serde_json::from_str(&t).ok());
-    let status = match (res, &summary) {
+    f[at("status")] = match (res, &summary) {
         (Ok(_), _) => "completed".to_string(),
         (Err(e), Some(s)) if s["status"] == "failed" => format!("failed (exit {})", e.exit_code()),
         (Err(e), _) => format!("error (exit {})", e.exit_code()),
     };
-    f[0] = status;
     let Some(s) = summary else { return f };
     let num = |v: &serde_json::Value| v.as_f64().map(|x| format!("{x:.6e}")).unwrap_or_default();
     let int = |v: &serde_json::Value| v.as_u64().map(|x| x.to_string()).unwrap_or_default();
-    f[1] = int(&s["particles"]);
-    f[2] = int(&s["steps"]);
-    f[3] = s["wall_time_s"].as_f64().map(|x| format!("{x:.3}")).unwrap_or_default();
-    f[4] = num(&s["particle_steps_per_s"]);
-    f[5] = num(&s["errors"]["l2_vx"]);
-    f[6] = num(&s["errors"]["l2_vx_rel"]);
-    f[7] = num(&s["errors"]["linf_vx"]);
-    f[9] = int(&s["iips"]["activations"]);
-    f[10] = int(&s["iips"]["unconverged"]);
-    f[11] = num(&s["iips"]["mean_outer"]);
-    f[12] = num(&s["iips"]["mean_inner"]);
-    f[13] = num(&s["iips"]["share_of_wall_time"]);
-    for (k, p) in Phase::ALL.iter().enumerate() {
-        f[14 + k] = num(&s["phases"][p.name()]);
+    f[at("particles")] = int(&s["particles"]);
+    f[at("steps")] = int(&s["steps"]);
+    f[at("wall_time_s")] = s["wall_time_s"].as_f64().map(|x| format!("{x:.3}")).unwrap_or_default();
+    f[at("particle_steps_per_s")] = num(&s["particle_steps_per_s"]);
+    for k in ["l2_vx", "l2_vx_rel", "linf_vx"] {
+        f[at(k)] = num(&s["errors"][k]);
+    }
+    f[at("iips_activations")] = int(&s["iips"]["activations"]);
+    f[at("iips_unconverged")] = int(&s["iips"]["unconverged"]);
+    f[at("iips_mean_outer")] = num(&s["iips"]["mean_outer"]);
+    f[at("iips_mean_inner")] = num(&s["iips"]["mean_inner"]);
+    f[at("iips_share")] = num(&s["iips"]["share_of_wall_time"]);
+    for p in Phase::ALL {
+        f[at(&format!("phase_{}", p.name()))] = num(&s["phases"][p.name()]);
     }
     f
 }

@@ -47,23 +47,21 @@ pub struct RkWorkspace {
 }
 
 /// Δt of (S-10): min(C_a min_i h/(c_i + |v_i − v0_i|), 0.125 h²/ν, 0.25 sqrt(h/max|a_i|)), with
-/// a_i = (dq/dt)_i/m_i from the rates of the current state.
-pub fn stable_dt(cfl: f64, h: f64, nu: f64, aux: &Aux, k0: &Rates, u0: &State) -> f64 {
-    let mut dt_c = f64::INFINITY;
-    let mut amax: f64 = 0.0;
+/// a_i = (dq/dt)_i/m_i from the rates of the current state; and the particle whose own bound
+/// (acoustic or acceleration) is the smallest, for the guard's messages.
+pub fn stable_dt(cfl: f64, h: f64, nu: f64, aux: &Aux, k0: &Rates, u0: &State) -> (f64, usize) {
+    let (mut dt_p, mut limiting) = (f64::INFINITY, 0);
     for i in 0..u0.len() {
         let s = aux.c[i] + (aux.vel[i] - aux.v0[i]).norm();
-        dt_c = dt_c.min(h / s);
-        amax = amax.max((k0.mom[i] / u0.mass[i]).norm());
+        let a = (k0.mom[i] / u0.mass[i]).norm();
+        let bound = (cfl * (h / s)).min(0.25 * (h / a).sqrt());
+        if bound < dt_p {
+            dt_p = bound;
+            limiting = i;
+        }
     }
-    let mut dt = cfl * dt_c;
-    if nu > 0.0 {
-        dt = dt.min(0.125 * h * h / nu);
-    }
-    if amax > 0.0 {
-        dt = dt.min(0.25 * (h / amax).sqrt());
-    }
-    dt
+    let dt = if nu > 0.0 { dt_p.min(0.125 * h * h / nu) } else { dt_p };
+    (dt, limiting)
 }
 
 /// Advances `u` by one step of size `dt`. `k0` must hold L(u) (evaluated by the caller, which

@@ -56,8 +56,8 @@ pub fn xdmf(entries: &[XdmfEntry]) -> String {
     s
 }
 
-/// The per-step diagnostics table.
-pub struct Diagnostics {
+/// A CSV table written row by row (diagnostics.csv, iips.csv).
+pub struct CsvLog {
     w: std::io::BufWriter<std::fs::File>,
     path: PathBuf,
 }
@@ -65,22 +65,27 @@ pub struct Diagnostics {
 pub const DIAGNOSTICS_HEADER: &str =
     "t,dt,step,kinetic_energy,total_mass,momentum_x,momentum_y,h_linf_grad_c,max_density_deviation,l2_vx,l2_vx_rel,linf_vx";
 
-impl Diagnostics {
-    /// Creates the table; `kept` (header included) is written first when continuing a run.
-    pub fn create(path: &Path, kept: Option<&str>) -> Result<Self> {
+impl CsvLog {
+    /// Creates the table with `header`; when continuing a run, `kept` (its header included) is
+    /// written instead.
+    pub fn create(path: &Path, header: &str, kept: Option<&str>) -> Result<Self> {
         let f = std::fs::File::create(path).map_err(|e| Error::io(path, e))?;
         let mut d = Self { w: std::io::BufWriter::new(f), path: path.to_path_buf() };
         match kept {
             Some(k) => write!(d.w, "{k}"),
-            None => writeln!(d.w, "{DIAGNOSTICS_HEADER}"),
+            None => writeln!(d.w, "{header}"),
         }
         .map_err(|e| Error::io(path, e))?;
         Ok(d)
     }
-    /// Appends one row (values in the header's order; NaN where a norm does not apply).
+    /// Appends one row of numbers (in the header's order; NaN where a value does not apply).
     pub fn row(&mut self, values: &[f64]) -> Result<()> {
         let line: Vec<String> = values.iter().map(|v| format!("{v:.10e}")).collect();
-        writeln!(self.w, "{}", line.join(",")).map_err(|e| Error::io(&self.path, e))
+        self.line(&line.join(","))
+    }
+    /// Appends one preformatted row.
+    pub fn line(&mut self, line: &str) -> Result<()> {
+        writeln!(self.w, "{line}").map_err(|e| Error::io(&self.path, e))
     }
     pub fn flush(&mut self) -> Result<()> {
         self.w.flush().map_err(|e| Error::io(&self.path, e))

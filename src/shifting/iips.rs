@@ -152,7 +152,6 @@ impl Iips {
         remove_mean: bool,
     ) -> (Vec<Vec2>, IipsReport) {
         let p = self.params;
-        let h = self.kernel.h();
         let n = x.len();
         let mut rep = IipsReport::default();
         self.y.clear();
@@ -217,7 +216,6 @@ impl Iips {
         let shift: Vec<Vec2> =
             (0..n).map(|i| if active[i] { domain.min_image(self.y[i] - x[i]) } else { Vec2::zeros() }).collect();
         rep.max_shift = shift.iter().map(|v| v.norm()).fold(0.0, f64::max);
-        let _ = h;
         (shift, rep)
     }
 
