@@ -12,6 +12,7 @@ use crate::shifting::mls::{self, MlsReport};
 use crate::shifting::Correction;
 use crate::time::{self, RkWorkspace};
 use crate::timing::{Phase, PhaseTimers};
+use crate::Vec2;
 use serde_json::json;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -80,6 +81,11 @@ pub struct IipsTotals {
     pub mls_shepard: u64,
 }
 
+/// forces.csv: one row per body per step, the force of the fluid on the body [N/m] and
+/// C_D = −F·e/(½ρ0U²L), C_L = F·e⊥/(½ρ0U²L), e the body's direction of motion (+x for a fixed
+/// or tabulated body), so that the drag resisting the motion is positive.
+pub const FORCES_HEADER: &str = "step,t,body,fx,fy,fx_pressure,fy_pressure,fx_viscous,fy_viscous,cd,cl";
+
 pub const IIPS_HEADER: &str = "step,t,before,after,after_update,rounds,outer,inner,max_shift_over_dx,converged,worst_inner_residual,polish_accepted,acs_substeps,mls_first_order,mls_shepard,t_assemble,t_solve,t_update";
 
 impl Activation {
@@ -117,23 +123,28 @@ pub struct Reduced {
     pub momentum: [f64; 2],
     pub h_linf_grad_c: f64,
     pub max_density_deviation: f64,
+    /// max |v| over the fluid.
+    pub max_speed: f64,
     pub errors: Option<crate::case::taylor_green::ErrorNorms>,
 }
 
 impl Simulation {
     pub fn new(case: Case) -> Self {
         let eos = case.eos();
-        let fluid = case.particles(&eos);
+        let (fluid, walls) = case.particles(&eos);
         let kernel = WendlandC2::new(case.h);
-        let rhs = SemiDiscretization::new(kernel, eos, case.domain(), case.scheme, case.dx);
+        let mut rhs = SemiDiscretization::new(kernel, eos, case.domain(), case.scheme, case.dx);
+        rhs.walls = walls;
         let n = fluid.state.len();
+        let nf = rhs.n_fluid(n);
         let shifting = case.iips.map(|(params, correction)| ShiftingPass {
             iips: Iips::new(params, kernel),
             correction,
             mls_form: case.mls_form,
             max_rounds: case.iips_rounds,
             acs: Acs::default(),
-            active: vec![true; n],
+            // walls are neighbours of the IIPS, never unknowns (§8.6)
+            active: (0..n).map(|i| i < nf).collect(),
             remove_mean: rhs.domain.periodic == [true, true],
             totals: IipsTotals::default(),
         });
@@ -150,9 +161,23 @@ impl Simulation {
         }
     }
 
+    /// Number of fluid particles (rows `0..n_fluid` of the state; walls follow).
+    pub fn n_fluid(&self) -> usize {
+        self.rhs.n_fluid(self.fluid.state.len())
+    }
+
     /// Active effects: the right-hand side's and the per-step passes'.
     pub fn effects(&self) -> Vec<String> {
         let mut e = self.case.scheme.effects();
+        match &self.rhs.walls {
+            Some(w) => {
+                e.push(format!("walls(dummy particles, adami2012 ghost pressure, {} wall particles)", w.len()));
+                for s in &w.sets[1..] {
+                    e.push(format!("body({}, motion={:?})", s.name, s.motion));
+                }
+            }
+            None => e.push("periodic-boundaries".into()),
+        }
         if let Some((p, c)) = &self.case.iips {
             e.push(format!(
                 "iips(correction={}, threshold={}, stop={}, max_outer={}, solver={:?}, rtol={}, polish={})",
@@ -250,7 +275,12 @@ impl Simulation {
         let t0 = Instant::now();
         let dom = self.rhs.domain;
         let st = &mut self.fluid.state;
-        let (shift, report) = sp.iips.solve(&st.x, &st.vol, &sp.active, &dom, sp.remove_mean);
+        let (mut shift, report) = sp.iips.solve(&st.x, &st.vol, &sp.active, &dom, sp.remove_mean);
+        if let Some(w) = &self.rhs.walls {
+            // the rhs neighbour list is that of the current positions (evaluated before)
+            w.clip_shift(&st.x, &mut shift, self.rhs.neighbors(), &dom, self.case.dx);
+        }
+        let nf = self.rhs.n_fluid(st.len());
         let t_iips = t0.elapsed().as_secs_f64();
         self.timers.add_seconds(Phase::IipsAssemble, report.t_assemble);
         self.timers.add_seconds(Phase::IipsSolve, report.t_solve);
@@ -275,7 +305,7 @@ impl Simulation {
             }
             Correction::Acs => {
                 let n = acs::substeps(&shift, self.case.cfl, self.case.dx);
-                sp.acs.apply(st, &shift, n, AcsLines::All, &dom, &kernel);
+                sp.acs.apply(st, nf, &shift, n, AcsLines::All, &dom, &kernel);
                 act.acs_substeps = n;
             }
             Correction::Mls => {
@@ -285,8 +315,8 @@ impl Simulation {
                 let (rho, vel, rep) =
                     mls::remap(&cloud, &x_new, &sp.active, report.max_shift, sp.mls_form, &dom, &kernel);
                 let n = acs::substeps(&shift, self.case.cfl, self.case.dx);
-                sp.acs.apply(st, &shift, n, AcsLines::VolumeOnly, &dom, &kernel);
-                for i in 0..st.len() {
+                sp.acs.apply(st, nf, &shift, n, AcsLines::VolumeOnly, &dom, &kernel);
+                for i in 0..nf {
                     st.mass[i] = rho[i] * st.vol[i];
                     st.mom[i] = vel[i] * st.mass[i];
                 }
@@ -299,12 +329,43 @@ impl Simulation {
         act
     }
 
+    /// forces.csv rows of the evaluated state, one per body.
+    pub fn force_rows(&self) -> Vec<String> {
+        let Some(w) = &self.rhs.walls else { return Vec::new() };
+        let f = self.rhs.wall_forces(&self.fluid.state);
+        let rho0 = self.case.file.fluid.rho0;
+        (1..w.sets.len())
+            .map(|k| {
+                let (s, f) = (&w.sets[k], f[k]);
+                let tot = f.total();
+                let q = 0.5 * rho0 * s.u_ref * s.u_ref * s.l_ref;
+                let e = s.motion.drag_direction();
+                let e_perp = Vec2::new(-e[1], e[0]);
+                format!(
+                    "{},{:.10e},{},{:.10e},{:.10e},{:.10e},{:.10e},{:.10e},{:.10e},{:.10e},{:.10e}",
+                    self.step,
+                    self.t,
+                    s.name,
+                    tot[0],
+                    tot[1],
+                    f.pressure[0],
+                    f.pressure[1],
+                    f.viscous[0],
+                    f.viscous[1],
+                    -tot.dot(&e) / q,
+                    tot.dot(&e_perp) / q
+                )
+            })
+            .collect()
+    }
+
     pub fn particles(&self) -> usize {
         self.fluid.state.len()
     }
 
     /// k0 = L(U) for the current state (also fills `rhs.aux`).
     pub fn evaluate(&mut self) {
+        self.rhs.t = self.t;
         self.rhs.evaluate(&self.fluid.state, &mut self.k0);
     }
 
@@ -316,17 +377,21 @@ impl Simulation {
     /// The stable Δt and the particle that limits it most.
     pub fn stable_dt_limit(&self) -> (f64, usize) {
         let nu = self.case.file.fluid.nu;
-        time::stable_dt(self.case.cfl, self.case.h, nu, &self.rhs.aux, &self.k0, &self.fluid.state)
+        time::stable_dt(self.case.cfl, self.case.h, nu, &self.rhs.aux, &self.k0, &self.fluid.state, self.n_fluid())
     }
 
     /// One step of size dt from the evaluated state; positions wrapped afterwards.
     pub fn advance(&mut self, dt: f64) {
         let t0 = Instant::now();
         let before = self.rhs.timers.clone();
-        time::step(self.case.integrator, &mut self.rhs, &mut self.fluid.state, &self.k0, dt, &mut self.ws);
+        time::step(self.case.integrator, &mut self.rhs, &mut self.fluid.state, &self.k0, self.t, dt, &mut self.ws);
         let dom = self.rhs.domain;
         for x in &mut self.fluid.state.x {
             *x = dom.wrap(*x);
+        }
+        if let Some(w) = &self.rhs.walls {
+            // exactly where the motion laws put them (the stages integrated them to O(dt⁴))
+            w.place(self.t + dt, &mut self.fluid.state.x);
         }
         let inner: f64 = [Phase::Neighbours, Phase::Gradients, Phase::Fluxes]
             .iter()
@@ -355,7 +420,7 @@ impl Simulation {
         let rho0 = self.case.file.fluid.rho0;
         let mut r = Reduced::default();
         let mut gmax: f64 = 0.0;
-        for i in 0..s.len() {
+        for i in 0..self.n_fluid() {
             let v = aux.vel[i];
             r.kinetic_energy += 0.5 * s.mass[i] * v.norm_squared();
             r.mass += s.mass[i];
@@ -366,6 +431,7 @@ impl Simulation {
         }
         r.h_linf_grad_c = self.case.h * gmax;
         r.errors = self.case.exact().map(|tg| tg.errors(&s.x, &s.vol, &aux.vel, self.t));
+        r.max_speed = aux.vel[..self.n_fluid()].iter().map(|v| v.norm()).fold(0.0, f64::max);
         r
     }
 
@@ -377,7 +443,10 @@ impl Simulation {
         let aux = &self.rhs.aux;
         let rho0 = self.case.file.fluid.rho0;
         let band = self.case.density_band;
-        for i in 0..s.len() {
+        if let Some((i, what)) = self.rhs.walls.as_ref().and_then(|w| w.violation(&s.x, self.t)) {
+            return Some((i, "position", s.x[i][0], format!("{what} at ({}, {})", s.x[i][0], s.x[i][1])));
+        }
+        for i in 0..self.n_fluid() {
             for (q, v) in
                 [("x", s.x[i][0]), ("y", s.x[i][1]), ("vx", aux.vel[i][0]), ("vy", aux.vel[i][1]), ("volume", s.vol[i])]
             {
@@ -398,12 +467,28 @@ impl Simulation {
         None
     }
 
-    fn snapshot_data(&self, output_index: u64) -> snapshot::SnapshotData<'_> {
+    /// Snapshot fields of wall rows: their wall velocity (not the ghost one) and their kind.
+    fn wall_fields(&self) -> (Vec<Vec2>, Vec<u8>) {
+        let n = self.fluid.state.len();
+        let mut vel = self.rhs.aux.vel.clone();
+        let mut kind = vec![0u8; n];
+        if let Some(w) = &self.rhs.walls {
+            for k in 0..w.len() {
+                vel[w.n_fluid + k] = self.rhs.aux.v0[w.n_fluid + k];
+                kind[w.n_fluid + k] = (1 + w.set_of[k]).min(255) as u8;
+            }
+        }
+        (vel, kind)
+    }
+
+    fn snapshot_data<'a>(&'a self, output_index: u64, fields: &'a (Vec<Vec2>, Vec<u8>)) -> snapshot::SnapshotData<'a> {
         let s = &self.fluid.state;
         let aux = &self.rhs.aux;
         snapshot::SnapshotData {
             position: &s.x,
-            velocity: &aux.vel,
+            velocity: &fields.0,
+            kind: &fields.1,
+            velocity_scale: self.case.velocity_scale(),
             density: &aux.rho,
             pressure: &aux.p,
             volume: &s.vol,
@@ -530,6 +615,7 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
     let mut xmf: Vec<XdmfEntry> = Vec::new();
     let mut kept_diag = None;
     let mut kept_iips = None;
+    let mut kept_forces = None;
     if let Some(p) = &opts.restart {
         let index = sim.restart_from(p)?;
         next_out = index + 1;
@@ -541,6 +627,7 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
         }
         kept_diag = truncate_log(&out_dir.join("diagnostics.csv"), 2, sim.step)?;
         kept_iips = truncate_log(&out_dir.join("iips.csv"), 0, sim.step)?;
+        kept_forces = truncate_log(&out_dir.join("forces.csv"), 0, sim.step)?;
     }
     let header = describe(&mut sim);
     if !opts.quiet {
@@ -554,6 +641,12 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
     let mut iips_log = match sim.shifting {
         Some(_) => Some(CsvLog::create(&out_dir.join("iips.csv"), IIPS_HEADER, kept_iips.as_deref())?),
         None => None,
+    };
+
+    let has_bodies = sim.rhs.walls.as_ref().is_some_and(|w| w.sets.len() > 1);
+    let mut forces_log = match has_bodies {
+        true => Some(CsvLog::create(&out_dir.join("forces.csv"), FORCES_HEADER, kept_forces.as_deref())?),
+        false => None,
     };
 
     let t_end = sim.case.t_end;
@@ -580,10 +673,16 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
             }
         }
         let td = Instant::now();
+        if let Some(log) = &mut forces_log {
+            for line in sim.force_rows() {
+                log.line(&line)?;
+            }
+        }
         let red = sim.reduce();
         if let Some((i, q, v, why)) = sim.check() {
             let path = out_dir.join("failed_state.h5");
-            let written = snapshot::write(&path, &sim.snapshot_data(next_out as u64)).is_ok();
+            let fields = sim.wall_fields();
+            let written = snapshot::write(&path, &sim.snapshot_data(next_out as u64, &fields)).is_ok();
             failure = Some(Error::Numerical {
                 step: sim.step,
                 time: sim.t,
@@ -605,7 +704,8 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
         if sim.t >= out_time(next_out) - eps || interrupted {
             let to = Instant::now();
             let name = format!("snap_{next_out:06}.h5");
-            snapshot::write(&snap_dir.join(&name), &sim.snapshot_data(next_out as u64))?;
+            let fields = sim.wall_fields();
+            snapshot::write(&snap_dir.join(&name), &sim.snapshot_data(next_out as u64, &fields))?;
             xmf.push(XdmfEntry { file: format!("snapshots/{name}"), time: sim.t, n: sim.particles() });
             output::write_atomic(&out_dir.join("snapshots.xmf"), output::xdmf(&xmf).as_bytes())?;
             diag.flush()?;
@@ -651,6 +751,9 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
     }
     diag.flush()?;
     if let Some(log) = &mut iips_log {
+        log.flush()?;
+    }
+    if let Some(log) = &mut forces_log {
         log.flush()?;
     }
 

@@ -16,6 +16,7 @@
 //! | [`riemann`] | acoustic (limited / full) and exact Tait solvers |
 //! | [`reconstruction`] | renormalised gradients, limiters |
 //! | [`physics`] | viscosity; body forces |
+//! | [`walls`], [`motion`] | dummy-particle walls and bodies, prescribed motion laws |
 //! | [`semidiscretization`] | the right-hand side L(U) |
 //! | [`time`] | Runge–Kutta schemes, CFL step |
 //! | [`shifting`] | transport-velocity laws |
@@ -29,6 +30,7 @@ pub mod eos;
 pub mod error;
 pub mod geometry;
 pub mod kernel;
+pub mod motion;
 pub mod neighbors;
 pub mod output;
 pub mod pairs;
@@ -43,6 +45,7 @@ pub mod shifting;
 pub mod sweep;
 pub mod time;
 pub mod timing;
+pub mod walls;
 
 /// A 2-D vector.
 pub type Vec2 = nalgebra::Vector2<f64>;

@@ -25,6 +25,7 @@ use crate::riemann::exact::ExactTait;
 use crate::riemann::{RiemannSolver, Side};
 use crate::shifting::Transport;
 use crate::timing::{Phase, PhaseTimers};
+use crate::walls::Walls;
 use crate::{Mat2, Vec2};
 use rayon::prelude::*;
 
@@ -82,7 +83,6 @@ impl Scheme {
             Transport::Lagrangian => e.push("transport(v0=v)".into()),
             Transport::Oger2016 { u_ref, .. } => e.push(format!("shifting(explicit oger2016, u_ref={u_ref})")),
         }
-        e.push("periodic-boundaries".into());
         e
     }
 }
@@ -122,6 +122,10 @@ pub struct SemiDiscretization {
     pub verlet: VerletList,
     pub aux: Aux,
     pub timers: PhaseTimers,
+    /// Wall and body particles (rows `walls.n_fluid..` of the state), when the case has any.
+    pub walls: Option<Walls>,
+    /// Time of the state being evaluated (the wall motion laws need it); set by the caller.
+    pub t: f64,
     pairs: PairBuffers,
     det_b_ref: f64,
 }
@@ -137,8 +141,26 @@ impl SemiDiscretization {
             verlet: VerletList::default(),
             aux: Aux::default(),
             timers: PhaseTimers::default(),
+            walls: None,
+            t: 0.0,
             pairs: PairBuffers::default(),
             det_b_ref: lattice_det_b(&kernel, dx),
+        }
+    }
+
+    /// Number of fluid rows (the wall rows follow them).
+    #[inline]
+    pub fn n_fluid(&self, n: usize) -> usize {
+        self.walls.as_ref().map_or(n, |w| w.n_fluid)
+    }
+
+    /// Force of the fluid on each wall set (0 = tank, k = body k − 1) from the last evaluation.
+    pub fn wall_forces(&self, s: &State) -> Vec<crate::walls::SetForce> {
+        let Some(w) = &self.walls else { return Vec::new() };
+        let (nl, geo) = (&self.verlet.list, &self.pairs.geo);
+        match self.scheme.viscosity {
+            Some(m) => w.forces(&m, nl, geo, &self.aux, &s.vol),
+            None => w.forces(&Inviscid, nl, geo, &self.aux, &s.vol),
         }
     }
 
@@ -209,6 +231,10 @@ impl SemiDiscretization {
                 *p = eos.pressure(*rho);
                 *c = eos.sound_speed(*rho);
             });
+        if let Some(w) = &mut self.walls {
+            w.set_time(self.t);
+            w.ghost_values(&self.verlet.list, &pb.geo, &self.kernel, eos, self.scheme.gravity, aux);
+        }
         pb.geo.grad_c(&self.verlet.list, &s.vol, &mut aux.grad_c);
         self.timers.stop(Phase::Gradients, t);
     }
@@ -222,6 +248,7 @@ impl SemiDiscretization {
     ) {
         let n = s.len();
         self.prepare(s);
+        let nf = self.n_fluid(n);
 
         // Renormalised gradients (S-7), only for MUSCL.
         let t = self.timers.start();
@@ -234,6 +261,10 @@ impl SemiDiscretization {
             let det_ref = self.det_b_ref;
             let (rho, vel) = (&aux.rho, &aux.vel);
             aux.grad_rho.par_iter_mut().zip(aux.grad_v.par_iter_mut()).enumerate().for_each(|(i, (gr, gv))| {
+                if i >= nf {
+                    // wall rows: fluid–wall pairs are first order (§10.2)
+                    return;
+                }
                 let binv = renormalisation_inverse(&renormalisation_matrix(nl, &pb.geo, &s.vol, i), det_ref);
                 let mut g_rho = Vec2::zeros();
                 let mut g_v = Mat2::zeros();
@@ -253,7 +284,10 @@ impl SemiDiscretization {
         // Transport velocity.
         aux.v0.resize(n, Vec2::zeros());
         let tr = self.scheme.transport;
-        aux.v0.par_iter_mut().enumerate().for_each(|(i, v0)| *v0 = tr.transport_velocity(aux.vel[i], aux.grad_c[i]));
+        aux.v0[..nf]
+            .par_iter_mut()
+            .enumerate()
+            .for_each(|(i, v0)| *v0 = tr.transport_velocity(aux.vel[i], aux.grad_c[i]));
 
         // Pair fluxes, once per unordered pair.
         let t = self.timers.start();
@@ -272,7 +306,14 @@ impl SemiDiscretization {
             .enumerate()
             .for_each(|(p, (((fm, fq), fv), &[a, b]))| {
                 let (i, j) = (a as usize, b as usize);
-                let (f_m, f_q, f_v) = pair_flux::<R, L, V>(&riemann, &visc, eos, aux_r, s, i, j, px[p], pr[p], pfw[p]);
+                let (f_m, f_q, f_v) = if j < nf {
+                    pair_flux::<R, L, V>(&riemann, &visc, eos, aux_r, s, i, j, px[p], pr[p], pfw[p])
+                } else if i < nf {
+                    let w = Walls::pair(&visc, aux_r, &s.vol, i, j, px[p], pr[p], pfw[p]);
+                    (0.0, w.pressure - w.viscous, w.vol)
+                } else {
+                    (0.0, Vec2::zeros(), 0.0)
+                };
                 *fm = f_m;
                 *fq = f_q;
                 *fv = f_v;
@@ -286,6 +327,11 @@ impl SemiDiscretization {
         out.x.copy_from_slice(&aux.v0);
         out.vol.par_iter_mut().zip(out.mass.par_iter_mut()).zip(out.mom.par_iter_mut()).enumerate().for_each(
             |(i, ((dv, dm), dq))| {
+                if i >= nf {
+                    // wall rows move with their law (out.x = v0 = v_w) and carry nothing else
+                    (*dv, *dm, *dq) = (0.0, 0.0, Vec2::zeros());
+                    return;
+                }
                 let (mut a_v, mut a_m, mut a_q) = (0.0, 0.0, Vec2::zeros());
                 for e in nl.row(i) {
                     let p = nl.pair_of[e] as usize;

@@ -49,9 +49,10 @@ pub struct RkWorkspace {
 /// Δt of (S-10): min(C_a min_i h/(c_i + |v_i − v0_i|), 0.125 h²/ν, 0.25 sqrt(h/max|a_i|)), with
 /// a_i = (dq/dt)_i/m_i from the rates of the current state; and the particle whose own bound
 /// (acoustic or acceleration) is the smallest, for the guard's messages.
-pub fn stable_dt(cfl: f64, h: f64, nu: f64, aux: &Aux, k0: &Rates, u0: &State) -> (f64, usize) {
+/// Only the first `n_fluid` particles (the fluid rows) count.
+pub fn stable_dt(cfl: f64, h: f64, nu: f64, aux: &Aux, k0: &Rates, u0: &State, n_fluid: usize) -> (f64, usize) {
     let (mut dt_p, mut limiting) = (f64::INFINITY, 0);
-    for i in 0..u0.len() {
+    for i in 0..n_fluid {
         let s = aux.c[i] + (aux.vel[i] - aux.v0[i]).norm();
         let a = (k0.mom[i] / u0.mass[i]).norm();
         let bound = (cfl * (h / s)).min(0.25 * (h / a).sqrt());
@@ -64,42 +65,48 @@ pub fn stable_dt(cfl: f64, h: f64, nu: f64, aux: &Aux, k0: &Rates, u0: &State) -
     (dt, limiting)
 }
 
-/// Advances `u` by one step of size `dt`. `k0` must hold L(u) (evaluated by the caller, which
-/// also needed it for the time step and the diagnostics). Positions are not wrapped here.
+/// Advances `u` from time `t` by one step of size `dt`. `k0` must hold L(u) (evaluated by the
+/// caller, which also needed it for the time step and the diagnostics). Each stage is evaluated
+/// at its own time (the wall motion laws depend on it). Positions are not wrapped here.
 pub fn step(
     integrator: Integrator,
     rhs: &mut SemiDiscretization,
     u: &mut State,
     k0: &Rates,
+    t: f64,
     dt: f64,
     ws: &mut RkWorkspace,
 ) {
     let RkWorkspace { u1, u2, k, acc } = ws;
+    let mut eval = |c: f64, s: &State, k: &mut Rates| {
+        rhs.t = t + c * dt;
+        rhs.evaluate(s, k);
+    };
     match integrator {
         Integrator::SspRk3 => {
-            u1.combine(0.0, u, 1.0, u, dt, k0); // U1 = U + dt L(U)
-            rhs.evaluate(u1, k);
-            u2.combine(0.75, u, 0.25, u1, dt, k);
-            rhs.evaluate(u2, k);
+            u1.combine(0.0, u, 1.0, u, dt, k0); // U1 = U + dt L(U), at t + dt
+            eval(1.0, u1, k);
+            u2.combine(0.75, u, 0.25, u1, dt, k); // at t + dt/2
+            eval(0.5, u2, k);
             let u0 = std::mem::take(u);
             u.combine(1.0 / 3.0, &u0, 2.0 / 3.0, u2, dt, k);
         }
         Integrator::Rk2 => {
             u1.combine(0.0, u, 1.0, u, dt, k0);
-            rhs.evaluate(u1, k);
+            eval(1.0, u1, k);
             let u0 = std::mem::take(u);
             u.combine(0.5, &u0, 0.5, u1, dt, k);
         }
         Integrator::Rk4 => {
             acc.assign_scaled(1.0 / 6.0, k0);
             u1.combine(0.0, u, 1.0, u, 0.5 * dt, k0);
-            rhs.evaluate(u1, k);
+            eval(0.5, u1, k);
             acc.add_scaled(1.0 / 3.0, k);
             u2.combine(0.0, u, 1.0, u, 0.5 * dt, k);
-            rhs.evaluate(u2, k);
+            eval(0.5, u2, k);
             acc.add_scaled(1.0 / 3.0, k);
             u1.combine(0.0, u, 1.0, u, dt, k);
-            rhs.evaluate(u1, k);
+            eval(1.0, u1, k);
             acc.add_scaled(1.0 / 6.0, k);
             let u0 = std::mem::take(u);
             u.combine(0.0, &u0, 1.0, &u0, dt, acc);

@@ -3,6 +3,7 @@
 //! cannot fail on its input.
 
 pub mod schema;
+pub mod tank;
 pub mod taylor_green;
 
 use crate::error::{Error, Result};
@@ -17,7 +18,10 @@ use crate::time::Integrator;
 use crate::Vec2;
 use schema::*;
 use std::path::{Path, PathBuf};
+use tank::{BodySpec, Tank};
 use taylor_green::TaylorGreen;
+use crate::motion::{Motion, VelocityTable};
+use crate::walls::Walls;
 
 /// The largest particle count a case may ask for (about 10 GB of state and neighbour lists).
 pub const MAX_PARTICLES: f64 = 5e7;
@@ -51,9 +55,10 @@ pub struct Case {
 }
 
 /// The particle setup and, where one exists, the exact solution.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Debug)]
 pub enum Setup {
     TaylorGreen { field: TaylorGreen, perturbation: f64, seed: u64 },
+    Tank(Box<Tank>),
 }
 
 impl Case {
@@ -89,25 +94,39 @@ impl Case {
 
     /// The computational box.
     pub fn domain(&self) -> Domain {
-        match self.setup {
+        match &self.setup {
             Setup::TaylorGreen { field, .. } => {
                 Domain { lo: Vec2::zeros(), hi: Vec2::new(field.length, field.length), periodic: [true, true] }
             }
+            Setup::Tank(t) => Domain { lo: Vec2::zeros(), hi: t.size, periodic: [false, false] },
         }
     }
 
     /// The exact solution, for analytic cases.
     pub fn exact(&self) -> Option<TaylorGreen> {
-        match self.setup {
-            Setup::TaylorGreen { field, .. } => Some(field),
+        match &self.setup {
+            Setup::TaylorGreen { field, .. } => Some(*field),
+            Setup::Tank(_) => None,
         }
     }
 
-    /// Builds the initial fluid particles (method.md §2.2): lattice of spacing Δ, ω = Δ², ρ from
-    /// the initial pressure through the EOS, m = ρω, q = m v.
-    pub fn particles(&self, eos: &crate::eos::Tait) -> Fluid {
-        match self.setup {
-            Setup::TaylorGreen { field, perturbation, seed } => {
+    /// The velocity scale U of the setup (|v|/U in snapshots).
+    pub fn velocity_scale(&self) -> f64 {
+        match &self.setup {
+            Setup::TaylorGreen { field, .. } => field.velocity,
+            Setup::Tank(t) => t.velocity,
+        }
+    }
+
+    /// Builds the initial particles (method.md §2.2): lattice of spacing Δ, ω = Δ², ρ from the
+    /// initial pressure through the EOS, m = ρω, q = m v; wall rows after the fluid rows.
+    pub fn particles(&self, eos: &crate::eos::Tait) -> (Fluid, Option<Walls>) {
+        match &self.setup {
+            Setup::Tank(t) => {
+                let (f, w) = t.particles(self.dx, eos, self.scheme.gravity);
+                (f, Some(w))
+            }
+            &Setup::TaylorGreen { field, perturbation, seed } => {
                 let n = (field.length / self.dx).round() as usize;
                 let mut rng = SplitMix64(seed);
                 let mut st = State::default();
@@ -129,7 +148,7 @@ impl Case {
                     }
                 }
                 let id = (0..st.len() as u64).collect();
-                Fluid { state: st, id }
+                (Fluid { state: st, id }, None)
             }
         }
     }
@@ -314,9 +333,11 @@ fn validate(
                 seed: tg.seed,
             }
         }
+        SetupSection::Tank(tk) => Setup::Tank(Box::new(validate_tank(tk, dx, h, path, &bad)?)),
     };
     let u_scale = match &setup {
         Setup::TaylorGreen { field, .. } => field.velocity,
+        Setup::Tank(t) => t.velocity,
     };
 
     let riemann = match (file.riemann.solver, file.riemann.dissipation) {
@@ -403,21 +424,8 @@ fn validate(
             Some((params, correction))
         }
     };
-    if iips.is_none() {
-        for (key, set) in [
-            ("shifting.threshold", sh.threshold.is_some()),
-            ("shifting.stop", sh.stop.is_some()),
-            ("shifting.polish", sh.polish.is_some()),
-        ] {
-            if set {
-                return Err(bad(
-                    key,
-                    "(set)".into(),
-                    "applies only to shifting.kind = \"iips\", \"iips-acs\" or \"iips-mls\"",
-                ));
-            }
-        }
-    }
+    // The IIPS keys of a file are left without effect (not refused) when `--set shifting.kind`
+    // selects "none" or "explicit": one case file then serves every scheme of a sweep.
     let g = file.body_force.gravity;
     if !(g[0].is_finite() && g[1].is_finite()) {
         return Err(bad("body_force.gravity", format!("{g:?}"), "must be two finite numbers [m/s²]"));
@@ -429,9 +437,9 @@ fn validate(
         Some(d) => pos("output.dt", d)?,
         None => t_end / 10.0,
     };
-    if output_dt > t_end * (1.0 + 1e-12) {
-        return Err(bad("output.dt", output_dt.to_string(), &format!("must not exceed time.t_end = {t_end}")));
-    }
+    // An interval beyond t_end (a file's output.dt with a shorter `--set time.t_end`) means
+    // snapshots at t = 0 and t_end only.
+    let output_dt = output_dt.min(t_end);
     if o.diagnostics_every == 0 {
         return Err(bad("output.diagnostics_every", "0".into(), "must be an integer ≥ 1 (steps)"));
     }
@@ -471,4 +479,94 @@ fn validate(
         },
         file,
     })
+}
+
+/// Validates the tank section: sizes, fill height, wall layers, bodies inside the tank, motion
+/// laws (a table file is read here, relative to the case file's folder).
+fn validate_tank(
+    tk: &TankSetup,
+    dx: f64,
+    h: f64,
+    case_path: &Path,
+    bad: &dyn Fn(&str, String, &str) -> Error,
+) -> Result<Tank> {
+    let [w, ht] = tk.size;
+    if !(w.is_finite() && ht.is_finite() && w > 0.0 && ht > 0.0) {
+        return Err(bad("setup.size", format!("{:?}", tk.size), "must be two finite numbers > 0 [m]"));
+    }
+    if w < 2.0 * h || ht < 2.0 * h {
+        return Err(bad("setup.size", format!("{:?}", tk.size), &format!("each side must be at least one kernel support 2h = {}", 2.0 * h)));
+    }
+    let fill = tk.fill_height.unwrap_or(ht);
+    if !(fill > 0.0 && fill <= ht) {
+        return Err(bad("setup.fill_height", fill.to_string(), &format!("must lie in (0, setup.size[1] = {ht}]")));
+    }
+    let min_layers = (2.0 * h / dx - 1e-9).ceil() as u64;
+    let layers = tk.wall_layers.unwrap_or(min_layers);
+    if layers < min_layers || layers > 20 {
+        return Err(bad(
+            "setup.wall_layers",
+            layers.to_string(),
+            &format!("must lie in [⌈2h/dx⌉ = {min_layers}, 20] (fewer layers truncate the fluid's kernel support)"),
+        ));
+    }
+    let velocity = tk.velocity;
+    if !(velocity.is_finite() && velocity > 0.0) {
+        return Err(bad("setup.velocity", velocity.to_string(), "must be a finite number > 0 [m/s]"));
+    }
+    let mut walled = [false; 4];
+    for s in &tk.walls {
+        walled[*s as usize] = true;
+    }
+    let mut bodies = Vec::new();
+    for (k, b) in tk.body.iter().enumerate() {
+        let key = |f: &str| format!("setup.body[{k}].{f}");
+        if b.name.trim().is_empty() || b.name.contains(',') {
+            return Err(bad(&key("name"), format!("{:?}", b.name), "must be non-empty, without commas"));
+        }
+        if tk.body[..k].iter().any(|o| o.name == b.name) {
+            return Err(bad(&key("name"), format!("{:?}", b.name), "must differ from the other bodies' names"));
+        }
+        let c = Vec2::new(b.center[0], b.center[1]);
+        let half = Vec2::new(b.size[0], b.size[1]) * 0.5;
+        if !(half[0] > 0.0 && half[1] > 0.0 && half.iter().all(|v| v.is_finite())) {
+            return Err(bad(&key("size"), format!("{:?}", b.size), "must be two finite numbers > 0 [m]"));
+        }
+        if !(c.iter().all(|v| v.is_finite()) && c[0] - half[0] > 0.0 && c[0] + half[0] < w && c[1] - half[1] > 0.0 && c[1] + half[1] < ht)
+        {
+            return Err(bad(&key("center"), format!("{:?}", b.center), &format!("the body must lie inside the tank [0, {w}]×[0, {ht}]")));
+        }
+        let motion = match &b.motion {
+            MotionSection::Fixed => Motion::Fixed,
+            MotionSection::Constant { velocity } => {
+                if !velocity.iter().all(|v| v.is_finite()) {
+                    return Err(bad(&key("motion.velocity"), format!("{velocity:?}"), "must be two finite numbers [m/s]"));
+                }
+                Motion::Constant(Vec2::new(velocity[0], velocity[1]))
+            }
+            MotionSection::Spheric6 { direction } => {
+                let d = Vec2::new(direction[0], direction[1]);
+                if !(d.norm() > 0.0 && d.norm().is_finite()) {
+                    return Err(bad(&key("motion.direction"), format!("{direction:?}"), "must be a non-zero vector"));
+                }
+                Motion::Spheric6 { dir: d / d.norm(), u: velocity }
+            }
+            MotionSection::Table { file } => {
+                let p = case_path.parent().unwrap_or(Path::new(".")).join(file);
+                let t = VelocityTable::read(&p).map_err(|e| bad(&key("motion.file"), file.clone(), &e))?;
+                Motion::Table(t)
+            }
+        };
+        let l_ref = b.reference_length.unwrap_or(b.size[1]);
+        if !(l_ref.is_finite() && l_ref > 0.0) {
+            return Err(bad(&key("reference_length"), l_ref.to_string(), "must be a finite number > 0 [m]"));
+        }
+        bodies.push(BodySpec { name: b.name.clone(), center: c, half, motion, l_ref });
+    }
+    let tank = Tank { size: Vec2::new(w, ht), fill_height: fill, walled, layers: layers as usize, velocity, bodies };
+    let n = tank.count(dx);
+    if n > MAX_PARTICLES {
+        return Err(bad("resolution.dx", dx.to_string(), &format!("gives {n:.3e} particles; at most {MAX_PARTICLES:.0e} are allowed")));
+    }
+    Ok(tank)
 }

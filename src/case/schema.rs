@@ -38,6 +38,80 @@ impl CaseFile {
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum SetupSection {
     TaylorGreen(TaylorGreenSetup),
+    Tank(TankSetup),
+}
+
+/// A rectangular tank [0, W]×[0, H] with dummy-particle walls (method.md §10.2), partly or wholly
+/// filled with fluid at rest (hydrostatic when there is gravity), and rigid bodies inside.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct TankSetup {
+    /// Interior width W and height H [m].
+    pub size: [f64; 2],
+    /// The fluid fills 0 ≤ y < fill_height [m]; default: the whole height.
+    pub fill_height: Option<f64>,
+    /// The sides that carry a wall; default all four.
+    #[serde(default = "all_sides")]
+    pub walls: Vec<WallSide>,
+    /// Velocity scale U [m/s], for |v|/U in the snapshots and the bodies' C_D.
+    #[serde(default = "one")]
+    pub velocity: f64,
+    /// Layers of wall particles; default ⌈2h/Δ⌉ (the least that gives full support).
+    pub wall_layers: Option<u64>,
+    /// Rigid bodies (rectangles) with a prescribed motion.
+    #[serde(default)]
+    pub body: Vec<BodySection>,
+}
+
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum WallSide {
+    Left,
+    Right,
+    Bottom,
+    Top,
+}
+
+fn all_sides() -> Vec<WallSide> {
+    vec![WallSide::Left, WallSide::Right, WallSide::Bottom, WallSide::Top]
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct BodySection {
+    /// Name in forces.csv.
+    pub name: String,
+    /// Centre of the rectangle at t = 0 [m].
+    pub center: [f64; 2],
+    /// Width and height [m].
+    pub size: [f64; 2],
+    #[serde(default)]
+    pub motion: MotionSection,
+    /// Length L of C_D = F_x/(½ρ0U²L) [m]; default the height (size[1]).
+    pub reference_length: Option<f64>,
+}
+
+/// Prescribed rigid translation of a body.
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
+#[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum MotionSection {
+    #[default]
+    Fixed,
+    /// Constant velocity from t = 0 [m/s].
+    Constant { velocity: [f64; 2] },
+    /// The SPHERIC benchmark-6 start-up (method.md §11.2) along `direction`, to the setup's
+    /// velocity scale U.
+    Spheric6 {
+        #[serde(default = "x_axis")]
+        direction: [f64; 2],
+    },
+    /// Velocity from a CSV file of `t,vx,vy` rows (header optional), linear in between and held
+    /// constant outside; a relative path is taken from the case file's folder.
+    Table { file: String },
+}
+
+fn x_axis() -> [f64; 2] {
+    [1.0, 0.0]
 }
 
 #[derive(Clone, Debug, Deserialize, Serialize)]

@@ -32,7 +32,7 @@ pub struct XdmfEntry {
 }
 
 /// The XDMF index `snapshots.xmf`: a temporal collection of Polyvertex grids whose
-/// connectivity is the `id` array (ids are 0..N−1 in storage order in the periodic cases), with
+/// connectivity is the `id` array (ids are 0..N−1 in storage order), with
 /// every snapshot field as a node attribute. ParaView's Xdmf3 reader opens it directly.
 pub fn xdmf(entries: &[XdmfEntry]) -> String {
     let mut s = String::from(
@@ -50,6 +50,10 @@ pub fn xdmf(entries: &[XdmfEntry]) -> String {
                 "    <Attribute Name=\"{name}\" AttributeType=\"{ty}\" Center=\"Node\">\n     <DataItem Dimensions=\"{dims}\" NumberType=\"Float\" Precision=\"8\" Format=\"HDF\">{f}:/{name}</DataItem>\n    </Attribute>\n"
             ));
         }
+        let k = snapshot::KIND_FIELD;
+        s.push_str(&format!(
+            "    <Attribute Name=\"{k}\" AttributeType=\"Scalar\" Center=\"Node\">\n     <DataItem Dimensions=\"{n}\" NumberType=\"UInt\" Precision=\"1\" Format=\"HDF\">{f}:/{k}</DataItem>\n    </Attribute>\n"
+        ));
         s.push_str("   </Grid>\n");
     }
     s.push_str("  </Grid>\n </Domain>\n</Xdmf>\n");

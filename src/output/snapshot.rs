@@ -1,7 +1,10 @@
 //! One HDF5 file per output time: the full integrated state plus derived fields.
 //!
 //! Datasets: `position` (N×2), `velocity` (N×2), `density`, `pressure`, `volume`, `mass`,
-//! `momentum` (N×2, q = m v as integrated, so that a restart is exact), `grad_c` (N×2), `id` (u64). Attributes: `time`, `step`, `output_index`, `dx`, `h`, `case`, `version`.
+//! `momentum` (N×2, q = m v as integrated, so that a restart is exact), `grad_c` (N×2),
+//! `v_over_u` (|v|/U), `id` (u64), `kind` (u8: 0 fluid, 1 tank wall, 2 + k body k). Wall rows
+//! carry their wall velocity and their ghost density and pressure (method.md §10.2).
+//! Attributes: `time`, `step`, `output_index`, `dx`, `h`, `velocity_scale`, `case`, `version`.
 
 use crate::error::{Error, Result};
 use crate::output::tmp_path;
@@ -17,7 +20,11 @@ pub const FIELDS: &[(&str, bool)] = &[
     ("volume", false),
     ("mass", false),
     ("grad_c", true),
+    ("v_over_u", false),
 ];
+
+/// Integer node fields (u8).
+pub const KIND_FIELD: &str = "kind";
 
 pub struct SnapshotData<'a> {
     pub position: &'a [Vec2],
@@ -29,6 +36,9 @@ pub struct SnapshotData<'a> {
     pub momentum: &'a [Vec2],
     pub grad_c: &'a [Vec2],
     pub id: &'a [u64],
+    pub kind: &'a [u8],
+    /// U of |v|/U.
+    pub velocity_scale: f64,
     pub time: f64,
     pub step: u64,
     /// Index NNNNNN of the file.
@@ -65,7 +75,11 @@ fn write_inner(path: &Path, d: &SnapshotData) -> hdf5::Result<()> {
     scalar("mass", d.mass)?;
     vec2("momentum", d.momentum)?;
     vec2("grad_c", d.grad_c)?;
+    let ratio: Vec<f64> = d.velocity.iter().map(|v| v.norm() / d.velocity_scale).collect();
+    scalar("v_over_u", &ratio)?;
     f.new_dataset::<u64>().shape(n).create("id")?.write_raw(d.id)?;
+    f.new_dataset::<u8>().shape(n).create(KIND_FIELD)?.write_raw(d.kind)?;
+    f.new_attr::<f64>().create("velocity_scale")?.write_scalar(&d.velocity_scale)?;
     f.new_attr::<f64>().create("time")?.write_scalar(&d.time)?;
     f.new_attr::<u64>().create("step")?.write_scalar(&d.step)?;
     f.new_attr::<u64>().create("output_index")?.write_scalar(&d.output_index)?;

@@ -10,6 +10,11 @@
 //!
 //! with every right-hand side of a sub-step evaluated at its start. The mass and momentum terms
 //! are antisymmetric per pair, so totals are conserved to round-off.
+//!
+//! Wall rows (index ≥ `n_fluid`, s_w = 0) are neighbours but never updated. A fluid–wall pair
+//! exchanges no mass or momentum; its volume term ΔV_i^w = ω_i Σ_w ω_w (−s_i)·∇W_iw also carries
+//! m̄_i += ρ_i ΔV_i^w and q̄_i += ρ_i v_i ΔV_i^w, so that a uniform field stays uniform near walls
+//! (method.md §9.1).
 
 use crate::geometry::Domain;
 use crate::kernel::WendlandC2;
@@ -45,10 +50,13 @@ pub fn substeps(shift: &[Vec2], cfl: f64, dx: f64) -> usize {
 }
 
 impl Acs {
-    /// Applies the displacement `shift` to `state` in `n` sub-steps; positions end wrapped.
+    /// Applies the displacement `shift` to the fluid rows `0..n_fluid` of `state` in `n`
+    /// sub-steps; positions end wrapped.
+    #[allow(clippy::too_many_arguments)]
     pub fn apply(
         &mut self,
         state: &mut State,
+        n_fluid: usize,
         shift: &[Vec2],
         n: usize,
         lines: AcsLines,
@@ -57,6 +65,7 @@ impl Acs {
     ) {
         use crate::kernel::Kernel;
         let np = state.len();
+        debug_assert!(n_fluid <= np);
         let s: Vec<Vec2> = shift.iter().map(|v| v / n as f64).collect();
         for _ in 0..n {
             self.verlet.update(&state.x, domain, kernel.support());
@@ -78,7 +87,10 @@ impl Acs {
                     let gw = geo.x[p] * geo.fw[p];
                     let w2 = st.vol[i] * st.vol[j];
                     *pv = w2 * (s[j] - s[i]).dot(&gw);
-                    if lines == AcsLines::All {
+                    if j >= n_fluid {
+                        // fluid–wall (s_j = 0) or wall–wall: no exchange
+                        (*pm, *pq) = (0.0, Vec2::zeros());
+                    } else if lines == AcsLines::All {
                         let (rho_i, rho_j) = (st.density(i), st.density(j));
                         let (si, sj) = (s[i].dot(&gw), s[j].dot(&gw));
                         *pm = w2 * (rho_i * si + rho_j * sj);
@@ -89,20 +101,29 @@ impl Acs {
             let mut dvol = vec![0.0; np];
             let mut dm = vec![0.0; np];
             let mut dq = vec![Vec2::zeros(); np];
-            dvol.par_iter_mut().zip(dm.par_iter_mut().zip(dq.par_iter_mut())).enumerate().for_each(
+            dvol[..n_fluid].par_iter_mut().zip(dm.par_iter_mut().zip(dq.par_iter_mut())).enumerate().for_each(
                 |(i, (v, (m, q)))| {
+                    let mut v_wall = 0.0;
                     for e in nl.row(i) {
                         let p = nl.pair_of[e] as usize;
                         let sg = nl.sign_of(i, e);
                         *v += pv[p];
+                        if nl.col[e] as usize >= n_fluid {
+                            v_wall += pv[p];
+                        }
                         if lines == AcsLines::All {
                             *m += sg * pm[p];
                             *q += pq[p] * sg;
                         }
                     }
+                    if lines == AcsLines::All && v_wall != 0.0 {
+                        let rho_i = st.density(i);
+                        *m += rho_i * v_wall;
+                        *q += st.velocity(i) * (rho_i * v_wall);
+                    }
                 },
             );
-            for i in 0..np {
+            for i in 0..n_fluid {
                 state.vol[i] += dvol[i];
                 if lines == AcsLines::All {
                     state.mass[i] += dm[i];
@@ -154,7 +175,8 @@ mod tests {
         let s = Vec2::new(0.1 * dx, 0.05 * dx);
         let shift = vec![s; st.len()];
         let k = WendlandC2::new(1.5 * dx);
-        Acs::default().apply(&mut st, &shift, 1, AcsLines::All, &dom, &k);
+        let nf = st.len();
+        Acs::default().apply(&mut st, nf, &shift, 1, AcsLines::All, &dom, &k);
         let exact = g.dot(&s) * dx * dx;
         let mut worst: f64 = 0.0;
         for i in 0..st.len() {
@@ -186,7 +208,8 @@ mod tests {
         let qs: f64 = st.mom.iter().map(|q| q.norm()).sum();
         let n = substeps(&shift, 0.4, dx);
         assert!(n >= 1);
-        Acs::default().apply(&mut st, &shift, n, AcsLines::All, &dom, &WendlandC2::new(2.0 * dx));
+        let nf = st.len();
+        Acs::default().apply(&mut st, nf, &shift, n, AcsLines::All, &dom, &WendlandC2::new(2.0 * dx));
         let m1: f64 = st.mass.iter().sum();
         let q1 = st.mom.iter().fold(Vec2::zeros(), |a, b| a + b);
         assert!(((m1 - m0) / m0).abs() < 1e-12);

@@ -1,0 +1,303 @@
+//! Solid walls and rigid bodies as dummy-particle layers (method.md §10.2, §8.6, §9.1).
+//!
+//! Wall particles are stored after the fluid in the same [`State`](crate::particles::State):
+//! rows `0..n_fluid` are fluid, rows `n_fluid..` walls. They are neighbours of the fluid like any
+//! particle (∇C, gradients, the IIPS diagonal) but are never integrated as fluid: they move with
+//! their set's prescribed velocity and carry, at each evaluation, the ghost values of Adami, Hu &
+//! Adams (2012):
+//!
+//! ```text
+//! p_w = [Σ_f p_f W_wf + (g − a_w)·Σ_f ρ_f (x_w − x_f) W_wf] / Σ_f W_wf,   ρ_w = ρ(p_w)
+//! ṽ_w = Σ_f v_f W_wf / Σ_f W_wf,   v_w^ghost = 2 v_w − ṽ_w      (no-slip, viscous term only)
+//! ```
+//!
+//! A fluid–wall pair exchanges no mass; its momentum is the mirrored acoustic Riemann pressure
+//! p* = ½(p_i + p_w) + Z̄ (v_i·n − v_w·n) (first order) plus the viscous term with v_j = v_w^ghost,
+//! and its volume term ω_iω_w (v_w − v0_i)·∇W_iw. The force on a body is minus the sum of its
+//! pairs' momentum contributions to the fluid.
+//!
+//! Wall set 0 is the tank (fixed); set k ≥ 1 is body k − 1.
+
+use crate::eos::Tait;
+use crate::kernel::{Kernel, WendlandC2};
+use crate::motion::Motion;
+use crate::neighbors::NeighborList;
+use crate::pairs::PairGeometry;
+use crate::physics::Viscosity;
+use crate::semidiscretization::Aux;
+use crate::Vec2;
+use rayon::prelude::*;
+
+/// One rigid set of wall particles.
+#[derive(Clone, Debug)]
+pub struct WallSet {
+    pub name: String,
+    pub motion: Motion,
+    /// For bodies: the rectangle (centre at t = 0, half-size), which no fluid particle may enter.
+    pub rect: Option<(Vec2, Vec2)>,
+    /// C_D = F_x/(½ρ0U²L): U and L.
+    pub u_ref: f64,
+    pub l_ref: f64,
+}
+
+/// The tank interior the fluid must stay in: [lo, hi] on the sides that have a wall.
+#[derive(Clone, Copy, Debug)]
+pub struct TankBounds {
+    pub lo: Vec2,
+    pub hi: Vec2,
+    /// left, right, bottom, top
+    pub walled: [bool; 4],
+}
+
+/// All wall particles of a case.
+#[derive(Clone, Debug)]
+pub struct Walls {
+    /// Index of the first wall row.
+    pub n_fluid: usize,
+    /// Wall set of wall particle k (row n_fluid + k).
+    pub set_of: Vec<u16>,
+    /// Position of wall particle k at t = 0.
+    pub x0: Vec<Vec2>,
+    pub sets: Vec<WallSet>,
+    pub tank: Option<TankBounds>,
+    /// (velocity, acceleration) of each set at the time of the last [`Walls::set_time`].
+    kin: Vec<(Vec2, Vec2)>,
+}
+
+/// The momentum a fluid–wall pair gives the fluid particle, split as forces.csv reports it, and
+/// its volume term.
+#[derive(Clone, Copy, Debug)]
+pub struct WallPair {
+    /// ω_iω_w 2 p* ∇W_iw: leaves the fluid particle (dq_i/dt −= pressure).
+    pub pressure: Vec2,
+    /// Viscous force on the fluid particle (dq_i/dt += viscous).
+    pub viscous: Vec2,
+    /// ω_iω_w (v_w − v0_i)·∇W_iw, added to dω_i/dt.
+    pub vol: f64,
+}
+
+/// Force of the fluid on one wall set.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct SetForce {
+    pub pressure: Vec2,
+    pub viscous: Vec2,
+}
+
+impl SetForce {
+    pub fn total(&self) -> Vec2 {
+        self.pressure + self.viscous
+    }
+}
+
+impl Walls {
+    pub fn new(
+        n_fluid: usize,
+        set_of: Vec<u16>,
+        x0: Vec<Vec2>,
+        sets: Vec<WallSet>,
+        tank: Option<TankBounds>,
+    ) -> Self {
+        let kin = vec![(Vec2::zeros(), Vec2::zeros()); sets.len()];
+        let mut w = Self { n_fluid, set_of, x0, sets, tank, kin };
+        w.set_time(0.0);
+        w
+    }
+
+    pub fn len(&self) -> usize {
+        self.x0.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.x0.is_empty()
+    }
+
+    /// Evaluates every set's velocity and acceleration at time t.
+    pub fn set_time(&mut self, t: f64) {
+        for (k, s) in self.sets.iter().enumerate() {
+            self.kin[k] = (s.motion.velocity(t), s.motion.acceleration(t));
+        }
+    }
+
+    /// Velocity of wall row `row` (≥ n_fluid) at the last set time.
+    #[inline]
+    pub fn velocity(&self, row: usize) -> Vec2 {
+        self.kin[self.set_of[row - self.n_fluid] as usize].0
+    }
+
+    /// Places the wall rows of `x` exactly where their motion law puts them at time t.
+    pub fn place(&self, t: f64, x: &mut [Vec2]) {
+        let disp: Vec<Vec2> = self.sets.iter().map(|s| s.motion.displacement(t)).collect();
+        for (k, xw) in x[self.n_fluid..].iter_mut().enumerate() {
+            *xw = self.x0[k] + disp[self.set_of[k] as usize];
+        }
+    }
+
+    /// True if some set moves (the neighbour list then changes with the walls).
+    pub fn any_moving(&self) -> bool {
+        self.sets.iter().any(|s| s.motion.is_moving())
+    }
+
+    /// Ghost values of every wall row (the formulas of the module doc), from the fluid values
+    /// already in `aux`; sets `aux.v0` of wall rows to their wall velocity.
+    #[allow(clippy::too_many_arguments)]
+    pub fn ghost_values(
+        &self,
+        nl: &NeighborList,
+        geo: &PairGeometry,
+        kernel: &WendlandC2,
+        eos: &Tait,
+        gravity: Option<Vec2>,
+        aux: &mut Aux,
+    ) {
+        let nf = self.n_fluid;
+        let g = gravity.unwrap_or_else(Vec2::zeros);
+        let (rho_f, rho_w) = aux.rho.split_at_mut(nf);
+        let (vel_f, vel_w) = aux.vel.split_at_mut(nf);
+        let (p_f, p_w) = aux.p.split_at_mut(nf);
+        let c_w = &mut aux.c[nf..];
+        let (rho_f, vel_f, p_f) = (&*rho_f, &*vel_f, &*p_f);
+        p_w
+            .par_iter_mut()
+            .zip(rho_w.par_iter_mut())
+            .zip(vel_w.par_iter_mut().zip(c_w.par_iter_mut()))
+            .enumerate()
+            .for_each(|(k, ((pw, rw), (vw, cw)))| {
+                let row = nf + k;
+                let (v_wall, a_wall) = self.kin[self.set_of[k] as usize];
+                let (mut sw, mut sp, mut sr, mut sv) = (0.0, 0.0, Vec2::zeros(), Vec2::zeros());
+                for e in nl.row(row) {
+                    let f = nl.col[e] as usize;
+                    if f >= nf {
+                        continue;
+                    }
+                    let p = nl.pair_of[e] as usize;
+                    let w = kernel.w(geo.r[p]);
+                    // sign·x_ij is x_row − x_col = x_w − x_f
+                    let x_wf = geo.x[p] * nl.sign_of(row, e);
+                    sw += w;
+                    sp += p_f[f] * w;
+                    sr += x_wf * (rho_f[f] * w);
+                    sv += vel_f[f] * w;
+                }
+                if sw > 0.0 {
+                    *pw = (sp + (g - a_wall).dot(&sr)) / sw;
+                    *vw = v_wall * 2.0 - sv / sw;
+                } else {
+                    *pw = eos.p0;
+                    *vw = v_wall;
+                }
+                *rw = eos.density(*pw);
+                *cw = eos.sound_speed(*rw);
+            });
+        aux.v0.resize(aux.rho.len(), Vec2::zeros());
+        for row in nf..aux.rho.len() {
+            aux.v0[row] = self.velocity(row);
+        }
+    }
+
+    /// The fluid–wall pair (i fluid, w wall) of §10.2; `x_iw`, `r`, `fw` from the pair geometry
+    /// oriented from i to w (x_iw = x_i − x_w).
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    pub fn pair<V: Viscosity>(visc: &V, aux: &Aux, vol: &[f64], i: usize, w: usize, x_iw: Vec2, r: f64, fw: f64) -> WallPair {
+        let grad_w = x_iw * fw;
+        let n = -x_iw / r;
+        let w2 = vol[i] * vol[w];
+        let (rho_i, rho_w) = (aux.rho[i], aux.rho[w]);
+        let v_wall = aux.v0[w];
+        let z = 0.5 * (rho_i * aux.c[i] + rho_w * aux.c[w]);
+        let p_star = 0.5 * (aux.p[i] + aux.p[w]) + z * (aux.vel[i].dot(&n) - v_wall.dot(&n));
+        let viscous = if V::ACTIVE {
+            visc.pair(w2, rho_i, rho_w, x_iw, r, grad_w, aux.vel[i] - aux.vel[w])
+        } else {
+            Vec2::zeros()
+        };
+        WallPair { pressure: grad_w * (2.0 * w2 * p_star), viscous, vol: w2 * (v_wall - aux.v0[i]).dot(&grad_w) }
+    }
+
+    /// Force of the fluid on each wall set, from the pairs of the last evaluation: the sum over
+    /// its fluid–wall pairs of (pressure − viscous) of [`Walls::pair`], in wall-row order.
+    pub fn forces<V: Viscosity>(&self, visc: &V, nl: &NeighborList, geo: &PairGeometry, aux: &Aux, vol: &[f64]) -> Vec<SetForce> {
+        let nf = self.n_fluid;
+        let mut out = vec![SetForce::default(); self.sets.len()];
+        for k in 0..self.len() {
+            let w = nf + k;
+            let f = &mut out[self.set_of[k] as usize];
+            for e in nl.row(w) {
+                let i = nl.col[e] as usize;
+                if i >= nf {
+                    continue;
+                }
+                let p = nl.pair_of[e] as usize;
+                // the pair (i, w) with i < w: geo.x[p] = x_i − x_w
+                let wp = Self::pair(visc, aux, vol, i, w, geo.x[p], geo.r[p], geo.fw[p]);
+                f.pressure += wp.pressure;
+                f.viscous -= wp.viscous;
+            }
+        }
+        out
+    }
+
+    /// Shortens IIPS displacements that would bring a fluid particle closer than Δ to a wall
+    /// particle, i.e. closer than 0.5Δ to the wall surface (§8.6), or closer than it already is
+    /// when it is nearer than that: the shift is halved up to four times, then dropped.
+    /// `nl` is the neighbour list of the positions `x`. Returns the number of clipped shifts.
+    pub fn clip_shift(&self, x: &[Vec2], shift: &mut [Vec2], nl: &NeighborList, domain: &crate::geometry::Domain, dx: f64) -> usize {
+        let nf = self.n_fluid;
+        let clipped: Vec<bool> = shift[..nf]
+            .par_iter_mut()
+            .enumerate()
+            .map(|(i, s)| {
+                let walls: Vec<Vec2> = nl.col[nl.row(i)].iter().filter(|&&j| j as usize >= nf).map(|&j| x[j as usize]).collect();
+                if walls.is_empty() || *s == Vec2::zeros() {
+                    return false;
+                }
+                let nearest = |y: Vec2| walls.iter().map(|w| domain.min_image(y - w).norm()).fold(f64::INFINITY, f64::min);
+                let limit = nearest(x[i]).min(dx);
+                let mut f = 1.0;
+                for _ in 0..5 {
+                    if nearest(x[i] + *s * f) >= limit {
+                        break;
+                    }
+                    f *= 0.5;
+                }
+                if f < 1.0 {
+                    *s *= if nearest(x[i] + *s * f) >= limit { f } else { 0.0 };
+                    return true;
+                }
+                false
+            })
+            .collect();
+        clipped.iter().filter(|&&c| c).count()
+    }
+
+    /// The first fluid particle outside the tank or inside a body at time t: (index, what).
+    pub fn violation(&self, x: &[Vec2], t: f64) -> Option<(usize, String)> {
+        let nf = self.n_fluid;
+        let bodies: Vec<(&str, Vec2, Vec2)> = self
+            .sets
+            .iter()
+            .filter_map(|s| s.rect.map(|(c, hs)| (s.name.as_str(), c + s.motion.displacement(t), hs)))
+            .collect();
+        for (i, p) in x[..nf].iter().enumerate() {
+            if let Some(tb) = &self.tank {
+                let out = [
+                    tb.walled[0] && p[0] < tb.lo[0],
+                    tb.walled[1] && p[0] > tb.hi[0],
+                    tb.walled[2] && p[1] < tb.lo[1],
+                    tb.walled[3] && p[1] > tb.hi[1],
+                ];
+                if let Some(k) = out.iter().position(|&o| o) {
+                    let side = ["left", "right", "bottom", "top"][k];
+                    return Some((i, format!("crossed the {side} wall of the tank")));
+                }
+            }
+            for (name, c, hs) in &bodies {
+                let d = p - c;
+                if d[0].abs() < hs[0] && d[1].abs() < hs[1] {
+                    return Some((i, format!("entered body `{name}`")));
+                }
+            }
+        }
+        None
+    }
+}
