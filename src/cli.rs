@@ -21,10 +21,19 @@ pub enum Command {
     Check(CaseArgs),
     /// Run the cartesian product of --vary lists, one folder per run, into sweep.csv and figures.
     Sweep(SweepArgs),
-    /// Redraw the figures of a sweep folder from its sweep.csv.
+    /// Draw figures: a sweep folder's from its sweep.csv; a run folder's C_D(t) (cd.png, from
+    /// forces.csv) and |v|/U map of its last snapshot (v_over_u.png); a snapshot file's |v|/U map;
+    /// several run folders' C_D(t) in one figure (--out).
     Plot {
-        /// The sweep folder.
-        dir: PathBuf,
+        /// A sweep folder, one or more run folders, or a snapshot (.h5).
+        #[arg(required = true)]
+        paths: Vec<PathBuf>,
+        /// Output PNG (several run folders: default cd.png; a snapshot: default <stem>_v_over_u.png).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Upper end of the |v|/U colour scale (default: the largest fluid value).
+        #[arg(long)]
+        vmax: Option<f64>,
     },
     /// Print a readable table of a finished run or sweep folder.
     Report {
@@ -108,9 +117,7 @@ pub fn main_with(cli: Cli) -> i32 {
             eprintln!("sweep written to {} (sweep.csv, {})", out.display(), crate::plot::FIGURES.join(", "));
             Ok(())
         })(),
-        Command::Plot { dir } => {
-            crate::sweep::Table::read(&dir.join("sweep.csv")).and_then(|t| crate::plot::all(&t, &dir))
-        }
+        Command::Plot { paths, out, vmax } => plot(&paths, out.as_deref(), vmax),
         Command::Report { dir } => crate::report::report(&dir).map(|s| print!("{s}")),
         Command::Run(a) => (|| {
             if a.threads == Some(0) {
@@ -164,4 +171,68 @@ pub fn main_with(cli: Cli) -> i32 {
             e.exit_code()
         }
     }
+}
+
+/// `asphodel plot`: see [`Command::Plot`].
+fn plot(paths: &[PathBuf], out: Option<&std::path::Path>, vmax: Option<f64>) -> crate::error::Result<()> {
+    use crate::plot;
+    if let Some(v) = vmax {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(Error::InvalidValue {
+                origin: "command line".into(),
+                key: "--vmax".into(),
+                value: v.to_string(),
+                allowed: "must be a finite number > 0".into(),
+            });
+        }
+    }
+    if let [p] = paths {
+        if p.is_file() {
+            let o = out.map(PathBuf::from).unwrap_or_else(|| {
+                p.with_file_name(format!("{}_v_over_u.png", p.file_stem().unwrap_or_default().to_string_lossy()))
+            });
+            plot::speed_map(p, &o, vmax)?;
+            eprintln!("wrote {}", o.display());
+            return Ok(());
+        }
+        if p.join("sweep.csv").is_file() {
+            return crate::sweep::Table::read(&p.join("sweep.csv")).and_then(|t| plot::all(&t, p));
+        }
+    }
+    let mut series = Vec::new();
+    for p in paths {
+        if !p.join("forces.csv").is_file() {
+            return Err(Error::Input(format!(
+                "{}: neither a snapshot file, a sweep folder (sweep.csv) nor a run folder with forces.csv",
+                p.display()
+            )));
+        }
+        let label = p.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+        for (body, pts) in plot::read_cd(p)? {
+            series.push((if paths.len() > 1 { format!("{label} {body}") } else { body }, pts));
+        }
+    }
+    let cd = match (out, paths) {
+        (Some(o), _) => o.to_path_buf(),
+        (None, [p]) => p.join("cd.png"),
+        (None, _) => PathBuf::from("cd.png"),
+    };
+    plot::cd_history(&cd, &series)?;
+    eprintln!("wrote {}", cd.display());
+    if let [p] = paths {
+        let mut snaps: Vec<PathBuf> = std::fs::read_dir(p.join("snapshots"))
+            .map(|d| {
+                d.filter_map(|e| e.ok().map(|e| e.path()))
+                    .filter(|f| f.extension().is_some_and(|x| x == "h5"))
+                    .collect()
+            })
+            .unwrap_or_default();
+        snaps.sort();
+        if let Some(last) = snaps.last() {
+            let o = p.join("v_over_u.png");
+            plot::speed_map(last, &o, vmax)?;
+            eprintln!("wrote {}", o.display());
+        }
+    }
+    Ok(())
 }

@@ -47,6 +47,15 @@ pub struct ShiftingPass {
     pub totals: IipsTotals,
 }
 
+/// The force on one body (a row of forces.csv).
+#[derive(Clone, Debug)]
+pub struct BodyForce {
+    pub name: String,
+    pub force: crate::walls::SetForce,
+    pub cd: f64,
+    pub cl: f64,
+}
+
 /// One IIPS activation, as logged in iips.csv.
 #[derive(Clone, Copy, Debug)]
 pub struct Activation {
@@ -60,6 +69,8 @@ pub struct Activation {
     pub rounds: usize,
     /// h·L∞(∇C) of the updated state (volumes from the ACS/MLS volume line).
     pub after_update: f64,
+    /// Displacements shortened to keep fluid 0.5Δ off the walls (§8.6).
+    pub clipped: usize,
 }
 
 /// Totals over the run (summary.json `iips`).
@@ -86,13 +97,13 @@ pub struct IipsTotals {
 /// or tabulated body), so that the drag resisting the motion is positive.
 pub const FORCES_HEADER: &str = "step,t,body,fx,fy,fx_pressure,fy_pressure,fx_viscous,fy_viscous,cd,cl";
 
-pub const IIPS_HEADER: &str = "step,t,before,after,after_update,rounds,outer,inner,max_shift_over_dx,converged,worst_inner_residual,polish_accepted,acs_substeps,mls_first_order,mls_shepard,t_assemble,t_solve,t_update";
+pub const IIPS_HEADER: &str = "step,t,before,after,after_update,rounds,outer,inner,max_shift_over_dx,converged,worst_inner_residual,polish_accepted,clipped,acs_substeps,mls_first_order,mls_shepard,t_assemble,t_solve,t_update";
 
 impl Activation {
     pub fn csv_row(&self, dx: f64) -> String {
         let r = &self.report;
         format!(
-            "{},{:.10e},{:.6e},{:.6e},{:.6e},{},{},{},{:.6e},{},{:.4e},{},{},{},{},{:.4e},{:.4e},{:.4e}",
+            "{},{:.10e},{:.6e},{:.6e},{:.6e},{},{},{},{:.6e},{},{:.4e},{},{},{},{},{},{:.4e},{:.4e},{:.4e}",
             self.step,
             self.t,
             r.before,
@@ -105,6 +116,7 @@ impl Activation {
             r.converged as u8,
             r.worst_inner_residual,
             r.polish_accepted,
+            self.clipped,
             self.acs_substeps,
             self.mls.first_order,
             self.mls.shepard,
@@ -173,7 +185,7 @@ impl Simulation {
             Some(w) => {
                 e.push(format!("walls(dummy particles, adami2012 ghost pressure, {} wall particles)", w.len()));
                 for s in &w.sets[1..] {
-                    e.push(format!("body({}, motion={:?})", s.name, s.motion));
+                    e.push(format!("body({}: {})", s.name, s.motion.describe()));
                 }
             }
             None => e.push("periodic-boundaries".into()),
@@ -238,6 +250,7 @@ impl Simulation {
                     p.mls.shepard += a.mls.shepard;
                     p.t_update += a.t_update;
                     p.rounds += 1;
+                    p.clipped += a.clipped;
                     p
                 }
             });
@@ -276,9 +289,10 @@ impl Simulation {
         let dom = self.rhs.domain;
         let st = &mut self.fluid.state;
         let (mut shift, report) = sp.iips.solve(&st.x, &st.vol, &sp.active, &dom, sp.remove_mean);
+        let mut clipped = 0;
         if let Some(w) = &self.rhs.walls {
             // the rhs neighbour list is that of the current positions (evaluated before)
-            w.clip_shift(&st.x, &mut shift, self.rhs.neighbors(), &dom, self.case.dx);
+            clipped = w.clip_shift(&st.x, &mut shift, self.rhs.neighbors(), &dom, self.case.dx);
         }
         let nf = self.rhs.n_fluid(st.len());
         let t_iips = t0.elapsed().as_secs_f64();
@@ -296,6 +310,7 @@ impl Simulation {
             t_update: 0.0,
             rounds: 1,
             after_update: f64::NAN,
+            clipped,
         };
         match sp.correction {
             Correction::None => {
@@ -329,8 +344,9 @@ impl Simulation {
         act
     }
 
-    /// forces.csv rows of the evaluated state, one per body.
-    pub fn force_rows(&self) -> Vec<String> {
+    /// Force of the fluid on each body of the evaluated state, with (C_D, C_L) (see
+    /// [`FORCES_HEADER`]).
+    pub fn body_forces(&self) -> Vec<BodyForce> {
         let Some(w) = &self.rhs.walls else { return Vec::new() };
         let f = self.rhs.wall_forces(&self.fluid.state);
         let rho0 = self.case.file.fluid.rho0;
@@ -341,19 +357,30 @@ impl Simulation {
                 let q = 0.5 * rho0 * s.u_ref * s.u_ref * s.l_ref;
                 let e = s.motion.drag_direction();
                 let e_perp = Vec2::new(-e[1], e[0]);
+                BodyForce { name: s.name.clone(), force: f, cd: -tot.dot(&e) / q, cl: tot.dot(&e_perp) / q }
+            })
+            .collect()
+    }
+
+    /// forces.csv rows of the evaluated state, one per body.
+    pub fn force_rows(&self) -> Vec<String> {
+        self.body_forces()
+            .into_iter()
+            .map(|b| {
+                let (f, tot) = (b.force, b.force.total());
                 format!(
                     "{},{:.10e},{},{:.10e},{:.10e},{:.10e},{:.10e},{:.10e},{:.10e},{:.10e},{:.10e}",
                     self.step,
                     self.t,
-                    s.name,
+                    b.name,
                     tot[0],
                     tot[1],
                     f.pressure[0],
                     f.pressure[1],
                     f.viscous[0],
                     f.viscous[1],
-                    -tot.dot(&e) / q,
-                    tot.dot(&e_perp) / q
+                    b.cd,
+                    b.cl
                 )
             })
             .collect()
@@ -576,7 +603,10 @@ pub fn describe(sim: &mut Simulation) -> String {
     let c = &sim.case;
     let mut s = String::new();
     s.push_str(&format!("┌ asphodel {} — case `{}` ({})\n", env!("CARGO_PKG_VERSION"), c.name, c.source.display()));
-    s.push_str(&format!("│ particles   {}\n", sim.particles()));
+    match sim.particles() - sim.n_fluid() {
+        0 => s.push_str(&format!("│ particles   {}\n", sim.particles())),
+        w => s.push_str(&format!("│ particles   {} ({} fluid, {w} wall)\n", sim.particles(), sim.n_fluid())),
+    }
     s.push_str(&format!("│ dx = {}  h = {} (h/dx = {})  c0 = {}\n", c.dx, c.h, c.h / c.dx, c.file.fluid.c0));
     s.push_str(&format!(
         "│ t_end = {}  {} cfl {}  dt ≈ {:.4e}  steps ≈ {}\n",
@@ -774,6 +804,8 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
         "overrides": sim.case.overrides,
         "version": env!("CARGO_PKG_VERSION"),
         "particles": sim.particles(),
+        "fluid_particles": sim.n_fluid(),
+        "wall_particles": sim.particles() - sim.n_fluid(),
         "steps": sim.step,
         "t": sim.t,
         "t_end": t_end,
@@ -792,6 +824,7 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
         },
         "h_linf_grad_c": red.h_linf_grad_c,
         "max_density_deviation": red.max_density_deviation,
+        "max_speed": red.max_speed,
         "snapshots": xmf.len(),
         "restart": opts.restart.as_ref().map(|p| p.display().to_string()),
     });

@@ -10,7 +10,10 @@ pub enum Motion {
     Fixed,
     Constant(Vec2),
     /// SPHERIC benchmark 6 start-up, scaled to the velocity `u` along the unit vector `dir`.
-    Spheric6 { dir: Vec2, u: f64 },
+    Spheric6 {
+        dir: Vec2,
+        u: f64,
+    },
     Table(VelocityTable),
 }
 
@@ -56,6 +59,18 @@ impl Motion {
             Motion::Spheric6 { dir, .. } => *dir,
             Motion::Constant(v) if v.norm() > 0.0 => v / v.norm(),
             _ => Vec2::new(1.0, 0.0),
+        }
+    }
+
+    /// A short description for the start-up box.
+    pub fn describe(&self) -> String {
+        match self {
+            Motion::Fixed => "fixed".into(),
+            Motion::Constant(v) => format!("constant velocity ({}, {}) m/s", v[0], v[1]),
+            Motion::Spheric6 { dir, u } => format!("spheric6 start-up to {u} m/s along ({}, {})", dir[0], dir[1]),
+            Motion::Table(t) => {
+                format!("velocity table, {} rows over t ∈ [{}, {}] s", t.t.len(), t.t[0], t.t[t.t.len() - 1])
+            }
         }
     }
 
@@ -190,10 +205,14 @@ mod tests {
     /// a = du/dt and u = dx/dt, by central differences (truncation ~1e-8 at ε = 1e-4).
     #[test]
     fn laws_are_consistent_integrals() {
-        let tab = VelocityTable::new(vec![0.0, 1.0, 2.0], vec![Vec2::zeros(), Vec2::new(1.0, 0.5), Vec2::new(0.5, 0.0)])
-            .unwrap();
-        for m in [Motion::Spheric6 { dir: Vec2::new(0.6, 0.8), u: 2.0 }, Motion::Table(tab), Motion::Constant(Vec2::new(1.0, -2.0))]
-        {
+        let tab =
+            VelocityTable::new(vec![0.0, 1.0, 2.0], vec![Vec2::zeros(), Vec2::new(1.0, 0.5), Vec2::new(0.5, 0.0)])
+                .unwrap();
+        for m in [
+            Motion::Spheric6 { dir: Vec2::new(0.6, 0.8), u: 2.0 },
+            Motion::Table(tab),
+            Motion::Constant(Vec2::new(1.0, -2.0)),
+        ] {
             for &t in &[0.3, 0.55, 0.9, 1.5, 3.0] {
                 let e = 1e-4;
                 let du = (m.velocity(t + e) - m.velocity(t - e)) / (2.0 * e);

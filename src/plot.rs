@@ -172,3 +172,134 @@ pub fn all(t: &Table, dir: &Path) -> Result<()> {
     loglog(&dir.join(FIGURES[1]), t, "wall_time_s", "Accuracy against cost", "wall time [s]", false, ur)?;
     phases(&dir.join(FIGURES[2]), t)
 }
+
+/// One body's C_D(t) from a run folder's forces.csv: (label, points).
+pub fn read_cd(dir: &Path) -> Result<Vec<(String, Vec<(f64, f64)>)>> {
+    let path = dir.join("forces.csv");
+    let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
+    let col = |name: &str| {
+        header
+            .iter()
+            .position(|h| *h == name)
+            .ok_or_else(|| Error::Input(format!("{}: no column `{name}`", path.display())))
+    };
+    let (ct, cb, cc) = (col("t")?, col("body")?, col("cd")?);
+    let mut m: BTreeMap<String, Vec<(f64, f64)>> = BTreeMap::new();
+    for l in lines {
+        let f: Vec<&str> = l.split(',').collect();
+        if let (Some(t), Some(b), Some(c)) = (f.get(ct), f.get(cb), f.get(cc)) {
+            if let (Ok(t), Ok(c)) = (t.parse::<f64>(), c.parse::<f64>()) {
+                m.entry(b.to_string()).or_default().push((t, c));
+            }
+        }
+    }
+    Ok(m.into_iter().collect())
+}
+
+/// C_D against time, one line per (label, series).
+pub fn cd_history(path: &Path, series: &[(String, Vec<(f64, f64)>)]) -> Result<()> {
+    let e = perr(path);
+    let root = BitMapBackend::new(path, (1000, 560)).into_drawing_area();
+    root.fill(&WHITE).map_err(&e)?;
+    let pts = series.iter().flat_map(|s| s.1.iter());
+    let (mut t1, mut c0, mut c1) = (0.0f64, 0.0f64, 0.0f64);
+    for p in pts {
+        t1 = t1.max(p.0);
+        c0 = c0.min(p.1);
+        c1 = c1.max(p.1);
+    }
+    let pad = 0.05 * (c1 - c0).max(1e-9);
+    let mut chart = ChartBuilder::on(&root)
+        .caption("Drag coefficient C_D = −F·e / (½ρ0U²L)", ("sans-serif", 24))
+        .margin(12)
+        .x_label_area_size(45)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..t1.max(1e-9), (c0 - pad)..(c1 + pad))
+        .map_err(&e)?;
+    chart.configure_mesh().x_desc("t [s]").y_desc("C_D").draw().map_err(&e)?;
+    for (k, (name, p)) in series.iter().enumerate() {
+        let c = Palette99::pick(k).to_rgba();
+        chart
+            .draw_series(LineSeries::new(p.clone(), c.stroke_width(2)))
+            .map_err(&e)?
+            .label(name.clone())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+    }
+    finish(chart, &root, SeriesLabelPosition::UpperRight, path)
+}
+
+/// A map of |v|/U over the particles of a snapshot (the paper's Fig. 12 view): each particle a
+/// square of side 1.5Δ (so that a disordered cloud leaves no white gaps), colour by |v|/U on
+/// [0, vmax] (viridis); wall and body particles grey, drawn first.
+pub fn speed_map(snapshot: &Path, path: &Path, vmax: Option<f64>) -> Result<()> {
+    use plotters::style::colors::colormaps::ViridisRGB;
+    let r = (|| -> hdf5::Result<(Vec<f64>, Vec<f64>, Vec<u8>, f64, f64)> {
+        let f = hdf5::File::open(snapshot)?;
+        Ok((
+            f.dataset("position")?.read_raw()?,
+            f.dataset("v_over_u")?.read_raw()?,
+            f.dataset("kind")?.read_raw()?,
+            f.attr("dx")?.read_scalar()?,
+            f.attr("time")?.read_scalar()?,
+        ))
+    })()
+    .map_err(|source| Error::Hdf5 { path: snapshot.to_path_buf(), source })?;
+    let (x, s, kind, dx, time) = r;
+    let e = perr(path);
+    let n = s.len();
+    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+    for i in 0..n {
+        for a in 0..2 {
+            lo[a] = lo[a].min(x[2 * i + a]);
+            hi[a] = hi[a].max(x[2 * i + a]);
+        }
+    }
+    let vmax = vmax.unwrap_or_else(|| (0..n).filter(|&i| kind[i] == 0).map(|i| s[i]).fold(0.0, f64::max).max(1e-12));
+    let aspect = (hi[1] - lo[1] + dx) / (hi[0] - lo[0] + dx);
+    let width = 1400u32;
+    let height = ((width as f64 - 120.0) * aspect + 90.0) as u32;
+    let root = BitMapBackend::new(path, (width, height.clamp(200, 2000))).into_drawing_area();
+    root.fill(&WHITE).map_err(&e)?;
+    let (main, bar) = root.split_horizontally(width - 110);
+    let mut chart = ChartBuilder::on(&main)
+        .caption(format!("|v|/U at t = {time:.3} s"), ("sans-serif", 24))
+        .margin(8)
+        .x_label_area_size(35)
+        .y_label_area_size(45)
+        .build_cartesian_2d((lo[0] - dx)..(hi[0] + dx), (lo[1] - dx)..(hi[1] + dx))
+        .map_err(&e)?;
+    chart.configure_mesh().disable_mesh().x_desc("x [m]").y_desc("y [m]").draw().map_err(&e)?;
+    let h = 0.75 * dx;
+    let mut order: Vec<usize> = (0..n).collect();
+    order.sort_by_key(|&i| kind[i] == 0);
+    chart
+        .draw_series(order.into_iter().map(|i| {
+            let (px, py) = (x[2 * i], x[2 * i + 1]);
+            let c = if kind[i] == 0 {
+                ViridisRGB::get_color_normalized(s[i].min(vmax), 0.0, vmax)
+            } else {
+                RGBColor(150, 150, 150)
+            };
+            Rectangle::new([(px - h, py - h), (px + h, py + h)], c.filled())
+        }))
+        .map_err(&e)?;
+    // colour bar
+    let mut cb = ChartBuilder::on(&bar)
+        .margin_top(40)
+        .margin_bottom(45)
+        .margin_right(10)
+        .y_label_area_size(50)
+        .build_cartesian_2d(0.0..1.0, 0.0..vmax)
+        .map_err(&e)?;
+    cb.configure_mesh().disable_mesh().disable_x_axis().y_label_formatter(&|v| format!("{v:.2}")).draw().map_err(&e)?;
+    let k = 100;
+    cb.draw_series((0..k).map(|j| {
+        let (a, b) = (vmax * j as f64 / k as f64, vmax * (j + 1) as f64 / k as f64);
+        Rectangle::new([(0.0, a), (1.0, b)], ViridisRGB::get_color_normalized(0.5 * (a + b), 0.0, vmax).filled())
+    }))
+    .map_err(&e)?;
+    root.present().map_err(&e)?;
+    Ok(())
+}

@@ -8,6 +8,7 @@ pub mod taylor_green;
 
 use crate::error::{Error, Result};
 use crate::geometry::Domain;
+use crate::motion::{Motion, VelocityTable};
 use crate::particles::{Fluid, State};
 use crate::physics::Morris1997;
 use crate::semidiscretization::{LimiterKind, RiemannKind, Scheme};
@@ -15,13 +16,12 @@ use crate::shifting::iips::{IipsParams, KrylovSolver};
 use crate::shifting::mls::MlsForm;
 use crate::shifting::{Correction, Transport};
 use crate::time::Integrator;
+use crate::walls::Walls;
 use crate::Vec2;
 use schema::*;
 use std::path::{Path, PathBuf};
 use tank::{BodySpec, Tank};
 use taylor_green::TaylorGreen;
-use crate::motion::{Motion, VelocityTable};
-use crate::walls::Walls;
 
 /// The largest particle count a case may ask for (about 10 GB of state and neighbour lists).
 pub const MAX_PARTICLES: f64 = 5e7;
@@ -212,18 +212,57 @@ fn apply_override(table: &mut toml::Table, o: &str) -> Result<String> {
         Err(_) => toml::Value::String(raw.to_string()),
     };
     let parts: Vec<&str> = key.split('.').collect();
-    let mut cur = table;
-    for (k, part) in parts.iter().enumerate() {
-        if k + 1 == parts.len() {
-            cur.insert(part.to_string(), value);
-            break;
-        }
-        let entry = cur.entry(part.to_string()).or_insert_with(|| toml::Value::Table(toml::Table::new()));
-        cur = entry
-            .as_table_mut()
-            .ok_or_else(|| Error::Input(format!("--set {o}: `{}` is a value, not a section", parts[..=k].join("."))))?;
+    // Walk tables by name and arrays of tables by index (`setup.body.0.motion.kind=fixed`).
+    let mut root = toml::Value::Table(std::mem::take(table));
+    let walked = set_path(&mut root, &parts, value, o);
+    if let toml::Value::Table(t) = root {
+        *table = t;
     }
+    walked?;
     Ok(key.to_string())
+}
+
+fn set_path(root: &mut toml::Value, parts: &[&str], value: toml::Value, o: &str) -> Result<()> {
+    let mut cur = root;
+    for (k, part) in parts.iter().enumerate() {
+        let path = || parts[..=k].join(".");
+        let last = k + 1 == parts.len();
+        cur = match cur {
+            toml::Value::Table(t) => {
+                if last {
+                    t.insert(part.to_string(), value);
+                    break;
+                }
+                t.entry(part.to_string()).or_insert_with(|| toml::Value::Table(toml::Table::new()))
+            }
+            toml::Value::Array(a) => {
+                let idx: usize = part.parse().map_err(|_| {
+                    Error::Input(format!(
+                        "--set {o}: `{}` is a list; name an element by its index, e.g. `{}.0`",
+                        parts[..k].join("."),
+                        parts[..k].join(".")
+                    ))
+                })?;
+                let len = a.len();
+                let el = a.get_mut(idx).ok_or_else(|| {
+                    Error::Input(format!(
+                        "--set {o}: `{}` has {len} element(s); index {idx} is out of range",
+                        parts[..k].join(".")
+                    ))
+                })?;
+                if last {
+                    *el = value;
+                    break;
+                }
+                el
+            }
+            _ => return Err(Error::Input(format!("--set {o}: `{}` is a value, not a section", parts[..k].join(".")))),
+        };
+        if !(cur.is_table() || cur.is_array()) {
+            return Err(Error::Input(format!("--set {o}: `{}` is a value, not a section", path())));
+        }
+    }
+    Ok(())
 }
 
 fn validate(
@@ -235,7 +274,7 @@ fn validate(
     file_origin: &str,
 ) -> Result<Case> {
     let origin = |key: &str| -> String {
-        if overridden.iter().any(|k| k == key) {
+        if overridden.iter().any(|k| k == key || key.starts_with(&format!("{k}."))) {
             format!("--set {key}")
         } else {
             file_origin.to_string()
@@ -495,7 +534,11 @@ fn validate_tank(
         return Err(bad("setup.size", format!("{:?}", tk.size), "must be two finite numbers > 0 [m]"));
     }
     if w < 2.0 * h || ht < 2.0 * h {
-        return Err(bad("setup.size", format!("{:?}", tk.size), &format!("each side must be at least one kernel support 2h = {}", 2.0 * h)));
+        return Err(bad(
+            "setup.size",
+            format!("{:?}", tk.size),
+            &format!("each side must be at least one kernel support 2h = {}", 2.0 * h),
+        ));
     }
     let fill = tk.fill_height.unwrap_or(ht);
     if !(fill > 0.0 && fill <= ht) {
@@ -520,7 +563,7 @@ fn validate_tank(
     }
     let mut bodies = Vec::new();
     for (k, b) in tk.body.iter().enumerate() {
-        let key = |f: &str| format!("setup.body[{k}].{f}");
+        let key = |f: &str| format!("setup.body.{k}.{f}");
         if b.name.trim().is_empty() || b.name.contains(',') {
             return Err(bad(&key("name"), format!("{:?}", b.name), "must be non-empty, without commas"));
         }
@@ -532,15 +575,27 @@ fn validate_tank(
         if !(half[0] > 0.0 && half[1] > 0.0 && half.iter().all(|v| v.is_finite())) {
             return Err(bad(&key("size"), format!("{:?}", b.size), "must be two finite numbers > 0 [m]"));
         }
-        if !(c.iter().all(|v| v.is_finite()) && c[0] - half[0] > 0.0 && c[0] + half[0] < w && c[1] - half[1] > 0.0 && c[1] + half[1] < ht)
+        if !(c.iter().all(|v| v.is_finite())
+            && c[0] - half[0] > 0.0
+            && c[0] + half[0] < w
+            && c[1] - half[1] > 0.0
+            && c[1] + half[1] < ht)
         {
-            return Err(bad(&key("center"), format!("{:?}", b.center), &format!("the body must lie inside the tank [0, {w}]×[0, {ht}]")));
+            return Err(bad(
+                &key("center"),
+                format!("{:?}", b.center),
+                &format!("the body must lie inside the tank [0, {w}]×[0, {ht}]"),
+            ));
         }
         let motion = match &b.motion {
             MotionSection::Fixed => Motion::Fixed,
             MotionSection::Constant { velocity } => {
                 if !velocity.iter().all(|v| v.is_finite()) {
-                    return Err(bad(&key("motion.velocity"), format!("{velocity:?}"), "must be two finite numbers [m/s]"));
+                    return Err(bad(
+                        &key("motion.velocity"),
+                        format!("{velocity:?}"),
+                        "must be two finite numbers [m/s]",
+                    ));
                 }
                 Motion::Constant(Vec2::new(velocity[0], velocity[1]))
             }
@@ -566,7 +621,11 @@ fn validate_tank(
     let tank = Tank { size: Vec2::new(w, ht), fill_height: fill, walled, layers: layers as usize, velocity, bodies };
     let n = tank.count(dx);
     if n > MAX_PARTICLES {
-        return Err(bad("resolution.dx", dx.to_string(), &format!("gives {n:.3e} particles; at most {MAX_PARTICLES:.0e} are allowed")));
+        return Err(bad(
+            "resolution.dx",
+            dx.to_string(),
+            &format!("gives {n:.3e} particles; at most {MAX_PARTICLES:.0e} are allowed"),
+        ));
     }
     Ok(tank)
 }

@@ -111,7 +111,8 @@ impl Tank {
             fluid.mass.push(eos.rho0 * vol);
             fluid.mom.push(Vec2::zeros());
         }
-        let mut sets = vec![WallSet { name: "tank".into(), motion: Motion::Fixed, rect: None, u_ref: self.velocity, l_ref: 1.0 }];
+        let mut sets =
+            vec![WallSet { name: "tank".into(), motion: Motion::Fixed, rect: None, u_ref: self.velocity, l_ref: 1.0 }];
         for b in &self.bodies {
             sets.push(WallSet {
                 name: b.name.clone(),
@@ -122,7 +123,7 @@ impl Tank {
             });
         }
         let tank = TankBounds { lo: Vec2::zeros(), hi: self.size, walled: self.walled };
-        let walls = Walls::new(nf, wset, wx, sets, Some(tank));
+        let walls = Walls::new(nf, wset, wx, sets, Some(tank), dx);
         let id = (0..fluid.len() as u64).collect();
         (Fluid { state: fluid, id }, walls)
     }

@@ -12,9 +12,16 @@
 //! are antisymmetric per pair, so totals are conserved to round-off.
 //!
 //! Wall rows (index ≥ `n_fluid`, s_w = 0) are neighbours but never updated. A fluid–wall pair
-//! exchanges no mass or momentum; its volume term ΔV_i^w = ω_i Σ_w ω_w (−s_i)·∇W_iw also carries
-//! m̄_i += ρ_i ΔV_i^w and q̄_i += ρ_i v_i ΔV_i^w, so that a uniform field stays uniform near walls
-//! (method.md §9.1).
+//! exchanges no mass or momentum with the wall; its volume term is ΔV_i^w = ω_i Σ_w ω_w
+//! (−s_i)·∇W_iw, and its mass and momentum terms are the pair lines above with the wall's ρ and
+//! v taken as the fluid particle's own: m̄_i −= ρ_i ΔV_i^w, q̄_i −= ρ_i v_i ΔV_i^w.
+//!
+//! Departure from method.md §9.1, which adds +ρ_i ΔV_i^w and +ρ_i v_i ΔV_i^w: near a wall the
+//! fluid pairs alone give 2ρ_i ω_i s_i·∇C_i^fluid = −2ρ_i ω_i s_i·∇C_i^wall for a uniform field,
+//! so the "+" sign leaves ρ̄ = ρ(1 − 3a)/(1 − a), a = s_i·∇C_i^wall, while the "−" sign gives
+//! ρ̄ = ρ exactly where ∇C_i = 0. Measured on the hydrostatic tank without gravity
+//! (tests/walls.rs): a uniform shift of 0.1Δ changed the density next to the walls by 9.8 % with
+//! "+", by <1e-3 with "−".
 
 use crate::geometry::Domain;
 use crate::kernel::WendlandC2;
@@ -117,9 +124,11 @@ impl Acs {
                         }
                     }
                     if lines == AcsLines::All && v_wall != 0.0 {
+                        // the pair line with the wall's ρ, v taken as the fluid particle's and
+                        // s_w = 0: ω_iω_w ρ_i s_i·∇W_iw = −ρ_i ΔV_i^w (see the module doc)
                         let rho_i = st.density(i);
-                        *m += rho_i * v_wall;
-                        *q += st.velocity(i) * (rho_i * v_wall);
+                        *m -= rho_i * v_wall;
+                        *q -= st.velocity(i) * (rho_i * v_wall);
                     }
                 },
             );
