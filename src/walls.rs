@@ -343,3 +343,65 @@ impl Walls {
         None
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::Domain;
+
+    fn one_wall_particle(dx: f64) -> (Walls, Vec<Vec2>, NeighborList, Domain) {
+        let x = vec![Vec2::new(dx, 0.0), Vec2::new(0.0, 0.0)];
+        let set = WallSet { name: "w".into(), motion: Motion::Fixed, rect: None, u_ref: 1.0, l_ref: 1.0 };
+        let w = Walls::new(1, vec![0], vec![x[1]], vec![set], None, dx);
+        let dom = Domain { lo: Vec2::new(-1.0, -1.0), hi: Vec2::new(1.0, 1.0), periodic: [false; 2] };
+        let mut nl = NeighborList::default();
+        nl.build(&x, &dom, 3.0 * dx);
+        (w, x, nl, dom)
+    }
+
+    /// A move to 0.5Δ from a wall particle is halved to stop at 0.75Δ; a move along the wall
+    /// (distance growing) and a move away are left alone.
+    #[test]
+    fn clip_keeps_fluid_off_the_wall() {
+        let dx = 0.1;
+        let (w, x, nl, dom) = one_wall_particle(dx);
+        let mut s = vec![Vec2::new(-0.5 * dx, 0.0), Vec2::zeros()];
+        assert_eq!(w.clip_shift(&x, &mut s, &nl, &dom, dx), 1);
+        assert!((s[0] - Vec2::new(-0.25 * dx, 0.0)).norm() < 1e-15);
+        for free in [Vec2::new(0.0, 0.3 * dx), Vec2::new(0.4 * dx, 0.0)] {
+            let mut s = vec![free, Vec2::zeros()];
+            assert_eq!(w.clip_shift(&x, &mut s, &nl, &dom, dx), 0);
+            assert_eq!(s[0], free);
+        }
+    }
+
+    /// The ghost pressure of a wall particle under fluid in hydrostatic balance extrapolates the
+    /// fluid pressure by ρ g·(x_w − x_f): with one fluid neighbour at height Δ above it and
+    /// gravity −g, p_w = p_f + ρ_f g Δ exactly; the ghost velocity mirrors the fluid's.
+    #[test]
+    fn ghost_values_extrapolate_pressure_and_mirror_velocity() {
+        let dx = 0.1;
+        let x = vec![Vec2::new(0.0, dx), Vec2::new(0.0, 0.0)];
+        let set = WallSet { name: "w".into(), motion: Motion::Fixed, rect: None, u_ref: 1.0, l_ref: 1.0 };
+        let w = Walls::new(1, vec![0], vec![x[1]], vec![set], None, dx);
+        let dom = Domain { lo: Vec2::new(-1.0, -1.0), hi: Vec2::new(1.0, 1.0), periodic: [false; 2] };
+        let kernel = WendlandC2::new(1.5 * dx);
+        let mut nl = NeighborList::default();
+        nl.build(&x, &dom, kernel.support());
+        let mut geo = PairGeometry::default();
+        geo.compute(&nl, &x, &dom, &kernel);
+        let eos = Tait::new(1000.0, 20.0, 7.0, 0.0);
+        let mut aux = Aux {
+            rho: vec![1001.0, 0.0],
+            vel: vec![Vec2::new(0.3, -0.1), Vec2::zeros()],
+            p: vec![eos.pressure(1001.0), 0.0],
+            c: vec![eos.sound_speed(1001.0), 0.0],
+            ..Default::default()
+        };
+        w.ghost_values(&nl, &geo, &kernel, &eos, Some(Vec2::new(0.0, -9.81)), &mut aux);
+        assert!((aux.p[1] - (aux.p[0] + 1001.0 * 9.81 * dx)).abs() < 1e-9);
+        assert!((aux.rho[1] - eos.density(aux.p[1])).abs() < 1e-12);
+        assert!((aux.vel[1] - Vec2::new(-0.3, 0.1)).norm() < 1e-15);
+        assert_eq!(aux.v0[1], Vec2::zeros());
+    }
+}

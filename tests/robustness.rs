@@ -22,13 +22,22 @@ fn state(path: &Path) -> Vec<Vec<f64>> {
 /// its rebuild history, and det B_ref comes from the ideal lattice, not from the state.
 #[test]
 fn restart_is_bitwise() {
-    for kind in ["explicit", "iips-acs"] {
+    let runs: [(&str, &str, &[&str]); 3] = [
+        ("taylor_green.toml", "explicit", &["time.t_end=0.1", "output.dt=0.05"]),
+        ("taylor_green.toml", "iips-acs", &["time.t_end=0.1", "output.dt=0.05"]),
+        // walls, a moving body (its positions come from the motion law) and forces.csv
+        ("moving_box.toml", "iips-acs", &["resolution.dx=0.1", "time.t_end=0.6", "output.dt=0.3"]),
+    ];
+    for (file, kind, sets) in runs {
         let dir = tempfile::tempdir().unwrap();
         let (a, b) = (dir.path().join("a"), dir.path().join("b"));
-        let case = common::case_path("taylor_green.toml");
+        let case = common::case_path(file);
         let c = case.to_str().unwrap();
         let k = format!("shifting.kind={kind}");
-        let base = ["--quiet", "--set", "time.t_end=0.1", "--set", "output.dt=0.05", "--set", &k];
+        let mut base = vec!["--quiet", "--set", &k];
+        for s in sets {
+            base.extend(["--set", s]);
+        }
         let o = asphodel(&[&["run", c, "--out", a.to_str().unwrap()][..], &base[..]].concat());
         assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
         // Second run: copy the first half, restart from the middle snapshot.
@@ -36,7 +45,11 @@ fn restart_is_bitwise() {
         for f in ["snap_000000.h5", "snap_000001.h5"] {
             std::fs::copy(a.join("snapshots").join(f), b.join("snapshots").join(f)).unwrap();
         }
-        std::fs::copy(a.join("diagnostics.csv"), b.join("diagnostics.csv")).unwrap();
+        for f in ["diagnostics.csv", "forces.csv"] {
+            if a.join(f).exists() {
+                std::fs::copy(a.join(f), b.join(f)).unwrap();
+            }
+        }
         let snap = b.join("snapshots/snap_000001.h5");
         let o = asphodel(
             &[&["run", c, "--out", b.to_str().unwrap(), "--restart", snap.to_str().unwrap()][..], &base[..]].concat(),
@@ -44,13 +57,18 @@ fn restart_is_bitwise() {
         assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
         assert!(
             state(&a.join("snapshots/snap_000002.h5")) == state(&b.join("snapshots/snap_000002.h5")),
-            "{kind}: states differ"
+            "{file} {kind}: states differ"
         );
         // The diagnostics of the continued run equal the uninterrupted one's, row for row.
         let da = std::fs::read_to_string(a.join("diagnostics.csv")).unwrap();
         let db = std::fs::read_to_string(b.join("diagnostics.csv")).unwrap();
         let strip_dt = |s: &str| s.lines().map(|l| l.to_string()).collect::<Vec<_>>();
         assert_eq!(strip_dt(&da).len(), strip_dt(&db).len());
+        if a.join("forces.csv").exists() {
+            let fa = std::fs::read_to_string(a.join("forces.csv")).unwrap();
+            let fb = std::fs::read_to_string(b.join("forces.csv")).unwrap();
+            assert!(fa == fb, "{file}: forces.csv of the restarted run differs");
+        }
         assert!(std::fs::read_to_string(b.join("snapshots.xmf")).unwrap().matches("<Time Value").count() == 3);
     }
 }

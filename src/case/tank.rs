@@ -128,3 +128,65 @@ impl Tank {
         (Fluid { state: fluid, id }, walls)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tank(fill: f64, walled: [bool; 4]) -> Tank {
+        Tank {
+            size: Vec2::new(10.0, 5.0),
+            fill_height: fill,
+            walled,
+            layers: 3,
+            velocity: 1.0,
+            bodies: vec![BodySpec {
+                name: "square".into(),
+                center: Vec2::new(1.5, 2.5),
+                half: Vec2::new(0.5, 0.5),
+                motion: Motion::Fixed,
+                l_ref: 1.0,
+            }],
+        }
+    }
+
+    /// The moving-box layout at Δ = 0.1: 100×50 sites less the 10×10 square are fluid; the tank
+    /// frame has (100+6)(50+6) − 100·50 sites; the square keeps its outer 3 rows (10² − 4²); no
+    /// two particles are closer than Δ; the particle cap counts every site.
+    #[test]
+    fn layout_of_the_moving_box() {
+        let dx = 0.1;
+        let t = tank(5.0, [true; 4]);
+        let eos = Tait::new(1000.0, 12.0, 7.0, 0.0);
+        let (f, w) = t.particles(dx, &eos, None);
+        assert_eq!(w.n_fluid, 100 * 50 - 100);
+        let tank_walls = w.set_of.iter().filter(|&&s| s == 0).count();
+        let body = w.set_of.iter().filter(|&&s| s == 1).count();
+        assert_eq!(tank_walls, 106 * 56 - 100 * 50);
+        assert_eq!(body, 100 - 16);
+        assert_eq!(f.state.len(), w.n_fluid + tank_walls + body);
+        assert!(t.count(dx) >= f.state.len() as f64);
+        let x = &f.state.x;
+        let mut nl = crate::neighbors::NeighborList::default();
+        let dom = crate::geometry::Domain { lo: Vec2::zeros(), hi: t.size, periodic: [false; 2] };
+        nl.build(x, &dom, 0.999 * dx);
+        assert_eq!(nl.col.len(), 0, "two particles closer than Δ");
+    }
+
+    /// Open top and a partial fill: no site above the fill height, none beyond the open side;
+    /// the hydrostatic pressure p = ρ0 g (fill − y) through the EOS.
+    #[test]
+    fn partial_fill_is_hydrostatic() {
+        let dx = 0.1;
+        let mut t = tank(2.0, [true, true, true, false]);
+        t.bodies.clear();
+        let eos = Tait::new(1000.0, 20.0, 7.0, 0.0);
+        let (f, w) = t.particles(dx, &eos, Some(Vec2::new(0.0, -9.81)));
+        assert_eq!(w.n_fluid, 100 * 20);
+        assert!(f.state.x.iter().all(|p| p[1] < 5.0));
+        for i in 0..w.n_fluid {
+            let p = eos.pressure(f.state.density(i));
+            assert!((p - 1000.0 * 9.81 * (2.0 - f.state.x[i][1])).abs() < 1e-8 * 2e4);
+        }
+    }
+}
