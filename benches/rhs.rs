@@ -24,5 +24,21 @@ fn rhs(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, rhs);
+/// One right-hand side on the moving-box layout (walls and the square, Δ/L = 0.025, ~8.4e4
+/// particles): what the walls' ghost pass and wall pairs cost, against the per-particle cost of
+/// the periodic layout above.
+fn rhs_walls(c: &mut Criterion) {
+    let mut g = c.benchmark_group("rhs_moving_box_dx0.025");
+    g.sample_size(10);
+    let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("cases/moving_box.toml");
+    let case = asphodel::case::Case::load(&path, &["resolution.dx=0.025".to_string()]).unwrap();
+    let mut s = asphodel::driver::Simulation::new(case);
+    s.evaluate();
+    let state = s.fluid.state.clone();
+    let mut k = s.k0.clone();
+    g.bench_function("default", |b| b.iter(|| s.rhs.evaluate(&state, &mut k)));
+    g.finish();
+}
+
+criterion_group!(benches, rhs, rhs_walls);
 criterion_main!(benches);

@@ -2,12 +2,13 @@
 //!
 //! 1. neighbours (cell list → CSR, unordered pairs);
 //! 2. pair geometry x_ij, r_ij, W'/r;
-//! 3. primitives ρ, v, p, c;
+//! 3. primitives ρ, v, p, c; for wall rows (when the case has walls) the ghost values of
+//!    [`crate::walls`] instead;
 //! 4. ∇C (eq. 6) and, for MUSCL, the renormalised gradients ∇ρ, ∇v (S-7);
 //! 5. transport velocity v0 (§2.5);
 //! 6. pair fluxes: MUSCL (S-8) → Riemann (S-6) → ALE fluxes (S-5b–d) + viscosity (S-9), once per
-//!    unordered pair;
-//! 7. gather ± into each particle; body force m g.
+//!    unordered pair; fluid–wall pairs by the first-order mirrored wall flux of §10.2;
+//! 7. gather ± into each fluid particle; body force m g; wall rows move with their law.
 //!
 //! The scheme's runtime choices become concrete types once, in [`SemiDiscretization::evaluate`];
 //! the pair loop is generic over them, so an effect that is off costs nothing.
