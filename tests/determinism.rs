@@ -25,3 +25,28 @@ fn one_and_two_threads_bitwise_equal() {
         assert!(a == b, "{kind}: states differ between 1 and 2 threads");
     }
 }
+
+/// The same with walls and a moving body (ghost values, wall pairs, the wall clip, body forces),
+/// from t = 0.45 s, the start-up's steepest acceleration, where IIPS fires.
+#[test]
+fn moving_box_one_and_two_threads_bitwise_equal() {
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| {
+            let path = common::case_path("moving_box.toml");
+            let o = ["resolution.dx=0.1", "time.t_end=0.6"].map(String::from);
+            let mut sim = Simulation::new(asphodel::case::Case::load(&path, &o).unwrap());
+            let mut cd = Vec::new();
+            while sim.t < 0.6 {
+                sim.step_once();
+                sim.evaluate();
+                cd.push(sim.body_forces()[0].cd);
+            }
+            let act = sim.shifting.as_ref().unwrap().totals.activations;
+            (sim.fluid.state.clone(), cd, act)
+        })
+    };
+    let (a, b) = (run(1), run(2));
+    assert!(a.2 > 0, "IIPS never fired");
+    assert!(a.0 == b.0 && a.1 == b.1, "moving box: states or C_D differ between 1 and 2 threads");
+}
