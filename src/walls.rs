@@ -64,9 +64,11 @@ pub struct Walls {
     pub x0: Vec<Vec2>,
     pub sets: Vec<WallSet>,
     pub tank: Option<TankBounds>,
-    /// Depth beyond a wall surface or inside a body that counts as a crossing (0.1Δ): the
-    /// dummy-particle surface is resolved to O(Δ), and a particle sliding round a convex corner
-    /// may sit on the corner point itself.
+    /// Depth beyond a wall surface or inside a body that counts as a crossing: 0.25Δ, half way
+    /// from the surface to the first layer of wall particles. The dummy-particle surface is
+    /// resolved to O(Δ): at Δ/L = 0.05 a particle sliding round the front corner of the moving
+    /// square sat 0.1Δ inside its face (IIPS-MLS, t = 4.85 s) and 0.01Δ inside its corner point
+    /// (t = 1.97 s), pushed back out by the wall pressure at the next steps.
     pub tolerance: f64,
     /// (velocity, acceleration) of each set at the time of the last [`Walls::set_time`].
     kin: Vec<(Vec2, Vec2)>,
@@ -107,7 +109,7 @@ impl Walls {
         dx: f64,
     ) -> Self {
         let kin = vec![(Vec2::zeros(), Vec2::zeros()); sets.len()];
-        let mut w = Self { n_fluid, set_of, x0, sets, tank, tolerance: 0.1 * dx, kin };
+        let mut w = Self { n_fluid, set_of, x0, sets, tank, tolerance: 0.25 * dx, kin };
         w.set_time(0.0);
         w
     }
