@@ -831,6 +831,14 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
     if let Some(e) = red.errors {
         summary["errors"] = serde_json::to_value(e).unwrap();
     }
+    let bodies: Vec<serde_json::Value> = sim
+        .body_forces()
+        .iter()
+        .map(|b| json!({"name": b.name, "cd": b.cd, "cl": b.cl, "fx": b.force.total()[0], "fy": b.force.total()[1]}))
+        .collect();
+    if !bodies.is_empty() {
+        summary["bodies"] = json!(bodies);
+    }
     if let Some(sp) = &sim.shifting {
         let t = &sp.totals;
         let mut v = serde_json::to_value(t).unwrap();

@@ -48,6 +48,20 @@ fn run_report(s: &serde_json::Value) -> String {
             f(&e["linf_vx"])
         );
     }
+    if let Some(w) = s.get("wall_particles").and_then(|w| w.as_u64()).filter(|&w| w > 0) {
+        let _ = writeln!(o, "fluid particles {}  wall particles {w}", s["fluid_particles"]);
+    }
+    for b in s.get("bodies").and_then(|b| b.as_array()).into_iter().flatten() {
+        let _ = writeln!(
+            o,
+            "body {} at t_end: C_D {:.4}  C_L {:.4}  F = ({:.4e}, {:.4e}) N/m",
+            b["name"],
+            f(&b["cd"]),
+            f(&b["cl"]),
+            f(&b["fx"]),
+            f(&b["fy"])
+        );
+    }
     let _ = writeln!(o, "phases (share of wall time):");
     for p in Phase::ALL {
         let t = f(&s["phases"][p.name()]);
