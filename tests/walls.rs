@@ -136,7 +136,7 @@ const REFERENCE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/moving_
 /// for the IIPS variants h·L∞(∇C) stays at or below the 0.08 threshold at every step after the
 /// first activation; explicit shifting conserves the fluid mass to round-off (no mass crosses a
 /// wall), IIPS-ACS to 1e-3 (its wall term, §9.1) and IIPS-MLS to 1e-2 (MLS II is not
-/// conservative; measured 2e-4 and 1.4e-3); and the 0.1 s window
+/// conservative; measured 2.1e-4 and 1.6e-3); and the 0.1 s window
 /// means of C_D(t) match the stored reference within 2 % + 0.02 (a change of the scheme moves
 /// them by more; round-off and thread count do not). `ASPHODEL_BLESS=1` rewrites the reference.
 #[test]
