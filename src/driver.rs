@@ -450,6 +450,7 @@ impl Simulation {
         for i in 0..self.n_fluid() {
             let v = aux.vel[i];
             r.kinetic_energy += 0.5 * s.mass[i] * v.norm_squared();
+            r.max_speed = r.max_speed.max(v.norm());
             r.mass += s.mass[i];
             r.momentum[0] += s.mom[i][0];
             r.momentum[1] += s.mom[i][1];
@@ -458,7 +459,6 @@ impl Simulation {
         }
         r.h_linf_grad_c = self.case.h * gmax;
         r.errors = self.case.exact().map(|tg| tg.errors(&s.x, &s.vol, &aux.vel, self.t));
-        r.max_speed = aux.vel[..self.n_fluid()].iter().map(|v| v.norm()).fold(0.0, f64::max);
         r
     }
 

@@ -285,17 +285,19 @@ impl Walls {
         dx: f64,
     ) -> usize {
         let nf = self.n_fluid;
-        let clipped: Vec<bool> = shift[..nf]
+        shift[..nf]
             .par_iter_mut()
             .enumerate()
             .map(|(i, s)| {
-                let walls: Vec<Vec2> =
-                    nl.col[nl.row(i)].iter().filter(|&&j| j as usize >= nf).map(|&j| x[j as usize]).collect();
+                // rows are sorted, so the wall neighbours (j ≥ n_fluid) are the row's tail
+                let row = &nl.col[nl.row(i)];
+                let walls = &row[row.partition_point(|&j| (j as usize) < nf)..];
                 if walls.is_empty() || *s == Vec2::zeros() {
                     return false;
                 }
-                let nearest =
-                    |y: Vec2| walls.iter().map(|w| domain.min_image(y - w).norm()).fold(f64::INFINITY, f64::min);
+                let nearest = |y: Vec2| {
+                    walls.iter().map(|&w| domain.min_image(y - x[w as usize]).norm()).fold(f64::INFINITY, f64::min)
+                };
                 let limit = nearest(x[i]).min(MIN_WALL_GAP * dx);
                 let mut f = 1.0;
                 for _ in 0..5 {
@@ -310,8 +312,8 @@ impl Walls {
                 }
                 false
             })
-            .collect();
-        clipped.iter().filter(|&&c| c).count()
+            .filter(|&c| c)
+            .count()
     }
 
     /// The first fluid particle beyond a walled side of the tank or inside a body, deeper than
