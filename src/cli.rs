@@ -199,17 +199,20 @@ fn plot(paths: &[PathBuf], out: Option<&std::path::Path>, vmax: Option<f64>) -> 
             return crate::sweep::Table::read(&p.join("sweep.csv")).and_then(|t| plot::all(&t, p));
         }
     }
+    let label = |p: &PathBuf| p.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    if paths.iter().all(|p| p.join("stagnation.csv").is_file()) {
+        return plot_jet(paths, out, vmax);
+    }
     let mut series = Vec::new();
     for p in paths {
         if !p.join("forces.csv").is_file() {
             return Err(Error::Input(format!(
-                "{}: neither a snapshot file, a sweep folder (sweep.csv) nor a run folder with forces.csv",
+                "{}: neither a snapshot file, a sweep folder (sweep.csv) nor a run folder with forces.csv or stagnation.csv",
                 p.display()
             )));
         }
-        let label = p.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
         for (body, pts) in plot::read_cd(p)? {
-            series.push((if paths.len() > 1 { format!("{label} {body}") } else { body }, pts));
+            series.push((if paths.len() > 1 { format!("{} {body}", label(p)) } else { body }, pts));
         }
     }
     let cd = match (out, paths) {
@@ -220,17 +223,54 @@ fn plot(paths: &[PathBuf], out: Option<&std::path::Path>, vmax: Option<f64>) -> 
     plot::cd_history(&cd, &series)?;
     eprintln!("wrote {}", cd.display());
     if let [p] = paths {
-        let mut snaps: Vec<PathBuf> = std::fs::read_dir(p.join("snapshots"))
-            .map(|d| {
-                d.filter_map(|e| e.ok().map(|e| e.path()))
-                    .filter(|f| f.extension().is_some_and(|x| x == "h5"))
-                    .collect()
-            })
-            .unwrap_or_default();
-        snaps.sort();
-        if let Some(last) = snaps.last() {
+        if let Some(last) = last_snapshot(p) {
             let o = p.join("v_over_u.png");
-            plot::speed_map(last, &o, vmax)?;
+            plot::speed_map(&last, &o, vmax)?;
+            eprintln!("wrote {}", o.display());
+        }
+    }
+    Ok(())
+}
+
+/// The last snapshot of a run folder.
+fn last_snapshot(run: &std::path::Path) -> Option<PathBuf> {
+    let mut snaps: Vec<PathBuf> = std::fs::read_dir(run.join("snapshots"))
+        .map(|d| {
+            d.filter_map(|e| e.ok().map(|e| e.path())).filter(|f| f.extension().is_some_and(|x| x == "h5")).collect()
+        })
+        .unwrap_or_default();
+    snaps.sort();
+    snaps.pop()
+}
+
+/// `asphodel plot` of jet runs: the plate pressure against Taylor's solution (when the runs
+/// reached the averaging window), the stagnation history (`stagnation.png`, or `STEM_stagnation.png`
+/// beside `--out STEM.png`), and for one run the p/(ρ0U²) map of its last snapshot.
+fn plot_jet(paths: &[PathBuf], out: Option<&std::path::Path>, vmax: Option<f64>) -> crate::error::Result<()> {
+    use crate::plot;
+    let runs: Vec<(String, PathBuf)> = paths
+        .iter()
+        .map(|p| (p.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default(), p.clone()))
+        .collect();
+    let plate = match (out, paths) {
+        (Some(o), _) => o.to_path_buf(),
+        (None, [p]) => p.join("plate_pressure.png"),
+        (None, _) => PathBuf::from("plate_pressure.png"),
+    };
+    if paths.iter().all(|p| p.join("plate_pressure.csv").is_file()) {
+        plot::plate_pressure(&plate, &runs)?;
+        eprintln!("wrote {}", plate.display());
+    }
+    let stag = match out {
+        Some(o) => o.with_file_name(format!("{}_stagnation.png", o.file_stem().unwrap_or_default().to_string_lossy())),
+        None => plate.with_file_name("stagnation.png"),
+    };
+    plot::stagnation(&stag, &runs)?;
+    eprintln!("wrote {}", stag.display());
+    if let [p] = paths {
+        if let Some(last) = last_snapshot(p) {
+            let o = p.join("pressure.png");
+            plot::field_map(&last, &o, plot::MapField::Pressure, vmax)?;
             eprintln!("wrote {}", o.display());
         }
     }

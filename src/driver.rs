@@ -3,9 +3,11 @@
 use crate::case::Case;
 use crate::error::{Error, Result};
 use crate::kernel::WendlandC2;
+use crate::open_boundary::OpenBoundaries;
 use crate::output::{self, snapshot, CsvLog, XdmfEntry};
 use crate::particles::{Fluid, Rates};
-use crate::semidiscretization::SemiDiscretization;
+use crate::plate::PlateProbe;
+use crate::semidiscretization::{BufferRows, SemiDiscretization};
 use crate::shifting::acs::{self, Acs, AcsLines};
 use crate::shifting::iips::{Iips, IipsReport};
 use crate::shifting::mls::{self, MlsReport};
@@ -30,6 +32,10 @@ pub struct Simulation {
     pub timers: PhaseTimers,
     /// The IIPS pass, for the IIPS kinds.
     pub shifting: Option<ShiftingPass>,
+    /// Inflow and outflow, for the jet.
+    pub open: Option<OpenBoundaries>,
+    /// The jet's plate-pressure probes.
+    pub plate: Option<PlateProbe>,
     ws: RkWorkspace,
 }
 
@@ -41,7 +47,8 @@ pub struct ShiftingPass {
     /// IIPS + update rounds per activation (`shifting.max_rounds`).
     pub max_rounds: usize,
     acs: Acs,
-    /// Unknowns of the IIPS (all fluid particles in the periodic cases).
+    /// Unknowns of the IIPS: the fluid rows outside the free-surface band, set at each trigger
+    /// test (all fluid particles in the periodic cases).
     active: Vec<bool>,
     remove_mean: bool,
     pub totals: IipsTotals,
@@ -71,6 +78,9 @@ pub struct Activation {
     pub after_update: f64,
     /// Displacements shortened to keep fluid 0.5Δ off the walls (§8.6).
     pub clipped: usize,
+    /// Fluid mass changed by the field update: the MLS reinterpolation does not conserve it, ACS
+    /// does except for its wall terms.
+    pub mass_change: f64,
 }
 
 /// Totals over the run (summary.json `iips`).
@@ -90,6 +100,8 @@ pub struct IipsTotals {
     pub acs_substeps: u64,
     pub mls_first_order: u64,
     pub mls_shepard: u64,
+    /// Fluid mass changed by the field updates (see [`Activation::mass_change`]).
+    pub correction_mass_change: f64,
 }
 
 /// forces.csv: one row per body per step, the force of the fluid on the body [N/m] and
@@ -143,12 +155,16 @@ pub struct Reduced {
 impl Simulation {
     pub fn new(case: Case) -> Self {
         let eos = case.eos();
-        let (fluid, walls) = case.particles(&eos);
+        let (fluid, walls, open) = case.particles(&eos);
         let kernel = WendlandC2::new(case.h);
         let mut rhs = SemiDiscretization::new(kernel, eos, case.domain(), case.scheme, case.dx);
         rhs.walls = walls;
+        rhs.free_surface = case.free_surface;
+        rhs.buffer =
+            open.as_ref().map(|ob| BufferRows { start: ob.n_free, velocity: ob.inlet.velocity, rho: ob.inlet.rho });
+        let plate = case.jet().map(|j| PlateProbe::new(j, case.file.fluid.rho0));
         let n = fluid.state.len();
-        let nf = rhs.n_fluid(n);
+        let nf = rhs.n_free(n);
         let shifting = case.iips.map(|(params, correction)| ShiftingPass {
             iips: Iips::new(params, kernel),
             correction,
@@ -169,13 +185,20 @@ impl Simulation {
             step: 0,
             timers: PhaseTimers::default(),
             shifting,
+            open,
+            plate,
             ws: RkWorkspace::default(),
         }
     }
 
-    /// Number of fluid particles (rows `0..n_fluid` of the state; walls follow).
+    /// Number of fluid and inlet-buffer rows (`0..n_fluid` of the state; walls follow).
     pub fn n_fluid(&self) -> usize {
         self.rhs.n_fluid(self.fluid.state.len())
+    }
+
+    /// Number of integrated fluid particles (rows `0..n_free`; the inlet buffer follows).
+    pub fn n_free(&self) -> usize {
+        self.rhs.n_free(self.fluid.state.len())
     }
 
     /// Active effects: the right-hand side's and the per-step passes'.
@@ -189,6 +212,17 @@ impl Simulation {
                 }
             }
             None => e.push("periodic-boundaries".into()),
+        }
+        if let Some(ob) = &self.open {
+            let i = &ob.inlet;
+            e.push(format!(
+                "inlet(buffer of {} rows over |x| < {} at y > {}, v = ({}, {}))",
+                i.layers, i.half_width, i.y_plane, i.velocity[0], i.velocity[1]
+            ));
+            e.push(format!("outlet(removed beyond |x| = {})", ob.x_out));
+        }
+        if let Some(fs) = &self.case.free_surface {
+            e.push(format!("free-surface(C < {}, band 2h − dx/2 = {})", fs.c_threshold, fs.band));
         }
         if let Some((p, c)) = &self.case.iips {
             e.push(format!(
@@ -223,6 +257,13 @@ impl Simulation {
     /// state — with the volumes the ACS/MLS volume line has just changed — is still above the
     /// threshold.
     fn regularise(&mut self) -> Option<Activation> {
+        let n = self.fluid.state.len();
+        let n_free = self.rhs.n_free(n);
+        let flags = &self.rhs.aux.surface;
+        let sp = self.shifting.as_mut()?;
+        // walls, the inlet buffer and the free-surface band are neighbours, never unknowns
+        sp.active.clear();
+        sp.active.extend((0..n).map(|i| i < n_free && flags.get(i).is_none_or(|&f| f == 0)));
         let sp = self.shifting.as_ref()?;
         let threshold = sp.iips.params.threshold;
         if sp.iips.h_linf(&self.rhs.aux.grad_c, &sp.active) <= threshold {
@@ -251,6 +292,7 @@ impl Simulation {
                     p.t_update += a.t_update;
                     p.rounds += 1;
                     p.clipped += a.clipped;
+                    p.mass_change += a.mass_change;
                     p
                 }
             });
@@ -279,6 +321,10 @@ impl Simulation {
         tot.acs_substeps += act.acs_substeps as u64;
         tot.mls_first_order += act.mls.first_order as u64;
         tot.mls_shepard += act.mls.shepard as u64;
+        tot.correction_mass_change += act.mass_change;
+        if let Some(ob) = &mut self.open {
+            ob.flow.correction_mass_change += act.mass_change;
+        }
         Some(act)
     }
 
@@ -311,7 +357,9 @@ impl Simulation {
             rounds: 1,
             after_update: f64::NAN,
             clipped,
+            mass_change: 0.0,
         };
+        let n_free = self.rhs.n_free(st.len());
         match sp.correction {
             Correction::None => {
                 for (x, s) in st.x.iter_mut().zip(&shift) {
@@ -320,8 +368,15 @@ impl Simulation {
             }
             Correction::Acs => {
                 let n = acs::substeps(&shift, self.case.cfl, self.case.dx);
+                let before: f64 = st.mass[..nf].iter().sum();
                 sp.acs.apply(st, nf, &shift, n, AcsLines::All, &dom, &kernel);
+                // pairs among fluid and buffer rows conserve mass; the wall terms (§9.1) do not
+                act.mass_change = st.mass[..nf].iter().sum::<f64>() - before;
                 act.acs_substeps = n;
+                if let Some(ob) = &mut self.open {
+                    // the pairwise ACS exchanges with the buffer are inflow (or its reverse)
+                    ob.restore(st, nf, true);
+                }
             }
             Correction::Mls => {
                 let aux = &self.rhs.aux;
@@ -331,9 +386,15 @@ impl Simulation {
                     mls::remap(&cloud, &x_new, &sp.active, report.max_shift, sp.mls_form, &dom, &kernel);
                 let n = acs::substeps(&shift, self.case.cfl, self.case.dx);
                 sp.acs.apply(st, nf, &shift, n, AcsLines::VolumeOnly, &dom, &kernel);
+                let before: f64 = st.mass[..n_free].iter().sum();
                 for i in 0..nf {
                     st.mass[i] = rho[i] * st.vol[i];
                     st.mom[i] = vel[i] * st.mass[i];
+                }
+                act.mass_change = st.mass[..n_free].iter().sum::<f64>() - before;
+                if let Some(ob) = &mut self.open {
+                    // the buffer's volume line changed its mass, an exchange with nobody
+                    ob.restore(st, nf, false);
                 }
                 act.acs_substeps = n;
                 act.mls = rep;
@@ -404,7 +465,7 @@ impl Simulation {
     /// The stable Δt and the particle that limits it most.
     pub fn stable_dt_limit(&self) -> (f64, usize) {
         let nu = self.case.file.fluid.nu;
-        time::stable_dt(self.case.cfl, self.case.h, nu, &self.rhs.aux, &self.k0, &self.fluid.state, self.n_fluid())
+        time::stable_dt(self.case.cfl, self.case.h, nu, &self.rhs.aux, &self.k0, &self.fluid.state, self.n_free())
     }
 
     /// One step of size dt from the evaluated state; positions wrapped afterwards.
@@ -419,6 +480,18 @@ impl Simulation {
         if let Some(w) = &self.rhs.walls {
             // exactly where the motion laws put them (the stages integrated them to O(dt⁴))
             w.place(self.t + dt, &mut self.fluid.state.x);
+        }
+        if let Some(ob) = &mut self.open {
+            let nf = self.rhs.n_fluid(self.fluid.state.len());
+            ob.restore(&mut self.fluid.state, nf, true);
+            if let Some(new_nf) = ob.update(&mut self.fluid, nf) {
+                if let Some(w) = &mut self.rhs.walls {
+                    w.n_fluid = new_nf;
+                }
+                if let Some(b) = &mut self.rhs.buffer {
+                    b.start = ob.n_free;
+                }
+            }
         }
         let inner: f64 = [Phase::Neighbours, Phase::Gradients, Phase::Fluxes]
             .iter()
@@ -447,14 +520,18 @@ impl Simulation {
         let rho0 = self.case.file.fluid.rho0;
         let mut r = Reduced::default();
         let mut gmax: f64 = 0.0;
-        for i in 0..self.n_fluid() {
+        let flags = &aux.surface;
+        for i in 0..self.n_free() {
             let v = aux.vel[i];
             r.kinetic_energy += 0.5 * s.mass[i] * v.norm_squared();
             r.max_speed = r.max_speed.max(v.norm());
             r.mass += s.mass[i];
             r.momentum[0] += s.mom[i][0];
             r.momentum[1] += s.mom[i][1];
-            gmax = gmax.max(aux.grad_c[i].norm());
+            // the free-surface band has truncated support: left out, as from the IIPS trigger
+            if flags.get(i).is_none_or(|&f| f == 0) {
+                gmax = gmax.max(aux.grad_c[i].norm());
+            }
             r.max_density_deviation = r.max_density_deviation.max((aux.rho[i] / rho0 - 1.0).abs());
         }
         r.h_linf_grad_c = self.case.h * gmax;
@@ -473,7 +550,7 @@ impl Simulation {
         if let Some((i, what)) = self.rhs.walls.as_ref().and_then(|w| w.violation(&s.x, self.t)) {
             return Some((i, "position", s.x[i][0], format!("{what} at ({}, {})", s.x[i][0], s.x[i][1])));
         }
-        for i in 0..self.n_fluid() {
+        for i in 0..self.n_free() {
             for (q, v) in
                 [("x", s.x[i][0]), ("y", s.x[i][1]), ("vx", aux.vel[i][0]), ("vy", aux.vel[i][1]), ("volume", s.vol[i])]
             {
@@ -494,28 +571,35 @@ impl Simulation {
         None
     }
 
-    /// Snapshot fields of wall rows: their wall velocity (not the ghost one) and their kind.
-    fn wall_fields(&self) -> (Vec<Vec2>, Vec<u8>) {
+    /// Snapshot fields that differ from the state's: the wall velocity (not the ghost one) of
+    /// wall rows, the kind of every row, the free-surface flags.
+    fn row_fields(&self) -> RowFields {
         let n = self.fluid.state.len();
         let mut vel = self.rhs.aux.vel.clone();
         let mut kind = vec![0u8; n];
         if let Some(w) = &self.rhs.walls {
             for k in 0..w.len() {
                 vel[w.n_fluid + k] = self.rhs.aux.v0[w.n_fluid + k];
-                kind[w.n_fluid + k] = (1 + w.set_of[k]).min(255) as u8;
+                kind[w.n_fluid + k] = (1 + w.set_of[k]).min(snapshot::KIND_INLET as u16 - 1) as u8;
             }
         }
-        (vel, kind)
+        kind[self.n_free()..self.n_fluid()].fill(snapshot::KIND_INLET);
+        let mut surface = self.rhs.aux.surface.clone();
+        surface.resize(n, 0);
+        RowFields { vel, kind, surface }
     }
 
-    fn snapshot_data<'a>(&'a self, output_index: u64, fields: &'a (Vec<Vec2>, Vec<u8>)) -> snapshot::SnapshotData<'a> {
+    fn snapshot_data<'a>(&'a self, output_index: u64, fields: &'a RowFields) -> snapshot::SnapshotData<'a> {
         let s = &self.fluid.state;
         let aux = &self.rhs.aux;
         snapshot::SnapshotData {
             position: &s.x,
-            velocity: &fields.0,
-            kind: &fields.1,
+            velocity: &fields.vel,
+            kind: &fields.kind,
+            surface: &fields.surface,
+            open_flow: self.open.as_ref().map(|ob| ob.to_snapshot()),
             velocity_scale: self.case.velocity_scale(),
+            pressure_scale: self.case.file.fluid.rho0 * self.case.velocity_scale().powi(2),
             density: &aux.rho,
             pressure: &aux.p,
             volume: &s.vol,
@@ -531,6 +615,13 @@ impl Simulation {
             case: &self.case.name,
         }
     }
+}
+
+/// Per-row snapshot fields (see [`Simulation::row_fields`]).
+struct RowFields {
+    vel: Vec<Vec2>,
+    kind: Vec<u8>,
+    surface: Vec<u8>,
 }
 
 /// Options of `asphodel run` that are not case keys.
@@ -550,7 +641,28 @@ impl Simulation {
         let r = snapshot::read(path)?;
         let c = &self.case;
         let bad = |what: String| Error::Input(format!("--restart {}: {what}", path.display()));
-        if r.position.len() != self.particles() {
+        // With inflow and outflow the row count changes: the snapshot's kinds give the layout
+        // (fluid, inlet buffer, walls), and its `open_flow` the counters.
+        let open_layout = match &self.open {
+            Some(_) => {
+                let n_walls = self.particles() - self.n_fluid();
+                let n_free = r.kind.iter().take_while(|&&k| k == 0).count();
+                let n_buf = r.kind[n_free..].iter().take_while(|&&k| k == snapshot::KIND_INLET).count();
+                let tail_ok = r.kind.len() == n_free + n_buf + n_walls
+                    && r.kind[n_free + n_buf..].iter().all(|&k| k != 0 && k != snapshot::KIND_INLET);
+                if !tail_ok {
+                    return Err(bad(format!(
+                        "its rows are not fluid, inlet buffer, then the case's {n_walls} wall particles"
+                    )));
+                }
+                let Some(flow) = &r.open_flow else {
+                    return Err(bad("has no open_flow attribute (written by a case without inflow)".into()));
+                };
+                Some((n_free, n_free + n_buf, flow.clone()))
+            }
+            None => None,
+        };
+        if open_layout.is_none() && r.position.len() != self.particles() {
             return Err(bad(format!("has {} particles, the case has {}", r.position.len(), self.particles())));
         }
         if (r.dx / c.dx - 1.0).abs() > 1e-12 || (r.h / c.h - 1.0).abs() > 1e-12 {
@@ -570,6 +682,18 @@ impl Simulation {
         self.fluid.id = r.id;
         self.t = r.time;
         self.step = r.step;
+        if let (Some((n_free, nf, flow)), Some(ob)) = (open_layout, &mut self.open) {
+            if !ob.from_snapshot(&flow) {
+                return Err(bad(format!("open_flow has {} entries, 8 expected", flow.len())));
+            }
+            ob.n_free = n_free;
+            if let Some(w) = &mut self.rhs.walls {
+                w.n_fluid = nf;
+            }
+            if let Some(b) = &mut self.rhs.buffer {
+                b.start = n_free;
+            }
+        }
         Ok(r.output_index as usize)
     }
 }
@@ -646,6 +770,7 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
     let mut kept_diag = None;
     let mut kept_iips = None;
     let mut kept_forces = None;
+    let mut kept_stag = None;
     if let Some(p) = &opts.restart {
         let index = sim.restart_from(p)?;
         next_out = index + 1;
@@ -658,6 +783,7 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
         kept_diag = truncate_log(&out_dir.join("diagnostics.csv"), 2, sim.step)?;
         kept_iips = truncate_log(&out_dir.join("iips.csv"), 0, sim.step)?;
         kept_forces = truncate_log(&out_dir.join("forces.csv"), 0, sim.step)?;
+        kept_stag = truncate_log(&out_dir.join("stagnation.csv"), 0, sim.step)?;
     }
     let header = describe(&mut sim);
     if !opts.quiet {
@@ -678,6 +804,19 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
         true => Some(CsvLog::create(&out_dir.join("forces.csv"), FORCES_HEADER, kept_forces.as_deref())?),
         false => None,
     };
+
+    let mut stag_log = match sim.plate {
+        Some(_) => Some(CsvLog::create(
+            &out_dir.join("stagnation.csv"),
+            crate::plate::STAGNATION_HEADER,
+            kept_stag.as_deref(),
+        )?),
+        None => None,
+    };
+    if opts.restart.is_some() && sim.plate.is_some() {
+        // the time average restarts with the run (its partial sums are not in the snapshot)
+        eprintln!("note: plate_pressure.csv averages only the part of the window after the restart");
+    }
 
     let t_end = sim.case.t_end;
     let out_dt = sim.case.output_dt;
@@ -703,6 +842,16 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
             }
         }
         let td = Instant::now();
+        if let Some(pp) = &mut sim.plate {
+            let (st, aux) = (&sim.fluid.state, &sim.rhs.aux);
+            let n_free = sim.rhs.n_free(st.len());
+            let v = pp.sample(&st.x, &aux.p, &st.vol, n_free, &sim.rhs.kernel);
+            if let Some(log) = &mut stag_log {
+                let t = sim.t;
+                log.line(&format!("{},{t:.10e},{:.6e},{:.6e}", sim.step, pp.t_over_tl(t), v[pp.stagnation_index()]))?;
+            }
+            pp.accumulate(sim.t, last_dt, &v);
+        }
         if let Some(log) = &mut forces_log {
             for line in sim.force_rows() {
                 log.line(&line)?;
@@ -711,7 +860,7 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
         let red = sim.reduce();
         if let Some((i, q, v, why)) = sim.check() {
             let path = out_dir.join("failed_state.h5");
-            let fields = sim.wall_fields();
+            let fields = sim.row_fields();
             let written = snapshot::write(&path, &sim.snapshot_data(next_out as u64, &fields)).is_ok();
             failure = Some(Error::Numerical {
                 step: sim.step,
@@ -734,7 +883,7 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
         if sim.t >= out_time(next_out) - eps || interrupted {
             let to = Instant::now();
             let name = format!("snap_{next_out:06}.h5");
-            let fields = sim.wall_fields();
+            let fields = sim.row_fields();
             snapshot::write(&snap_dir.join(&name), &sim.snapshot_data(next_out as u64, &fields))?;
             xmf.push(XdmfEntry { file: format!("snapshots/{name}"), time: sim.t, n: sim.particles() });
             output::write_atomic(&out_dir.join("snapshots.xmf"), output::xdmf(&xmf).as_bytes())?;
@@ -785,6 +934,12 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
     }
     if let Some(log) = &mut forces_log {
         log.flush()?;
+    }
+    if let Some(log) = &mut stag_log {
+        log.flush()?;
+    }
+    if let Some(csv) = sim.plate.as_ref().and_then(|p| p.csv()) {
+        output::write_atomic(&out_dir.join("plate_pressure.csv"), csv.as_bytes())?;
     }
 
     let red = sim.reduce();
@@ -854,6 +1009,21 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
             .sum();
         v["share_of_wall_time"] = json!(iips_time / wall.elapsed().as_secs_f64());
         summary["iips"] = v;
+    }
+    if let Some(ob) = &sim.open {
+        let mut v = serde_json::to_value(ob.flow).unwrap();
+        v["mass"] = json!(red.mass);
+        v["balance_error"] = json!(ob.flow.balance_error(red.mass));
+        summary["open_boundaries"] = v;
+    }
+    if let Some(pp) = &sim.plate {
+        if let Some(mean) = pp.mean() {
+            summary["plate"] = json!({
+                "stagnation_p_over_rho_u2": mean[pp.stagnation_index()],
+                "x_over_h": pp.x_over_h,
+                "p_over_rho_u2": mean,
+            });
+        }
     }
     if let Some(f) = &failure {
         summary["failure"] = json!(f.to_string());

@@ -6,7 +6,7 @@ use crate::sweep::Table;
 use crate::timing::Phase;
 use plotters::prelude::*;
 use std::collections::BTreeMap;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 fn perr<E: std::fmt::Display>(path: &Path) -> impl Fn(E) -> Error + '_ {
     move |e| Error::Input(format!("{}: cannot draw: {e}", path.display()))
@@ -200,25 +200,88 @@ pub fn read_cd(dir: &Path) -> Result<Vec<(String, Vec<(f64, f64)>)>> {
 
 /// C_D against time, one line per (label, series).
 pub fn cd_history(path: &Path, series: &[(String, Vec<(f64, f64)>)]) -> Result<()> {
+    lines(path, "Drag coefficient C_D = −F·e / (½ρ0U²L)", "t [s]", "C_D", series)
+}
+
+/// Numeric columns of a CSV file with a header row (rows with an unparsable field are skipped).
+pub fn read_columns(path: &Path, names: &[&str]) -> Result<Vec<Vec<f64>>> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let mut rows = text.lines();
+    let header: Vec<&str> = rows.next().unwrap_or("").split(',').collect();
+    let cols = names
+        .iter()
+        .map(|n| {
+            header
+                .iter()
+                .position(|h| h == n)
+                .ok_or_else(|| Error::Input(format!("{}: no column `{n}`", path.display())))
+        })
+        .collect::<Result<Vec<usize>>>()?;
+    let mut out = vec![Vec::new(); names.len()];
+    for l in rows {
+        let f: Vec<&str> = l.split(',').collect();
+        let v: Option<Vec<f64>> = cols.iter().map(|&c| f.get(c).and_then(|x| x.parse().ok())).collect();
+        if let Some(v) = v {
+            for (o, x) in out.iter_mut().zip(v) {
+                o.push(x);
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// The jet's plate pressure p/(ρU²) against x/H for each (label, run folder), with Taylor's
+/// solution (S-17).
+pub fn plate_pressure(path: &Path, runs: &[(String, PathBuf)]) -> Result<()> {
+    let mut series = Vec::new();
+    for (label, dir) in runs {
+        let c = read_columns(&dir.join("plate_pressure.csv"), &["x_over_h", "p_over_rho_u2"])?;
+        series.push((label.clone(), c[0].iter().copied().zip(c[1].iter().copied()).collect::<Vec<_>>()));
+    }
+    let taylor: Vec<(f64, f64)> =
+        (-200..=200).map(|k| k as f64 / 40.0).map(|x| (x, crate::case::taylor_jet::pressure(x))).collect();
+    series.push(("Taylor (1966), S-17".into(), taylor));
+    lines(path, "Plate pressure, averaged over tU/L ∈ [2, 3]", "x/H", "p/(ρU²)", &series)
+}
+
+/// The jet's stagnation pressure p(0)/(ρU²) against tU/L for each (label, run folder).
+pub fn stagnation(path: &Path, runs: &[(String, PathBuf)]) -> Result<()> {
+    let mut series = Vec::new();
+    for (label, dir) in runs {
+        let c = read_columns(&dir.join("stagnation.csv"), &["t_u_over_l", "p_over_rho_u2"])?;
+        series.push((label.clone(), c[0].iter().copied().zip(c[1].iter().copied()).collect::<Vec<_>>()));
+    }
+    lines(path, "Stagnation pressure p(0)/(ρU²)", "tU/L", "p/(ρU²)", &series)
+}
+
+/// Lines y(x), one per (label, series), on linear axes fitted to the data.
+pub fn lines(
+    path: &Path,
+    caption: &str,
+    x_desc: &str,
+    y_desc: &str,
+    series: &[(String, Vec<(f64, f64)>)],
+) -> Result<()> {
     let e = perr(path);
     let root = BitMapBackend::new(path, (1000, 560)).into_drawing_area();
     root.fill(&WHITE).map_err(&e)?;
     let pts = series.iter().flat_map(|s| s.1.iter());
-    let (mut t1, mut c0, mut c1) = (0.0f64, 0.0f64, 0.0f64);
+    let (mut t0, mut t1, mut c0, mut c1) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
     for p in pts {
+        t0 = t0.min(p.0);
         t1 = t1.max(p.0);
         c0 = c0.min(p.1);
         c1 = c1.max(p.1);
     }
     let pad = 0.05 * (c1 - c0).max(1e-9);
     let mut chart = ChartBuilder::on(&root)
-        .caption("Drag coefficient C_D = −F·e / (½ρ0U²L)", ("sans-serif", 24))
+        .caption(caption, ("sans-serif", 24))
         .margin(12)
         .x_label_area_size(45)
         .y_label_area_size(60)
-        .build_cartesian_2d(0.0..t1.max(1e-9), (c0 - pad)..(c1 + pad))
+        .build_cartesian_2d(t0..t1.max(t0 + 1e-9), (c0 - pad)..(c1 + pad))
         .map_err(&e)?;
-    chart.configure_mesh().x_desc("t [s]").y_desc("C_D").draw().map_err(&e)?;
+    chart.configure_mesh().x_desc(x_desc).y_desc(y_desc).draw().map_err(&e)?;
     for (k, (name, p)) in series.iter().enumerate() {
         let c = Palette99::pick(k).to_rgba();
         chart
@@ -234,12 +297,34 @@ pub fn cd_history(path: &Path, series: &[(String, Vec<(f64, f64)>)]) -> Result<(
 /// square of side 1.5Δ (so that a disordered cloud leaves no white gaps), colour by |v|/U on
 /// [0, vmax] (viridis); wall and body particles grey, drawn first.
 pub fn speed_map(snapshot: &Path, path: &Path, vmax: Option<f64>) -> Result<()> {
+    field_map(snapshot, path, MapField::SpeedRatio, vmax)
+}
+
+/// What [`field_map`] colours the fluid particles by.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum MapField {
+    /// |v|/U (`v_over_u`).
+    SpeedRatio,
+    /// p/(ρ0U²) (`pressure` over the `pressure_scale` attribute), negative values as 0.
+    Pressure,
+}
+
+/// A map of one snapshot: fluid particles coloured by `field` (viridis, 0 … vmax; vmax defaults
+/// to the fluid's largest value), walls grey, the inlet buffer light grey.
+pub fn field_map(snapshot: &Path, path: &Path, field: MapField, vmax: Option<f64>) -> Result<()> {
     use plotters::style::colors::colormaps::ViridisRGB;
     let r = (|| -> hdf5::Result<(Vec<f64>, Vec<f64>, Vec<u8>, f64, f64)> {
         let f = hdf5::File::open(snapshot)?;
+        let values = match field {
+            MapField::SpeedRatio => f.dataset("v_over_u")?.read_raw()?,
+            MapField::Pressure => {
+                let scale: f64 = f.attr("pressure_scale")?.read_scalar()?;
+                f.dataset("pressure")?.read_raw::<f64>()?.into_iter().map(|p| p / scale).collect()
+            }
+        };
         Ok((
             f.dataset("position")?.read_raw()?,
-            f.dataset("v_over_u")?.read_raw()?,
+            values,
             f.dataset("kind")?.read_raw()?,
             f.attr("dx")?.read_scalar()?,
             f.attr("time")?.read_scalar()?,
@@ -247,6 +332,10 @@ pub fn speed_map(snapshot: &Path, path: &Path, vmax: Option<f64>) -> Result<()> 
     })()
     .map_err(|source| Error::Hdf5 { path: snapshot.to_path_buf(), source })?;
     let (x, s, kind, dx, time) = r;
+    let title = match field {
+        MapField::SpeedRatio => "|v|/U",
+        MapField::Pressure => "p/(ρ0U²)",
+    };
     let e = perr(path);
     let n = s.len();
     let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
@@ -264,7 +353,7 @@ pub fn speed_map(snapshot: &Path, path: &Path, vmax: Option<f64>) -> Result<()> 
     root.fill(&WHITE).map_err(&e)?;
     let (main, bar) = root.split_horizontally(width - 110);
     let mut chart = ChartBuilder::on(&main)
-        .caption(format!("|v|/U at t = {time:.3} s"), ("sans-serif", 24))
+        .caption(format!("{title} at t = {time:.4} s"), ("sans-serif", 24))
         .margin(8)
         .x_label_area_size(35)
         .y_label_area_size(45)
@@ -278,7 +367,9 @@ pub fn speed_map(snapshot: &Path, path: &Path, vmax: Option<f64>) -> Result<()> 
         .draw_series(order.into_iter().map(|i| {
             let (px, py) = (x[2 * i], x[2 * i + 1]);
             let c = if kind[i] == 0 {
-                ViridisRGB::get_color_normalized(s[i].min(vmax), 0.0, vmax)
+                ViridisRGB::get_color_normalized(s[i].clamp(0.0, vmax), 0.0, vmax)
+            } else if kind[i] == crate::output::snapshot::KIND_INLET {
+                RGBColor(210, 210, 210)
             } else {
                 RGBColor(150, 150, 150)
             };

@@ -101,6 +101,18 @@ pub struct Aux {
     /// ∇v_i, entry (a, b) = ∂v_a/∂x_b.
     pub grad_v: Vec<Mat2>,
     pub v0: Vec<Vec2>,
+    /// Free-surface flags ([`crate::free_surface`]), when detection is on.
+    pub surface: Vec<u8>,
+    /// C_i = Σ_j ω_j W_ij (with j = i), when free-surface detection is on.
+    pub kernel_sum: Vec<f64>,
+}
+
+/// The inlet-buffer rows `start..n_fluid` and the inflow state they carry (§10.3).
+#[derive(Clone, Copy, Debug)]
+pub struct BufferRows {
+    pub start: usize,
+    pub velocity: Vec2,
+    pub rho: f64,
 }
 
 #[derive(Clone, Debug, Default)]
@@ -125,6 +137,10 @@ pub struct SemiDiscretization {
     pub timers: PhaseTimers,
     /// Wall and body particles (rows `walls.n_fluid..` of the state), when the case has any.
     pub walls: Option<Walls>,
+    /// Inlet-buffer rows, for a case with inflow.
+    pub buffer: Option<BufferRows>,
+    /// Free-surface detection, when the case switches it on.
+    pub free_surface: Option<crate::free_surface::FreeSurface>,
     /// Time of the state being evaluated (the wall motion laws need it); set by the caller.
     pub t: f64,
     pairs: PairBuffers,
@@ -143,6 +159,8 @@ impl SemiDiscretization {
             aux: Aux::default(),
             timers: PhaseTimers::default(),
             walls: None,
+            buffer: None,
+            free_surface: None,
             t: 0.0,
             pairs: PairBuffers::default(),
             det_b_ref: lattice_det_b(&kernel, dx),
@@ -153,6 +171,12 @@ impl SemiDiscretization {
     #[inline]
     pub fn n_fluid(&self, n: usize) -> usize {
         self.walls.as_ref().map_or(n, |w| w.n_fluid)
+    }
+
+    /// Number of integrated fluid rows (the inlet buffer, then the walls, follow them).
+    #[inline]
+    pub fn n_free(&self, n: usize) -> usize {
+        self.buffer.map_or_else(|| self.n_fluid(n), |b| b.start)
     }
 
     /// Force of the fluid on each wall set (0 = tank, k = body k − 1) from the last evaluation.
@@ -232,11 +256,36 @@ impl SemiDiscretization {
                 *p = eos.pressure(*rho);
                 *c = eos.sound_speed(*rho);
             });
+        let nf = self.walls.as_ref().map_or(n, |w| w.n_fluid);
+        if let Some(b) = self.buffer {
+            // the buffer carries the inflow state, whatever mass it has gathered since its last
+            // restore (see crate::open_boundary)
+            let (p_in, c_in) = (eos.pressure(b.rho), eos.sound_speed(b.rho));
+            for i in b.start..nf {
+                (aux.rho[i], aux.vel[i], aux.p[i], aux.c[i]) = (b.rho, b.velocity, p_in, c_in);
+            }
+        }
         if let Some(w) = &mut self.walls {
             w.set_time(self.t);
             w.ghost_values(&self.verlet.list, &pb.geo, &self.kernel, eos, self.scheme.gravity, aux);
         }
         pb.geo.grad_c(&self.verlet.list, &s.vol, &mut aux.grad_c);
+        match &self.free_surface {
+            Some(fs) => {
+                let n_free = self.buffer.map_or(nf, |b| b.start);
+                fs.detect(
+                    &self.verlet.list,
+                    &pb.geo,
+                    &s.vol,
+                    &aux.grad_c,
+                    &self.kernel,
+                    n_free,
+                    &mut aux.kernel_sum,
+                    &mut aux.surface,
+                )
+            }
+            None => aux.surface.clear(),
+        }
         self.timers.stop(Phase::Gradients, t);
     }
 
@@ -250,6 +299,7 @@ impl SemiDiscretization {
         let n = s.len();
         self.prepare(s);
         let nf = self.n_fluid(n);
+        let n_free = self.n_free(n);
 
         // Renormalised gradients (S-7), only for MUSCL.
         let t = self.timers.start();
@@ -261,9 +311,12 @@ impl SemiDiscretization {
         if !L::FIRST_ORDER {
             let det_ref = self.det_b_ref;
             let (rho, vel) = (&aux.rho, &aux.vel);
+            let flags = &aux.surface;
             aux.grad_rho.par_iter_mut().zip(aux.grad_v.par_iter_mut()).enumerate().for_each(|(i, (gr, gv))| {
-                if i >= nf {
-                    // wall rows: fluid–wall pairs are first order (§10.2)
+                // wall rows: fluid–wall pairs are first order (§10.2); the inlet buffer carries a
+                // uniform state; the free surface F₀ is first order (§10.5)
+                if i >= n_free || flags.get(i) == Some(&crate::free_surface::SURFACE) {
+                    (*gr, *gv) = (Vec2::zeros(), Mat2::zeros());
                     return;
                 }
                 let binv = renormalisation_inverse(&renormalisation_matrix(nl, &pb.geo, &s.vol, i), det_ref);
@@ -285,10 +338,17 @@ impl SemiDiscretization {
         // Transport velocity.
         aux.v0.resize(n, Vec2::zeros());
         let tr = self.scheme.transport;
-        aux.v0[..nf]
-            .par_iter_mut()
-            .enumerate()
-            .for_each(|(i, v0)| *v0 = tr.transport_velocity(aux.vel[i], aux.grad_c[i]));
+        {
+            let (vel, gc, flags) = (&aux.vel, &aux.grad_c, &aux.surface);
+            aux.v0[..nf].par_iter_mut().enumerate().for_each(|(i, v0)| {
+                // the free-surface band stays Lagrangian (§8.7); the buffer moves with the inflow
+                *v0 = if i >= n_free || flags.get(i).is_some_and(|&f| f != 0) {
+                    vel[i]
+                } else {
+                    tr.transport_velocity(vel[i], gc[i])
+                };
+            });
+        }
 
         // Pair fluxes, once per unordered pair.
         let t = self.timers.start();
@@ -340,6 +400,12 @@ impl SemiDiscretization {
                     a_v += pb.vol[p];
                     a_m -= sg * pb.mass[p];
                     a_q -= pb.mom[p] * sg;
+                }
+                if i >= n_free {
+                    // inlet buffer: moves with the inflow (out.x = v0), keeps its volume and
+                    // momentum, gathers the mass it gives the fluid (see crate::open_boundary)
+                    (*dv, *dm, *dq) = (0.0, a_m, Vec2::zeros());
+                    return;
                 }
                 *dv = a_v;
                 *dm = a_m;

@@ -2,13 +2,17 @@
 //! setups. Everything is checked here, before any output is created, so that the solver proper
 //! cannot fail on its input.
 
+pub mod jet;
 pub mod schema;
 pub mod tank;
 pub mod taylor_green;
+pub mod taylor_jet;
 
 use crate::error::{Error, Result};
+use crate::free_surface::FreeSurface;
 use crate::geometry::Domain;
 use crate::motion::{Motion, VelocityTable};
+use crate::open_boundary::OpenBoundaries;
 use crate::particles::{Fluid, State};
 use crate::physics::Morris1997;
 use crate::semidiscretization::{LimiterKind, RiemannKind, Scheme};
@@ -18,6 +22,7 @@ use crate::shifting::{Correction, Transport};
 use crate::time::Integrator;
 use crate::walls::Walls;
 use crate::Vec2;
+use jet::Jet;
 use schema::*;
 use std::path::{Path, PathBuf};
 use tank::{BodySpec, Tank};
@@ -52,6 +57,8 @@ pub struct Case {
     pub mls_form: MlsForm,
     /// IIPS + field-update rounds per activation.
     pub iips_rounds: usize,
+    /// Free-surface detection, when `free_surface.enabled`.
+    pub free_surface: Option<FreeSurface>,
 }
 
 /// The particle setup and, where one exists, the exact solution.
@@ -59,6 +66,7 @@ pub struct Case {
 pub enum Setup {
     TaylorGreen { field: TaylorGreen, perturbation: f64, seed: u64 },
     Tank(Box<Tank>),
+    Jet(Box<Jet>),
 }
 
 impl Case {
@@ -99,6 +107,10 @@ impl Case {
                 Domain { lo: Vec2::zeros(), hi: Vec2::new(field.length, field.length), periodic: [true, true] }
             }
             Setup::Tank(t) => Domain { lo: Vec2::zeros(), hi: t.size, periodic: [false, false] },
+            Setup::Jet(j) => {
+                let (lo, hi) = j.bounds(self.dx);
+                Domain { lo, hi, periodic: [false, false] }
+            }
         }
     }
 
@@ -106,7 +118,7 @@ impl Case {
     pub fn exact(&self) -> Option<TaylorGreen> {
         match &self.setup {
             Setup::TaylorGreen { field, .. } => Some(*field),
-            Setup::Tank(_) => None,
+            Setup::Tank(_) | Setup::Jet(_) => None,
         }
     }
 
@@ -115,16 +127,30 @@ impl Case {
         match &self.setup {
             Setup::TaylorGreen { field, .. } => field.velocity,
             Setup::Tank(t) => t.velocity,
+            Setup::Jet(j) => j.velocity,
+        }
+    }
+
+    /// The jet setup, for the jet's outputs (plate pressure, stagnation history).
+    pub fn jet(&self) -> Option<&Jet> {
+        match &self.setup {
+            Setup::Jet(j) => Some(j),
+            _ => None,
         }
     }
 
     /// Builds the initial particles (method.md §2.2): lattice of spacing Δ, ω = Δ², ρ from the
-    /// initial pressure through the EOS, m = ρω, q = m v; wall rows after the fluid rows.
-    pub fn particles(&self, eos: &crate::eos::Tait) -> (Fluid, Option<Walls>) {
+    /// initial pressure through the EOS, m = ρω, q = m v; inlet-buffer rows, then wall rows, after
+    /// the fluid rows.
+    pub fn particles(&self, eos: &crate::eos::Tait) -> (Fluid, Option<Walls>, Option<OpenBoundaries>) {
         match &self.setup {
             Setup::Tank(t) => {
                 let (f, w) = t.particles(self.dx, eos, self.scheme.gravity);
-                (f, Some(w))
+                (f, Some(w), None)
+            }
+            Setup::Jet(j) => {
+                let (f, w, ob) = j.particles(self.dx, eos);
+                (f, Some(w), Some(ob))
             }
             &Setup::TaylorGreen { field, perturbation, seed } => {
                 let n = (field.length / self.dx).round() as usize;
@@ -148,7 +174,7 @@ impl Case {
                     }
                 }
                 let id = (0..st.len() as u64).collect();
-                (Fluid { state: st, id }, None)
+                (Fluid { state: st, id }, None, None)
             }
         }
     }
@@ -373,11 +399,25 @@ fn validate(
             }
         }
         SetupSection::Tank(tk) => Setup::Tank(Box::new(validate_tank(tk, dx, h, path, &bad)?)),
+        SetupSection::Jet(js) => Setup::Jet(Box::new(validate_jet(js, dx, h, &bad)?)),
     };
     let u_scale = match &setup {
         Setup::TaylorGreen { field, .. } => field.velocity,
         Setup::Tank(t) => t.velocity,
+        Setup::Jet(j) => j.velocity,
     };
+    let fs = &file.free_surface;
+    if !(fs.c_threshold > 0.0 && fs.c_threshold < 1.0) {
+        return Err(bad("free_surface.c_threshold", fs.c_threshold.to_string(), "must lie in (0, 1)"));
+    }
+    if !(fs.grad_c_threshold.is_finite() && fs.grad_c_threshold > 0.0) {
+        return Err(bad(
+            "free_surface.grad_c_threshold",
+            fs.grad_c_threshold.to_string(),
+            "must be a finite number > 0 (on h·|∇C|)",
+        ));
+    }
+    let free_surface = fs.enabled.then(|| FreeSurface::new(fs.c_threshold, fs.grad_c_threshold, h, dx));
 
     let riemann = match (file.riemann.solver, file.riemann.dissipation) {
         (RiemannSolverKey::Acoustic, Dissipation::Limited) => RiemannKind::AcousticLimited,
@@ -516,6 +556,7 @@ fn validate(
             MlsFormKey::Value => MlsForm::Value,
             MlsFormKey::Increment => MlsForm::Increment,
         },
+        free_surface,
         file,
     })
 }
@@ -628,4 +669,96 @@ fn validate_tank(
         ));
     }
     Ok(tank)
+}
+
+/// Validates the jet section (method.md §11.3): lengths multiples of Δ, the defaults in units of
+/// H, the outflow inside the plate (beyond its end fluid would fall past the walls).
+fn validate_jet(js: &JetSetup, dx: f64, h: f64, bad: &dyn Fn(&str, String, &str) -> Error) -> Result<Jet> {
+    let lattice = |key: &str, v: f64| -> Result<f64> {
+        let k = v / dx;
+        if !(v.is_finite() && v > 0.0) {
+            return Err(bad(key, v.to_string(), "must be a finite number > 0 [m]"));
+        }
+        if (k - k.round()).abs() > 1e-9 * k.max(1.0) {
+            return Err(bad(
+                key,
+                v.to_string(),
+                &format!("must be a whole multiple of resolution.dx = {dx} (ratio {k})"),
+            ));
+        }
+        Ok(v)
+    };
+    let hw = lattice("setup.half_width", js.half_width)?;
+    let u = js.velocity;
+    if !(u.is_finite() && u > 0.0) {
+        return Err(bad("setup.velocity", u.to_string(), "must be a finite number > 0 [m/s]"));
+    }
+    let inlet_height = lattice("setup.inlet_height", js.inlet_height.unwrap_or(5.0 * hw))?;
+    if inlet_height < 2.0 * h {
+        return Err(bad("setup.inlet_height", inlet_height.to_string(), &format!("must be at least 2h = {}", 2.0 * h)));
+    }
+    let plate = lattice("setup.plate_half_length", js.plate_half_length.unwrap_or(10.0 * hw))?;
+    if plate < hw {
+        return Err(bad(
+            "setup.plate_half_length",
+            plate.to_string(),
+            &format!("must be at least setup.half_width = {hw}"),
+        ));
+    }
+    let x_out = js.outflow_x.unwrap_or(plate);
+    if !(x_out > hw && x_out <= plate) {
+        return Err(bad(
+            "setup.outflow_x",
+            x_out.to_string(),
+            &format!("must lie in (setup.half_width, setup.plate_half_length] = ({hw}, {plate}] [m]"),
+        ));
+    }
+    let min_layers = (2.0 * h / dx - 1e-9).ceil() as u64;
+    let layers = js.wall_layers.unwrap_or(min_layers);
+    if layers < min_layers || layers > 20 {
+        return Err(bad("setup.wall_layers", layers.to_string(), &format!("must lie in [⌈2h/dx⌉ = {min_layers}, 20]")));
+    }
+    let buffer = js.buffer_layers.unwrap_or(min_layers + 1);
+    if buffer < min_layers + 1 || buffer > 20 {
+        return Err(bad(
+            "setup.buffer_layers",
+            buffer.to_string(),
+            &format!(
+                "must lie in [⌈2h/dx⌉ + 1 = {}, 20] (the buffer must cover the support of the fluid below it)",
+                min_layers + 1
+            ),
+        ));
+    }
+    let l_ref = js.reference_length.unwrap_or(5.0 * hw);
+    if !(l_ref.is_finite() && l_ref > 0.0) {
+        return Err(bad("setup.reference_length", l_ref.to_string(), "must be a finite number > 0 [m]"));
+    }
+    let [w0, w1] = js.average_window;
+    if !(w0.is_finite() && w1.is_finite() && 0.0 <= w0 && w0 < w1) {
+        return Err(bad(
+            "setup.average_window",
+            format!("{:?}", js.average_window),
+            "must be [t0, t1] in tU/L with 0 ≤ t0 < t1",
+        ));
+    }
+    let jet = Jet {
+        half_width: hw,
+        velocity: u,
+        inlet_height,
+        plate_half_length: plate,
+        outflow_x: x_out,
+        wall_layers: layers as usize,
+        buffer_layers: buffer as usize,
+        l_ref,
+        window: [w0, w1],
+    };
+    let n = jet.count(dx);
+    if n > MAX_PARTICLES {
+        return Err(bad(
+            "resolution.dx",
+            dx.to_string(),
+            &format!("gives {n:.3e} particles; at most {MAX_PARTICLES:.0e} are allowed"),
+        ));
+    }
+    Ok(jet)
 }

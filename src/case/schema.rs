@@ -26,6 +26,32 @@ pub struct CaseFile {
     pub output: Output,
     #[serde(default)]
     pub guard: Guard,
+    #[serde(default)]
+    pub free_surface: FreeSurfaceSection,
+}
+
+/// Free-surface detection (method.md §8.7): C_i < `c_threshold`, plus the band of particles with
+/// truncated support; off unless the case switches it on.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct FreeSurfaceSection {
+    #[serde(default)]
+    pub enabled: bool,
+    #[serde(default = "c_threshold")]
+    pub c_threshold: f64,
+    #[serde(default = "grad_c_threshold")]
+    pub grad_c_threshold: f64,
+}
+impl Default for FreeSurfaceSection {
+    fn default() -> Self {
+        Self { enabled: false, c_threshold: c_threshold(), grad_c_threshold: grad_c_threshold() }
+    }
+}
+fn grad_c_threshold() -> f64 {
+    0.15
+}
+fn c_threshold() -> f64 {
+    0.85
 }
 
 impl CaseFile {
@@ -39,6 +65,33 @@ impl CaseFile {
 pub enum SetupSection {
     TaylorGreen(TaylorGreenSetup),
     Tank(TankSetup),
+    Jet(JetSetup),
+}
+
+/// A plane jet impinging on a flat plate (method.md §11.3): the plate y = 0, |x| ≤
+/// `plate_half_length`, with dummy walls below; the jet of width 2H centred on x = 0 enters through
+/// the inlet plane y = `inlet_height` at (0, −U); particles beyond |x| = `outflow_x` are removed.
+/// Lengths in m; `None` means the default of §11.3 in units of H.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct JetSetup {
+    #[serde(default = "one")]
+    pub half_width: f64,
+    pub velocity: f64,
+    pub inlet_height: Option<f64>,
+    pub plate_half_length: Option<f64>,
+    pub outflow_x: Option<f64>,
+    pub wall_layers: Option<u64>,
+    pub buffer_layers: Option<u64>,
+    /// L of tU/L and x/L (default 5H, method.md §11.3).
+    pub reference_length: Option<f64>,
+    /// The plate pressure is averaged over tU/L in this window.
+    #[serde(default = "jet_window")]
+    pub average_window: [f64; 2],
+}
+
+fn jet_window() -> [f64; 2] {
+    [2.0, 3.0]
 }
 
 /// A rectangular tank [0, W]×[0, H] with dummy-particle walls (method.md §10.2), partly or wholly

@@ -50,10 +50,11 @@ pub fn xdmf(entries: &[XdmfEntry]) -> String {
                 "    <Attribute Name=\"{name}\" AttributeType=\"{ty}\" Center=\"Node\">\n     <DataItem Dimensions=\"{dims}\" NumberType=\"Float\" Precision=\"8\" Format=\"HDF\">{f}:/{name}</DataItem>\n    </Attribute>\n"
             ));
         }
-        let k = snapshot::KIND_FIELD;
-        s.push_str(&format!(
-            "    <Attribute Name=\"{k}\" AttributeType=\"Scalar\" Center=\"Node\">\n     <DataItem Dimensions=\"{n}\" NumberType=\"UInt\" Precision=\"1\" Format=\"HDF\">{f}:/{k}</DataItem>\n    </Attribute>\n"
-        ));
+        for k in snapshot::U8_FIELDS {
+            s.push_str(&format!(
+                "    <Attribute Name=\"{k}\" AttributeType=\"Scalar\" Center=\"Node\">\n     <DataItem Dimensions=\"{n}\" NumberType=\"UInt\" Precision=\"1\" Format=\"HDF\">{f}:/{k}</DataItem>\n    </Attribute>\n"
+            ));
+        }
         s.push_str("   </Grid>\n");
     }
     s.push_str("  </Grid>\n </Domain>\n</Xdmf>\n");

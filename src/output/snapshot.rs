@@ -2,9 +2,15 @@
 //!
 //! Datasets: `position` (N×2), `velocity` (N×2), `density`, `pressure`, `volume`, `mass`,
 //! `momentum` (N×2, q = m v as integrated, so that a restart is exact), `grad_c` (N×2),
-//! `v_over_u` (|v|/U), `id` (u64), `kind` (u8: 0 fluid, 1 tank wall, 2 + k body k). Wall rows
-//! carry their wall velocity and their ghost density and pressure (method.md §10.2).
-//! Attributes: `time`, `step`, `output_index`, `dx`, `h`, `velocity_scale`, `case`, `version`.
+//! `v_over_u` (|v|/U), `id` (u64), `kind` (u8: 0 fluid, 1 tank wall or plate, 2 + k body k,
+//! 255 inlet buffer), `surface` (u8: 0 interior, 1 band of truncated support, 2 free surface;
+//! all 0 when detection is off). Wall rows carry their wall velocity and their ghost density and
+//! pressure (method.md §10.2). The row count changes between the snapshots of a case with inflow
+//! and outflow; `id` follows a particle.
+//! Attributes: `time`, `step`, `output_index`, `dx`, `h`, `velocity_scale` (U), `pressure_scale`
+//! (ρ0U²), `case`, `version`,
+//! and with open boundaries `open_flow` = [mass_in, mass_out, created, converted, removed,
+//! next_id, initial_mass, correction_mass_change] (what a restart needs to carry the balance on).
 
 use crate::error::{Error, Result};
 use crate::output::tmp_path;
@@ -25,6 +31,10 @@ pub const FIELDS: &[(&str, bool)] = &[
 
 /// Integer node fields (u8).
 pub const KIND_FIELD: &str = "kind";
+pub const SURFACE_FIELD: &str = "surface";
+pub const U8_FIELDS: [&str; 2] = [KIND_FIELD, SURFACE_FIELD];
+/// `kind` of an inlet-buffer row.
+pub const KIND_INLET: u8 = 255;
 
 pub struct SnapshotData<'a> {
     pub position: &'a [Vec2],
@@ -37,8 +47,13 @@ pub struct SnapshotData<'a> {
     pub grad_c: &'a [Vec2],
     pub id: &'a [u64],
     pub kind: &'a [u8],
+    pub surface: &'a [u8],
+    /// The open-boundary counters (see the module doc), for a case with inflow/outflow.
+    pub open_flow: Option<[f64; 8]>,
     /// U of |v|/U.
     pub velocity_scale: f64,
+    /// ρ0U², for p/(ρ0U²).
+    pub pressure_scale: f64,
     pub time: f64,
     pub step: u64,
     /// Index NNNNNN of the file.
@@ -79,7 +94,12 @@ fn write_inner(path: &Path, d: &SnapshotData) -> hdf5::Result<()> {
     scalar("v_over_u", &ratio)?;
     f.new_dataset::<u64>().shape(n).create("id")?.write_raw(d.id)?;
     f.new_dataset::<u8>().shape(n).create(KIND_FIELD)?.write_raw(d.kind)?;
+    f.new_dataset::<u8>().shape(n).create(SURFACE_FIELD)?.write_raw(d.surface)?;
+    if let Some(flow) = d.open_flow {
+        f.new_attr::<f64>().shape(8).create("open_flow")?.write_raw(&flow)?;
+    }
     f.new_attr::<f64>().create("velocity_scale")?.write_scalar(&d.velocity_scale)?;
+    f.new_attr::<f64>().create("pressure_scale")?.write_scalar(&d.pressure_scale)?;
     f.new_attr::<f64>().create("time")?.write_scalar(&d.time)?;
     f.new_attr::<u64>().create("step")?.write_scalar(&d.step)?;
     f.new_attr::<u64>().create("output_index")?.write_scalar(&d.output_index)?;
@@ -99,6 +119,8 @@ pub struct ReadBack {
     pub mass: Vec<f64>,
     pub momentum: Vec<Vec2>,
     pub id: Vec<u64>,
+    pub kind: Vec<u8>,
+    pub open_flow: Option<Vec<f64>>,
     pub time: f64,
     pub step: u64,
     pub output_index: u64,
@@ -119,6 +141,8 @@ pub fn read(path: &Path) -> Result<ReadBack> {
             mass: f.dataset("mass")?.read_raw()?,
             momentum: v2("momentum")?,
             id: f.dataset("id")?.read_raw()?,
+            kind: f.dataset(KIND_FIELD)?.read_raw()?,
+            open_flow: f.attr("open_flow").ok().map(|a| a.read_raw()).transpose()?,
             time: f.attr("time")?.read_scalar()?,
             step: f.attr("step")?.read_scalar()?,
             output_index: f.attr("output_index")?.read_scalar()?,

@@ -1,0 +1,284 @@
+//! Inflow and outflow (method.md §10.3, §10.4): the inlet buffer of the impinging jet and the
+//! removal of particles that leave the plate.
+//!
+//! Rows of the state: fluid `0..n_free`, inlet buffer `n_free..n_fluid`, walls `n_fluid..`.
+//! Buffer particles carry the inflow state (ρ_in, v_in = (0, −U), ω = Δ²): the right-hand side
+//! gives them v0 = v_in and no momentum or volume rate, and sees their state, not their integrated
+//! one, so the fluid next to the inlet meets the ordinary pair flux of the inflow state. Their mass
+//! does gather the pair mass fluxes (the buffer absorbs exactly what it gives the fluid), and
+//! [`OpenBoundaries::restore`] puts it back to ρ_in Δ² after every step, adding the difference to
+//! the inflow: so the balance
+//!
+//! ```text
+//! M(t) − M(0) = M_in − M_out + ΔM_update   (ΔM_update: the mass the IIPS field update changes
+//!                                           inside the fluid: MLS, and ACS's wall terms)
+//! ```
+//!
+//! closes to round-off, and a test can say so. After each complete step
+//! [`OpenBoundaries::update`] turns buffer particles below the inlet plane into fluid, adds a new
+//! buffer row at the top when the last one has moved down by Δ, and removes fluid beyond
+//! |x| = `x_out` or below `y_out`. New particles take fresh ids; a removed id is never reused.
+
+use crate::particles::{Fluid, State};
+use crate::Vec2;
+
+/// The inlet buffer: rows of lattice particles over |x − x_c| < half_width above y = y_plane.
+#[derive(Clone, Debug)]
+pub struct Inlet {
+    pub y_plane: f64,
+    pub x_center: f64,
+    pub half_width: f64,
+    pub velocity: Vec2,
+    pub rho: f64,
+    pub layers: usize,
+    pub dx: f64,
+}
+
+/// Counters of the open boundaries (summary.json `open_boundaries`).
+#[derive(Clone, Copy, Debug, Default, serde::Serialize)]
+pub struct Flow {
+    /// Mass that entered the fluid: converted buffer particles plus the buffer's pair fluxes [kg/m].
+    pub mass_in: f64,
+    /// Mass of the removed particles [kg/m].
+    pub mass_out: f64,
+    pub created: u64,
+    pub converted: u64,
+    pub removed: u64,
+    /// Fluid mass at t = 0 [kg/m].
+    pub initial_mass: f64,
+    /// Mass changed inside the fluid by the IIPS field updates: MLS does not conserve it, ACS
+    /// does except for its wall terms (§9.1).
+    pub correction_mass_change: f64,
+}
+
+impl Flow {
+    /// The relative defect of M(t) − M(0) = M_in − M_out + ΔM_update, for the fluid mass M(t).
+    pub fn balance_error(&self, mass: f64) -> f64 {
+        (mass - self.initial_mass - (self.mass_in - self.mass_out + self.correction_mass_change)) / self.initial_mass
+    }
+}
+
+#[derive(Clone, Debug)]
+pub struct OpenBoundaries {
+    pub inlet: Inlet,
+    pub x_out: f64,
+    pub y_out: f64,
+    /// First buffer row.
+    pub n_free: usize,
+    pub flow: Flow,
+    pub next_id: u64,
+}
+
+impl Inlet {
+    fn mass(&self) -> f64 {
+        self.rho * self.dx * self.dx
+    }
+    /// x of the buffer columns.
+    pub fn columns(&self) -> Vec<f64> {
+        let n = (2.0 * self.half_width / self.dx).round() as i64;
+        (0..n).map(|i| self.x_center - self.half_width + (i as f64 + 0.5) * self.dx).collect()
+    }
+    /// y of the initial buffer rows.
+    pub fn initial_rows(&self) -> Vec<f64> {
+        (0..self.layers).map(|k| self.y_plane + (k as f64 + 0.5) * self.dx).collect()
+    }
+    /// Appends one buffer particle at x to `st`.
+    pub fn push(&self, st: &mut State, x: Vec2) {
+        let m = self.mass();
+        st.x.push(x);
+        st.vol.push(self.dx * self.dx);
+        st.mass.push(m);
+        st.mom.push(self.velocity * m);
+    }
+}
+
+impl OpenBoundaries {
+    /// The counters a snapshot carries (`open_flow`, see crate::output::snapshot), with next_id.
+    pub fn to_snapshot(&self) -> [f64; 8] {
+        let f = &self.flow;
+        [
+            f.mass_in,
+            f.mass_out,
+            f.created as f64,
+            f.converted as f64,
+            f.removed as f64,
+            self.next_id as f64,
+            f.initial_mass,
+            f.correction_mass_change,
+        ]
+    }
+
+    /// The inverse of [`OpenBoundaries::to_snapshot`].
+    pub fn from_snapshot(&mut self, v: &[f64]) -> bool {
+        if v.len() != 8 {
+            return false;
+        }
+        self.flow = Flow {
+            mass_in: v[0],
+            mass_out: v[1],
+            created: v[2] as u64,
+            converted: v[3] as u64,
+            removed: v[4] as u64,
+            initial_mass: v[6],
+            correction_mass_change: v[7],
+        };
+        self.next_id = v[5] as u64;
+        true
+    }
+
+    /// Puts the buffer rows back to the inflow state (their positions are left: they move with
+    /// v_in exactly). With `exchanged`, the mass they lost since is what the fluid received from
+    /// them and counts as inflow; without, the change was not an exchange (MLS's volume line).
+    pub fn restore(&mut self, st: &mut State, n_fluid: usize, exchanged: bool) {
+        let (m, vol, q) = (self.inlet.mass(), self.inlet.dx * self.inlet.dx, self.inlet.velocity * self.inlet.mass());
+        let mut lost = 0.0;
+        for i in self.n_free..n_fluid {
+            lost += m - st.mass[i];
+            st.mass[i] = m;
+            st.vol[i] = vol;
+            st.mom[i] = q;
+        }
+        if exchanged {
+            self.flow.mass_in += lost;
+        }
+    }
+
+    fn outside(&self, x: Vec2) -> bool {
+        (x[0] - self.inlet.x_center).abs() > self.x_out || x[1] < self.y_out
+    }
+
+    /// Converts, creates and removes particles after a complete step (see the module doc).
+    /// Returns the new number of fluid + buffer rows if the layout changed.
+    pub fn update(&mut self, fluid: &mut Fluid, n_fluid: usize) -> Option<usize> {
+        let st = &fluid.state;
+        let (n_free, n) = (self.n_free, st.len());
+        let mut keep: Vec<usize> = Vec::with_capacity(n + 64);
+        for i in 0..n_free {
+            if self.outside(st.x[i]) {
+                self.flow.mass_out += st.mass[i];
+                self.flow.removed += 1;
+            } else {
+                keep.push(i);
+            }
+        }
+        let mut buffer = Vec::new();
+        for i in n_free..n_fluid {
+            if st.x[i][1] < self.inlet.y_plane {
+                self.flow.mass_in += st.mass[i];
+                self.flow.converted += 1;
+                keep.push(i);
+            } else {
+                buffer.push(i);
+            }
+        }
+        let new_free = keep.len();
+        // a new row at the top once the last one has moved down by Δ
+        let dx = self.inlet.dx;
+        let top = (n_free..n_fluid).map(|i| st.x[i][1]).fold(f64::NEG_INFINITY, f64::max);
+        let highest = self.inlet.y_plane + (self.inlet.layers as f64 - 0.5) * dx;
+        let mut new_rows = Vec::new();
+        let mut y = if top.is_finite() { top + dx } else { self.inlet.y_plane + 0.5 * dx };
+        while y <= highest + 1e-9 * dx {
+            new_rows.push(y);
+            y += dx;
+        }
+        if new_free == n_free && buffer.len() == n_fluid - n_free && new_rows.is_empty() {
+            return None;
+        }
+        keep.extend_from_slice(&buffer);
+        let mut out = State::default();
+        let mut id = Vec::with_capacity(n + 64);
+        let take = |out: &mut State, id: &mut Vec<u64>, i: usize| {
+            out.x.push(st.x[i]);
+            out.vol.push(st.vol[i]);
+            out.mass.push(st.mass[i]);
+            out.mom.push(st.mom[i]);
+            id.push(fluid.id[i]);
+        };
+        for &i in &keep {
+            take(&mut out, &mut id, i);
+        }
+        let columns = self.inlet.columns();
+        for &y in &new_rows {
+            for &x in &columns {
+                self.inlet.push(&mut out, Vec2::new(x, y));
+                id.push(self.next_id);
+                self.next_id += 1;
+                self.flow.created += 1;
+            }
+        }
+        let new_fluid = out.len();
+        for i in n_fluid..n {
+            take(&mut out, &mut id, i);
+        }
+        fluid.state = out;
+        fluid.id = id;
+        self.n_free = new_free;
+        Some(new_fluid)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn setup() -> (OpenBoundaries, Fluid) {
+        let inlet = Inlet {
+            y_plane: 1.0,
+            x_center: 0.0,
+            half_width: 0.2,
+            velocity: Vec2::new(0.0, -1.0),
+            rho: 1000.0,
+            layers: 2,
+            dx: 0.1,
+        };
+        let mut st = State::default();
+        // two fluid particles, one of them beyond x_out; then the buffer; then one wall particle
+        for x in [Vec2::new(0.05, 0.5), Vec2::new(3.0, 0.5)] {
+            inlet.push(&mut st, x);
+        }
+        for &y in &inlet.initial_rows() {
+            for &x in &inlet.columns() {
+                inlet.push(&mut st, Vec2::new(x, y));
+            }
+        }
+        inlet.push(&mut st, Vec2::new(0.0, -0.05));
+        let n = st.len();
+        let ob = OpenBoundaries { inlet, x_out: 2.0, y_out: -1.0, n_free: 2, flow: Flow::default(), next_id: n as u64 };
+        (ob, Fluid { state: st, id: (0..n as u64).collect() })
+    }
+
+    /// Moving the buffer down by Δ + ε converts its first row (4 particles: it crossed the
+    /// plane), creates one new row at the top (the last one has moved down by Δ), spaced Δ, removes the particle beyond x_out, and books the
+    /// masses; ids stay unique, the wall row stays last.
+    #[test]
+    fn converts_creates_and_removes() {
+        let (mut ob, mut f) = setup();
+        let m = 1000.0 * 0.01;
+        let nf = f.state.len() - 1;
+        for i in 2..nf {
+            f.state.x[i][1] -= 0.11;
+        }
+        // the buffer lost 1e-3 kg to the fluid by pair fluxes
+        f.state.mass[2] -= 1e-3;
+        ob.restore(&mut f.state, nf, true);
+        assert!((ob.flow.mass_in - 1e-3).abs() < 1e-15);
+        let new_nf = ob.update(&mut f, nf).unwrap();
+        assert_eq!(ob.flow.removed, 1);
+        assert_eq!(ob.flow.converted, 4);
+        assert_eq!(ob.flow.created, 4);
+        assert_eq!(ob.n_free, 5);
+        assert_eq!(new_nf, 5 + 8);
+        assert!((ob.flow.mass_in - (1e-3 + 4.0 * m)).abs() < 1e-12);
+        assert!((ob.flow.mass_out - m).abs() < 1e-15);
+        let ys: Vec<f64> = (5..new_nf).map(|i| f.state.x[i][1]).collect();
+        assert!((ys[7] - ys[0] - 0.1).abs() < 1e-12, "{ys:?}");
+        assert_eq!(f.state.x.last().unwrap()[1], -0.05);
+        let mut ids = f.id.clone();
+        ids.sort();
+        ids.dedup();
+        assert_eq!(ids.len(), f.id.len());
+        // nothing to do the next time
+        assert!(ob.update(&mut f, new_nf).is_none());
+    }
+}

@@ -1,0 +1,120 @@
+//! The impinging jet's plate pressure (method.md §11.3): p/(ρU²) on the plate y = 0 at points
+//! x/H ∈ [−5, 5] every H/8, each a Shepard average of the fluid pressure over the kernel support,
+//! p(x_k) = Σ_j p_j W_kj ω_j / Σ_j W_kj ω_j (fluid rows only; the plate's dummy particles carry
+//! an extrapolated pressure, not an independent one). The stagnation value p(0)/(ρU²) is logged
+//! every step (stagnation.csv); the profile is averaged in time over the window tU/L ∈ [t0, t1]
+//! (plate_pressure.csv, beside Taylor's solution (S-17)).
+
+use crate::case::jet::Jet;
+use crate::case::taylor_jet;
+use crate::kernel::{Kernel, WendlandC2};
+use crate::Vec2;
+
+pub const STAGNATION_HEADER: &str = "step,t,t_u_over_l,p_over_rho_u2";
+pub const PLATE_HEADER: &str = "x_over_h,x_over_l,p_over_rho_u2,taylor,error_percent";
+
+/// Points per H: every H/8, so every x/L = 0.025 when L = 5H.
+const PER_H: i64 = 8;
+/// The profile reaches ±5H.
+const REACH: i64 = 5;
+
+#[derive(Clone, Debug)]
+pub struct PlateProbe {
+    pub x_over_h: Vec<f64>,
+    half_width: f64,
+    l_ref: f64,
+    velocity: f64,
+    /// ρ0 U².
+    scale: f64,
+    /// The averaging window [s].
+    window: [f64; 2],
+    sum: Vec<f64>,
+    weight: f64,
+}
+
+impl PlateProbe {
+    pub fn new(jet: &Jet, rho0: f64) -> Self {
+        let x_over_h = (-REACH * PER_H..=REACH * PER_H).map(|k| k as f64 / PER_H as f64).collect::<Vec<_>>();
+        let n = x_over_h.len();
+        let tl = jet.l_ref / jet.velocity;
+        Self {
+            x_over_h,
+            half_width: jet.half_width,
+            l_ref: jet.l_ref,
+            velocity: jet.velocity,
+            scale: rho0 * jet.velocity * jet.velocity,
+            window: [jet.window[0] * tl, jet.window[1] * tl],
+            sum: vec![0.0; n],
+            weight: 0.0,
+        }
+    }
+
+    /// tU/L of time t.
+    pub fn t_over_tl(&self, t: f64) -> f64 {
+        t * self.velocity / self.l_ref
+    }
+
+    /// p/(ρ0U²) at every probe point, from the fluid rows `x[..n]`.
+    pub fn sample(&self, x: &[Vec2], p: &[f64], vol: &[f64], n: usize, kernel: &WendlandC2) -> Vec<f64> {
+        let r = kernel.support();
+        let near: Vec<usize> = (0..n).filter(|&j| x[j][1] < r).collect();
+        self.x_over_h
+            .iter()
+            .map(|&xh| {
+                let xk = Vec2::new(xh * self.half_width, 0.0);
+                let (mut num, mut den) = (0.0, 0.0);
+                for &j in &near {
+                    let d = (x[j] - xk).norm();
+                    if d < r {
+                        let w = kernel.w(d) * vol[j];
+                        num += p[j] * w;
+                        den += w;
+                    }
+                }
+                if den > 0.0 {
+                    num / den / self.scale
+                } else {
+                    0.0
+                }
+            })
+            .collect()
+    }
+
+    /// Index of x = 0.
+    pub fn stagnation_index(&self) -> usize {
+        self.x_over_h.len() / 2
+    }
+
+    /// Adds a sample of the state at time t, reached by a step of dt, if t lies in the window
+    /// (a time-weighted average over (t0, t1]).
+    pub fn accumulate(&mut self, t: f64, dt: f64, values: &[f64]) {
+        let [t0, t1] = self.window;
+        let eps = 1e-12 * t1;
+        if t > t0 + eps && t <= t1 + eps && dt > 0.0 {
+            for (s, v) in self.sum.iter_mut().zip(values) {
+                *s += v * dt;
+            }
+            self.weight += dt;
+        }
+    }
+
+    /// The time-averaged profile, once the window has been sampled.
+    pub fn mean(&self) -> Option<Vec<f64>> {
+        (self.weight > 0.0).then(|| self.sum.iter().map(|s| s / self.weight).collect())
+    }
+
+    /// plate_pressure.csv (see [`PLATE_HEADER`]).
+    pub fn csv(&self) -> Option<String> {
+        let mean = self.mean()?;
+        let mut s = format!("{PLATE_HEADER}\n");
+        for (xh, p) in self.x_over_h.iter().zip(&mean) {
+            let exact = taylor_jet::pressure(*xh);
+            s.push_str(&format!(
+                "{xh},{},{p:.6e},{exact:.6e},{:.4}\n",
+                xh * self.half_width / self.l_ref,
+                100.0 * (p - exact) / exact
+            ));
+        }
+        Some(s)
+    }
+}
