@@ -51,6 +51,29 @@ fn run_report(s: &serde_json::Value) -> String {
     if let Some(w) = s.get("wall_particles").and_then(|w| w.as_u64()).filter(|&w| w > 0) {
         let _ = writeln!(o, "fluid particles {}  wall particles {w}", s["fluid_particles"]);
     }
+    if let Some(ob) = s.get("open_boundaries") {
+        let _ = writeln!(
+            o,
+            "open boundaries: {} converted, {} removed; mass in {:.6e}, out {:.6e}, balance error {:.2e} of M0",
+            ob["converted"],
+            ob["removed"],
+            f(&ob["mass_in"]),
+            f(&ob["mass_out"]),
+            f(&ob["balance_error"])
+        );
+    }
+    if let Some(pl) = s.get("plate") {
+        // the stations of the paper's Table 2 (x/L = 0 … −0.4) with Taylor's value (S-17)
+        let x: Vec<f64> = serde_json::from_value(pl["x_over_h"].clone()).unwrap_or_default();
+        let p: Vec<f64> = serde_json::from_value(pl["p_over_rho_u2"].clone()).unwrap_or_default();
+        let _ = writeln!(o, "plate pressure, window average:  x/H   p/(ρU²)  Taylor  error %");
+        for (xh, pv) in x.iter().zip(&p).filter(|(xh, _)| **xh <= 0.0 && **xh >= -2.0 - 1e-9) {
+            if ((xh * 4.0) - (xh * 4.0).round()).abs() < 1e-9 {
+                let t = crate::case::taylor_jet::pressure(*xh);
+                let _ = writeln!(o, "  {xh:6.2}  {pv:.4}  {t:.4}  {:+.2}", 100.0 * (pv - t) / t);
+            }
+        }
+    }
     for b in s.get("bodies").and_then(|b| b.as_array()).into_iter().flatten() {
         let _ = writeln!(
             o,

@@ -141,28 +141,48 @@ fn run_writes_snapshots_index_diagnostics_and_summary() {
     assert!(summary["errors"]["l2_vx"].as_f64().unwrap() < 0.01);
 }
 
-/// Bad tank and body input is an input error (exit 2) naming the key, before anything is written.
+/// Bad tank, body, jet and free-surface input is an input error (exit 2) naming the key, before
+/// anything is written.
 #[test]
 fn bad_body_input_is_refused() {
-    let case = common::case_path("moving_box.toml");
-    let c = case.to_str().unwrap();
-    for (set, key) in [
-        ("setup.body.0.center=[9.8, 2.5]", "setup.body.0.center"),
-        ("setup.body.0.motion={kind=\"table\", file=\"no_such_file.csv\"}", "setup.body.0.motion.file"),
-        ("setup.body.0.motion={kind=\"spin\"}", "kind"),
-        ("setup.fill_height=6.0", "setup.fill_height"),
-        ("setup.wall_layers=1", "setup.wall_layers"),
-        ("setup.body.2.name=\"x\"", "setup.body"),
-    ] {
-        let dir = tempfile::tempdir().unwrap();
-        let out = dir.path().join("o");
-        let o = Command::new(env!("CARGO_BIN_EXE_asphodel"))
-            .args(["run", c, "--quiet", "--out", out.to_str().unwrap(), "--set", set])
-            .output()
-            .unwrap();
-        let err = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(2), "{set}: {err}");
-        assert!(err.contains(key), "{set}: message does not name `{key}`: {err}");
-        assert!(!out.exists(), "{set}: output created");
+    let cases = [
+        (
+            "moving_box.toml",
+            &[
+                ("setup.body.0.center=[9.8, 2.5]", "setup.body.0.center"),
+                ("setup.body.0.motion={kind=\"table\", file=\"no_such_file.csv\"}", "setup.body.0.motion.file"),
+                ("setup.body.0.motion={kind=\"spin\"}", "kind"),
+                ("setup.fill_height=6.0", "setup.fill_height"),
+                ("setup.wall_layers=1", "setup.wall_layers"),
+                ("setup.body.2.name=\"x\"", "setup.body"),
+            ][..],
+        ),
+        (
+            "impinging_jet.toml",
+            &[
+                ("setup.half_width=1.05", "setup.half_width"),
+                ("setup.outflow_x=12.0", "setup.outflow_x"),
+                ("setup.buffer_layers=2", "setup.buffer_layers"),
+                ("setup.average_window=[3.0, 2.0]", "setup.average_window"),
+                ("setup.nozzle=1.0", "nozzle"),
+                ("free_surface.c_threshold=1.5", "free_surface.c_threshold"),
+            ][..],
+        ),
+    ];
+    for (file, sets) in cases {
+        let case = common::case_path(file);
+        let c = case.to_str().unwrap();
+        for &(set, key) in sets {
+            let dir = tempfile::tempdir().unwrap();
+            let out = dir.path().join("o");
+            let o = Command::new(env!("CARGO_BIN_EXE_asphodel"))
+                .args(["run", c, "--quiet", "--out", out.to_str().unwrap(), "--set", set])
+                .output()
+                .unwrap();
+            let err = String::from_utf8_lossy(&o.stderr);
+            assert_eq!(o.status.code(), Some(2), "{set}: {err}");
+            assert!(err.contains(key), "{set}: message does not name `{key}`: {err}");
+            assert!(!out.exists(), "{set}: output created");
+        }
     }
 }

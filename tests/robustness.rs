@@ -11,10 +11,13 @@ fn asphodel(args: &[&str]) -> std::process::Output {
 
 fn state(path: &Path) -> Vec<Vec<f64>> {
     let f = hdf5::File::open(path).unwrap();
-    ["position", "volume", "mass", "momentum"]
+    let mut v: Vec<Vec<f64>> = ["position", "volume", "mass", "momentum"]
         .iter()
         .map(|d| f.dataset(d).unwrap().read_raw::<f64>().unwrap())
-        .collect()
+        .collect();
+    // ids (exact as f64 below 2^53): a changing row layout must follow the same particles
+    v.push(f.dataset("id").unwrap().read_raw::<u64>().unwrap().into_iter().map(|i| i as f64).collect());
+    v
 }
 
 /// A run split in two by --restart ends in the same state as one uninterrupted run, bitwise: the
@@ -22,11 +25,13 @@ fn state(path: &Path) -> Vec<Vec<f64>> {
 /// its rebuild history, and det B_ref comes from the ideal lattice, not from the state.
 #[test]
 fn restart_is_bitwise() {
-    let runs: [(&str, &str, &[&str]); 3] = [
+    let runs: [(&str, &str, &[&str]); 4] = [
         ("taylor_green.toml", "explicit", &["time.t_end=0.1", "output.dt=0.05"]),
         ("taylor_green.toml", "iips-acs", &["time.t_end=0.1", "output.dt=0.05"]),
         // walls, a moving body (its positions come from the motion law) and forces.csv
         ("moving_box.toml", "iips-acs", &["resolution.dx=0.1", "time.t_end=0.6", "output.dt=0.3"]),
+        // inflow and outflow: the row count changes, ids and the mass balance carry on
+        ("impinging_jet.toml", "iips-acs", &["time.t_end=0.03", "output.dt=0.015"]),
     ];
     for (file, kind, sets) in runs {
         let dir = tempfile::tempdir().unwrap();
@@ -45,7 +50,7 @@ fn restart_is_bitwise() {
         for f in ["snap_000000.h5", "snap_000001.h5"] {
             std::fs::copy(a.join("snapshots").join(f), b.join("snapshots").join(f)).unwrap();
         }
-        for f in ["diagnostics.csv", "forces.csv"] {
+        for f in ["diagnostics.csv", "forces.csv", "stagnation.csv"] {
             if a.join(f).exists() {
                 std::fs::copy(a.join(f), b.join(f)).unwrap();
             }
@@ -64,10 +69,19 @@ fn restart_is_bitwise() {
         let db = std::fs::read_to_string(b.join("diagnostics.csv")).unwrap();
         let strip_dt = |s: &str| s.lines().map(|l| l.to_string()).collect::<Vec<_>>();
         assert_eq!(strip_dt(&da).len(), strip_dt(&db).len());
-        if a.join("forces.csv").exists() {
-            let fa = std::fs::read_to_string(a.join("forces.csv")).unwrap();
-            let fb = std::fs::read_to_string(b.join("forces.csv")).unwrap();
-            assert!(fa == fb, "{file}: forces.csv of the restarted run differs");
+        for log in ["forces.csv", "stagnation.csv"] {
+            if a.join(log).exists() {
+                let fa = std::fs::read_to_string(a.join(log)).unwrap();
+                let fb = std::fs::read_to_string(b.join(log)).unwrap();
+                assert!(fa == fb, "{file}: {log} of the restarted run differs");
+            }
+        }
+        if file == "impinging_jet.toml" {
+            let summary = |d: &Path| -> serde_json::Value {
+                serde_json::from_str(&std::fs::read_to_string(d.join("summary.json")).unwrap()).unwrap()
+            };
+            let (sa, sb) = (summary(&a), summary(&b));
+            assert_eq!(sa["open_boundaries"], sb["open_boundaries"], "{file}: the open-boundary counters differ");
         }
         assert!(std::fs::read_to_string(b.join("snapshots.xmf")).unwrap().matches("<Time Value").count() == 3);
     }
