@@ -50,3 +50,25 @@ fn moving_box_one_and_two_threads_bitwise_equal() {
     assert!(a.2 > 0, "IIPS never fired");
     assert!(a.0 == b.0 && a.1 == b.1, "moving box: states or C_D differ between 1 and 2 threads");
 }
+
+/// The same with inflow, outflow and the free surface (buffer rows, relayout, surface flags),
+/// over the jet's first 0.02 s (the impact and IIPS-MLS activations; 20 buffer rows converted).
+#[test]
+fn jet_one_and_two_threads_bitwise_equal() {
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| {
+            let path = common::case_path("impinging_jet.toml");
+            let o = ["shifting.kind=iips-mls", "time.t_end=0.02"].map(String::from);
+            let mut sim = Simulation::new(asphodel::case::Case::load(&path, &o).unwrap());
+            while sim.t < 0.02 {
+                sim.step_once();
+            }
+            let act = sim.shifting.as_ref().unwrap().totals.activations;
+            (sim.fluid.state.clone(), sim.fluid.id.clone(), sim.rhs.aux.surface.clone(), act)
+        })
+    };
+    let (a, b) = (run(1), run(2));
+    assert!(a.3 > 0, "IIPS never fired");
+    assert!(a.0 == b.0 && a.1 == b.1 && a.2 == b.2, "jet: states, ids or surface flags differ between 1 and 2 threads");
+}
