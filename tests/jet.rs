@@ -57,23 +57,15 @@ fn impinging_jet_coarse() {
         assert_eq!(csv.lines().count(), 1 + 81, "{kind}: plate_pressure.csv rows");
         profiles.push(profile(&s));
     }
-    if std::env::var("ASPHODEL_BLESS").is_ok() {
-        let mut v = json!({
-            "meta": {
-                "version": env!("CARGO_PKG_VERSION"),
-                "date": "2026-12-13",
-                "produced_by": "ASPHODEL_BLESS=1 cargo test --release --test jet impinging_jet_coarse",
-                "case": "cases/impinging_jet.toml (H/Δ = 10, to tU/L = 3)",
-                "quantity": "p/(ρU²) on the plate averaged over tU/L ∈ [2, 3], at x/H = −2 … 2 every 0.25"
-            }
-        });
-        for (k, p) in KINDS.iter().zip(&profiles) {
-            v[*k] = json!(p);
-        }
-        std::fs::write(REFERENCE, serde_json::to_string_pretty(&v).unwrap()).unwrap();
-        return;
-    }
-    let reference: Value = serde_json::from_str(&std::fs::read_to_string(REFERENCE).unwrap()).unwrap();
+    let meta = json!({
+        "version": env!("CARGO_PKG_VERSION"),
+        "date": "2026-12-13",
+        "produced_by": "ASPHODEL_BLESS=1 cargo test --release --test jet impinging_jet_coarse",
+        "case": "cases/impinging_jet.toml (H/Δ = 10, to tU/L = 3)",
+        "quantity": "p/(ρU²) on the plate averaged over tU/L ∈ [2, 3], at x/H = −2 … 2 every 0.25"
+    });
+    let values: Vec<(&str, Value)> = KINDS.iter().zip(&profiles).map(|(k, p)| (*k, json!(p))).collect();
+    let Some(reference) = common::reference(REFERENCE, meta, &values) else { return };
     for (k, p) in KINDS.iter().zip(&profiles) {
         let r: Vec<(f64, f64)> = serde_json::from_value(reference[*k].clone()).unwrap();
         assert_eq!(r.len(), p.len());

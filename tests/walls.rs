@@ -165,23 +165,15 @@ fn moving_box_coarse() {
         }
     }
     let windows: Vec<Vec<f64>> = runs.iter().map(|r| cd_windows(&r.cd, t_end)).collect();
-    if std::env::var("ASPHODEL_BLESS").is_ok() {
-        let mut v = json!({
-            "meta": {
-                "version": env!("CARGO_PKG_VERSION"),
-                "date": "2026-12-13",
-                "produced_by": "ASPHODEL_BLESS=1 cargo test --release --test walls moving_box_coarse",
-                "case": "cases/moving_box.toml --set resolution.dx=0.05 --set time.t_end=2.0",
-                "quantity": "mean of C_D over each 0.1 s window [k·0.1, (k+1)·0.1)"
-            }
-        });
-        for (k, w) in kinds.iter().zip(&windows) {
-            v[*k] = json!(w);
-        }
-        std::fs::write(REFERENCE, serde_json::to_string_pretty(&v).unwrap()).unwrap();
-        return;
-    }
-    let reference: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(REFERENCE).unwrap()).unwrap();
+    let meta = json!({
+        "version": env!("CARGO_PKG_VERSION"),
+        "date": "2026-12-13",
+        "produced_by": "ASPHODEL_BLESS=1 cargo test --release --test walls moving_box_coarse",
+        "case": "cases/moving_box.toml --set resolution.dx=0.05 --set time.t_end=2.0",
+        "quantity": "mean of C_D over each 0.1 s window [k·0.1, (k+1)·0.1)"
+    });
+    let values: Vec<(&str, serde_json::Value)> = kinds.iter().zip(&windows).map(|(k, w)| (*k, json!(w))).collect();
+    let Some(reference) = common::reference(REFERENCE, meta, &values) else { return };
     for (k, w) in kinds.iter().zip(&windows) {
         let r: Vec<f64> = serde_json::from_value(reference[*k].clone()).unwrap();
         assert_eq!(r.len(), w.len());

@@ -367,14 +367,7 @@ fn validate(
                     &format!("the periodic length setup.length = {length} must be a whole multiple of dx (length/dx = {cells})"),
                 ));
             }
-            let particles = cells.round() * cells.round();
-            if particles > MAX_PARTICLES {
-                return Err(bad(
-                    "resolution.dx",
-                    dx.to_string(),
-                    &format!("gives {particles:.3e} particles; at most {MAX_PARTICLES:.0e} are allowed"),
-                ));
-            }
+            particle_cap(cells.round() * cells.round(), dx, &bad)?;
             if length < 3.0 * 2.0 * h {
                 return Err(bad(
                     "resolution.dx",
@@ -661,6 +654,12 @@ fn validate_tank(
     }
     let tank = Tank { size: Vec2::new(w, ht), fill_height: fill, walled, layers: layers as usize, velocity, bodies };
     let n = tank.count(dx);
+    particle_cap(n, dx, bad)?;
+    Ok(tank)
+}
+
+/// Refuses a resolution that gives more than [`MAX_PARTICLES`] particles.
+fn particle_cap(n: f64, dx: f64, bad: &dyn Fn(&str, String, &str) -> Error) -> Result<()> {
     if n > MAX_PARTICLES {
         return Err(bad(
             "resolution.dx",
@@ -668,7 +667,7 @@ fn validate_tank(
             &format!("gives {n:.3e} particles; at most {MAX_PARTICLES:.0e} are allowed"),
         ));
     }
-    Ok(tank)
+    Ok(())
 }
 
 /// Validates the jet section (method.md §11.3): lengths multiples of Δ, the defaults in units of
@@ -753,12 +752,6 @@ fn validate_jet(js: &JetSetup, dx: f64, h: f64, bad: &dyn Fn(&str, String, &str)
         window: [w0, w1],
     };
     let n = jet.count(dx);
-    if n > MAX_PARTICLES {
-        return Err(bad(
-            "resolution.dx",
-            dx.to_string(),
-            &format!("gives {n:.3e} particles; at most {MAX_PARTICLES:.0e} are allowed"),
-        ));
-    }
+    particle_cap(n, dx, bad)?;
     Ok(jet)
 }

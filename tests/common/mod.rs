@@ -25,3 +25,21 @@ pub fn run_to_end(case: Case) -> Simulation {
     sim.evaluate_and_regularise();
     sim
 }
+
+/// A stored regression reference: with `ASPHODEL_BLESS=1` writes `{meta, name: value…}` to `path`
+/// and returns `None` (the test then stops); otherwise returns the stored file.
+pub fn reference(
+    path: &str,
+    meta: serde_json::Value,
+    values: &[(&str, serde_json::Value)],
+) -> Option<serde_json::Value> {
+    if std::env::var("ASPHODEL_BLESS").is_ok() {
+        let mut v = serde_json::json!({ "meta": meta });
+        for (k, x) in values {
+            v[*k] = x.clone();
+        }
+        std::fs::write(path, serde_json::to_string_pretty(&v).unwrap()).unwrap();
+        return None;
+    }
+    Some(serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap())
+}
