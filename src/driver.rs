@@ -727,9 +727,11 @@ pub fn describe(sim: &mut Simulation) -> String {
     let c = &sim.case;
     let mut s = String::new();
     s.push_str(&format!("┌ asphodel {} — case `{}` ({})\n", env!("CARGO_PKG_VERSION"), c.name, c.source.display()));
-    match sim.particles() - sim.n_fluid() {
-        0 => s.push_str(&format!("│ particles   {}\n", sim.particles())),
-        w => s.push_str(&format!("│ particles   {} ({} fluid, {w} wall)\n", sim.particles(), sim.n_fluid())),
+    let (n, nf, n_free) = (sim.particles(), sim.n_fluid(), sim.n_free());
+    match (n - nf, nf - n_free) {
+        (0, 0) => s.push_str(&format!("│ particles   {n}\n")),
+        (w, 0) => s.push_str(&format!("│ particles   {n} ({nf} fluid, {w} wall)\n")),
+        (w, b) => s.push_str(&format!("│ particles   {n} ({n_free} fluid, {b} inlet buffer, {w} wall)\n")),
     }
     s.push_str(&format!("│ dx = {}  h = {} (h/dx = {})  c0 = {}\n", c.dx, c.h, c.h / c.dx, c.file.fluid.c0));
     s.push_str(&format!(
@@ -959,7 +961,8 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
         "overrides": sim.case.overrides,
         "version": env!("CARGO_PKG_VERSION"),
         "particles": sim.particles(),
-        "fluid_particles": sim.n_fluid(),
+        "fluid_particles": sim.n_free(),
+        "inlet_particles": sim.n_fluid() - sim.n_free(),
         "wall_particles": sim.particles() - sim.n_fluid(),
         "steps": sim.step,
         "t": sim.t,
