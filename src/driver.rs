@@ -484,12 +484,22 @@ impl Simulation {
         if let Some(ob) = &mut self.open {
             let nf = self.rhs.n_fluid(self.fluid.state.len());
             ob.restore(&mut self.fluid.state, nf, true);
-            if let Some(new_nf) = ob.update(&mut self.fluid, nf) {
+            if let Some(r) = ob.update(&mut self.fluid, nf) {
                 if let Some(w) = &mut self.rhs.walls {
-                    w.n_fluid = new_nf;
+                    w.n_fluid = r.n_fluid;
                 }
                 if let Some(b) = &mut self.rhs.buffer {
                     b.start = ob.n_free;
+                }
+                // the neighbour lists are indexed by row: carry the rhs list through a removal
+                // (nearly every step once particles leave), rebuild after a creation
+                match &r.old_of_new {
+                    Some(map) => self.rhs.verlet.relabel(map),
+                    None => self.rhs.verlet.invalidate(),
+                }
+                if let Some(sp) = &mut self.shifting {
+                    sp.iips.invalidate_neighbours();
+                    sp.acs.invalidate_neighbours();
                 }
             }
         }

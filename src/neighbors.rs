@@ -298,6 +298,37 @@ impl VerletList {
         }
         self.list.filter_from(&self.candidates, x, domain, radius);
     }
+
+    /// Forgets the candidate list: the next update rebuilds it. For a change of the rows that
+    /// the position test cannot see (rows removed and others added in their place).
+    pub fn invalidate(&mut self) {
+        self.x_ref.clear();
+    }
+
+    /// Carries the candidate list through a re-layout of the rows that removes and reorders but
+    /// adds none: new row i was old row `old_of_new[i]`. Rows stay candidates of each other, so
+    /// the list of the next update is still exactly a fresh build's.
+    pub fn relabel(&mut self, old_of_new: &[usize]) {
+        let n_old = self.x_ref.len();
+        if n_old == 0 || self.candidates.len() != n_old {
+            return;
+        }
+        let mut new_of_old = vec![u32::MAX; n_old];
+        for (i, &o) in old_of_new.iter().enumerate() {
+            new_of_old[o] = i as u32;
+        }
+        let c = &self.candidates;
+        let mut row_ptr = Vec::with_capacity(old_of_new.len() + 1);
+        let mut col = Vec::with_capacity(c.col.len());
+        row_ptr.push(0);
+        for &o in old_of_new {
+            col.extend(c.col[c.row(o)].iter().map(|&j| new_of_old[j as usize]).filter(|&j| j != u32::MAX));
+            row_ptr.push(col.len());
+        }
+        // only rows and columns are read from a candidate list (`filter_from`)
+        self.candidates = NeighborList { row_ptr, col, ..Default::default() };
+        self.x_ref = old_of_new.iter().map(|&o| self.x_ref[o]).collect();
+    }
 }
 
 #[cfg(test)]
@@ -318,6 +349,33 @@ mod tests {
     fn lcg(seed: &mut u64) -> f64 {
         *seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
         ((*seed >> 11) as f64) / ((1u64 << 53) as f64)
+    }
+
+    /// After removing and reordering rows, a relabelled Verlet list gives exactly the list of a
+    /// fresh build, without a cell-list rebuild.
+    #[test]
+    fn relabel_after_removal_is_exact() {
+        let d = Domain { lo: Vec2::zeros(), hi: Vec2::new(1.0, 1.0), periodic: [false, false] };
+        let mut seed = 7u64;
+        let x: Vec<Vec2> = (0..400).map(|_| Vec2::new(lcg(&mut seed), lcg(&mut seed))).collect();
+        let r = 0.12;
+        let mut v = VerletList::default();
+        v.update(&x, &d, r);
+        // drop every 7th row, move the last 20 rows to the front
+        let mut order: Vec<usize> = (0..x.len()).filter(|i| i % 7 != 3).collect();
+        order.rotate_right(20);
+        let y: Vec<Vec2> = order.iter().map(|&o| x[o] + Vec2::new(0.001, -0.002)).collect();
+        let before = v.rebuilds;
+        v.relabel(&order);
+        v.update(&y, &d, r);
+        assert_eq!(v.rebuilds, before, "relabel forced a rebuild");
+        let b = brute(&y, &d, r);
+        for i in 0..y.len() {
+            assert_eq!(&v.list.col[v.list.row(i)], &b[i][..], "row {i}");
+        }
+        v.invalidate();
+        v.update(&y, &d, r);
+        assert_eq!(v.rebuilds, before + 1);
     }
 
     fn check(x: &[Vec2], d: &Domain, r: f64) {

@@ -92,6 +92,16 @@ impl Inlet {
     }
 }
 
+/// A change of the rows made by [`OpenBoundaries::update`].
+#[derive(Clone, Debug)]
+pub struct Relayout {
+    /// The new number of fluid + buffer rows.
+    pub n_fluid: usize,
+    /// The old row of every new row, when rows were only removed or reordered (`None` when new
+    /// rows were created).
+    pub old_of_new: Option<Vec<usize>>,
+}
+
 impl OpenBoundaries {
     /// The counters a snapshot carries (`open_flow`, see crate::output::snapshot), with next_id.
     pub fn to_snapshot(&self) -> [f64; 8] {
@@ -148,8 +158,8 @@ impl OpenBoundaries {
     }
 
     /// Converts, creates and removes particles after a complete step (see the module doc).
-    /// Returns the new number of fluid + buffer rows if the layout changed.
-    pub fn update(&mut self, fluid: &mut Fluid, n_fluid: usize) -> Option<usize> {
+    /// Returns the new layout if it changed.
+    pub fn update(&mut self, fluid: &mut Fluid, n_fluid: usize) -> Option<Relayout> {
         let st = &fluid.state;
         let (n_free, n) = (self.n_free, st.len());
         let mut keep: Vec<usize> = Vec::with_capacity(n + 64);
@@ -214,7 +224,9 @@ impl OpenBoundaries {
         fluid.state = out;
         fluid.id = id;
         self.n_free = new_free;
-        Some(new_fluid)
+        // old row of each new row, when no row was created
+        let old_of_new = new_rows.is_empty().then(|| keep.iter().copied().chain(n_fluid..n).collect());
+        Some(Relayout { n_fluid: new_fluid, old_of_new })
     }
 }
 
@@ -263,7 +275,7 @@ mod tests {
         f.state.mass[2] -= 1e-3;
         ob.restore(&mut f.state, nf, true);
         assert!((ob.flow.mass_in - 1e-3).abs() < 1e-15);
-        let new_nf = ob.update(&mut f, nf).unwrap();
+        let new_nf = ob.update(&mut f, nf).unwrap().n_fluid;
         assert_eq!(ob.flow.removed, 1);
         assert_eq!(ob.flow.converted, 4);
         assert_eq!(ob.flow.created, 4);

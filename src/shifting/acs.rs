@@ -57,6 +57,11 @@ pub fn substeps(shift: &[Vec2], cfl: f64, dx: f64) -> usize {
 }
 
 impl Acs {
+    /// Forgets the neighbour list (the rows were re-laid out).
+    pub fn invalidate_neighbours(&mut self) {
+        self.verlet.invalidate();
+    }
+
     /// Applies the displacement `shift` to the fluid rows `0..n_fluid` of `state` in `n`
     /// sub-steps; positions end wrapped.
     #[allow(clippy::too_many_arguments)]

@@ -125,6 +125,11 @@ impl Iips {
     }
 
     /// h·max_i |∇C_i| over the active particles, for ∇C in `g`.
+    /// Forgets the neighbour list (the rows were re-laid out).
+    pub fn invalidate_neighbours(&mut self) {
+        self.verlet.invalidate();
+    }
+
     pub fn h_linf(&self, g: &[Vec2], active: &[bool]) -> f64 {
         self.kernel.h() * g.iter().zip(active).filter(|(_, &a)| a).map(|(v, _)| v.norm()).fold(0.0, f64::max)
     }
