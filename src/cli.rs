@@ -13,6 +13,13 @@ pub struct Cli {
     pub command: Command,
 }
 
+/// `--field` of `asphodel plot`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug)]
+pub enum MapFieldArg {
+    VOverU,
+    Pressure,
+}
+
 #[derive(Subcommand, Debug)]
 pub enum Command {
     /// Run a case to its end time.
@@ -22,8 +29,9 @@ pub enum Command {
     /// Run the cartesian product of --vary lists, one folder per run, into sweep.csv and figures.
     Sweep(SweepArgs),
     /// Draw figures: a sweep folder's from its sweep.csv; a run folder's C_D(t) (cd.png, from
-    /// forces.csv) and |v|/U map of its last snapshot (v_over_u.png); a snapshot file's |v|/U map;
-    /// several run folders' C_D(t) in one figure (--out).
+    /// forces.csv) and |v|/U map of its last snapshot (v_over_u.png); a jet run folder's plate
+    /// pressure, stagnation history and pressure map; a snapshot file's map (--field); several
+    /// run folders in one figure (--out).
     Plot {
         /// A sweep folder, one or more run folders, or a snapshot (.h5).
         #[arg(required = true)]
@@ -31,9 +39,12 @@ pub enum Command {
         /// Output PNG (several run folders: default cd.png; a snapshot: default <stem>_v_over_u.png).
         #[arg(long)]
         out: Option<PathBuf>,
-        /// Upper end of the |v|/U colour scale (default: the largest fluid value).
+        /// Upper end of the colour scale of a map (default: the largest fluid value).
         #[arg(long)]
         vmax: Option<f64>,
+        /// What a snapshot's map shows: |v|/U or p/(ρ0U²).
+        #[arg(long, value_enum, default_value = "v-over-u")]
+        field: MapFieldArg,
     },
     /// Print a readable table of a finished run or sweep folder.
     Report {
@@ -117,7 +128,7 @@ pub fn main_with(cli: Cli) -> i32 {
             eprintln!("sweep written to {} (sweep.csv, {})", out.display(), crate::plot::FIGURES.join(", "));
             Ok(())
         })(),
-        Command::Plot { paths, out, vmax } => plot(&paths, out.as_deref(), vmax),
+        Command::Plot { paths, out, vmax, field } => plot(&paths, out.as_deref(), vmax, field),
         Command::Report { dir } => crate::report::report(&dir).map(|s| print!("{s}")),
         Command::Run(a) => (|| {
             if a.threads == Some(0) {
@@ -174,7 +185,12 @@ pub fn main_with(cli: Cli) -> i32 {
 }
 
 /// `asphodel plot`: see [`Command::Plot`].
-fn plot(paths: &[PathBuf], out: Option<&std::path::Path>, vmax: Option<f64>) -> crate::error::Result<()> {
+fn plot(
+    paths: &[PathBuf],
+    out: Option<&std::path::Path>,
+    vmax: Option<f64>,
+    field: MapFieldArg,
+) -> crate::error::Result<()> {
     use crate::plot;
     if let Some(v) = vmax {
         if !(v.is_finite() && v > 0.0) {
@@ -188,10 +204,14 @@ fn plot(paths: &[PathBuf], out: Option<&std::path::Path>, vmax: Option<f64>) -> 
     }
     if let [p] = paths {
         if p.is_file() {
+            let (f, name) = match field {
+                MapFieldArg::VOverU => (plot::MapField::SpeedRatio, "v_over_u"),
+                MapFieldArg::Pressure => (plot::MapField::Pressure, "pressure"),
+            };
             let o = out.map(PathBuf::from).unwrap_or_else(|| {
-                p.with_file_name(format!("{}_v_over_u.png", p.file_stem().unwrap_or_default().to_string_lossy()))
+                p.with_file_name(format!("{}_{name}.png", p.file_stem().unwrap_or_default().to_string_lossy()))
             });
-            plot::speed_map(p, &o, vmax)?;
+            plot::field_map(p, &o, f, vmax)?;
             eprintln!("wrote {}", o.display());
             return Ok(());
         }
