@@ -219,7 +219,6 @@ fn plot(
             return crate::sweep::Table::read(&p.join("sweep.csv")).and_then(|t| plot::all(&t, p));
         }
     }
-    let label = |p: &PathBuf| p.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
     if paths.iter().all(|p| p.join("stagnation.csv").is_file()) {
         return plot_jet(paths, out, vmax);
     }
@@ -232,7 +231,7 @@ fn plot(
             )));
         }
         for (body, pts) in plot::read_cd(p)? {
-            series.push((if paths.len() > 1 { format!("{} {body}", label(p)) } else { body }, pts));
+            series.push((if paths.len() > 1 { format!("{} {body}", run_label(p)) } else { body }, pts));
         }
     }
     let cd = match (out, paths) {
@@ -252,6 +251,11 @@ fn plot(
     Ok(())
 }
 
+/// A run folder's label in overlaid figures: its name.
+fn run_label(p: &std::path::Path) -> String {
+    p.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default()
+}
+
 /// The last snapshot of a run folder.
 fn last_snapshot(run: &std::path::Path) -> Option<PathBuf> {
     let mut snaps: Vec<PathBuf> = std::fs::read_dir(run.join("snapshots"))
@@ -268,10 +272,7 @@ fn last_snapshot(run: &std::path::Path) -> Option<PathBuf> {
 /// beside `--out STEM.png`), and for one run the p/(ρ0U²) map of its last snapshot.
 fn plot_jet(paths: &[PathBuf], out: Option<&std::path::Path>, vmax: Option<f64>) -> crate::error::Result<()> {
     use crate::plot;
-    let runs: Vec<(String, PathBuf)> = paths
-        .iter()
-        .map(|p| (p.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default(), p.clone()))
-        .collect();
+    let runs: Vec<(String, PathBuf)> = paths.iter().map(|p| (run_label(p), p.clone())).collect();
     let plate = match (out, paths) {
         (Some(o), _) => o.to_path_buf(),
         (None, [p]) => p.join("plate_pressure.png"),

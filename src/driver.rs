@@ -2,6 +2,7 @@
 
 use crate::case::Case;
 use crate::error::{Error, Result};
+use crate::free_surface;
 use crate::kernel::WendlandC2;
 use crate::open_boundary::OpenBoundaries;
 use crate::output::{self, snapshot, CsvLog, XdmfEntry};
@@ -196,6 +197,20 @@ impl Simulation {
         self.rhs.n_fluid(self.fluid.state.len())
     }
 
+    /// Sets the row layout of a case with an inlet: fluid `0..n_free`, buffer `n_free..n_fluid`,
+    /// walls after; the open boundaries, the buffer and the walls each keep one of these bounds.
+    fn set_layout(&mut self, n_free: usize, n_fluid: usize) {
+        if let Some(ob) = &mut self.open {
+            ob.n_free = n_free;
+        }
+        if let Some(b) = &mut self.rhs.buffer {
+            b.start = n_free;
+        }
+        if let Some(w) = &mut self.rhs.walls {
+            w.n_fluid = n_fluid;
+        }
+    }
+
     /// Number of integrated fluid particles (rows `0..n_free`; the inlet buffer follows).
     pub fn n_free(&self) -> usize {
         self.rhs.n_free(self.fluid.state.len())
@@ -263,7 +278,7 @@ impl Simulation {
         let sp = self.shifting.as_mut()?;
         // walls, the inlet buffer and the free-surface band are neighbours, never unknowns
         sp.active.clear();
-        sp.active.extend((0..n).map(|i| i < n_free && flags.get(i).is_none_or(|&f| f == 0)));
+        sp.active.extend((0..n).map(|i| i < n_free && free_surface::interior(flags, i)));
         let sp = self.shifting.as_ref()?;
         let threshold = sp.iips.params.threshold;
         if sp.iips.h_linf(&self.rhs.aux.grad_c, &sp.active) <= threshold {
@@ -485,12 +500,8 @@ impl Simulation {
             let nf = self.rhs.n_fluid(self.fluid.state.len());
             ob.restore(&mut self.fluid.state, nf, true);
             if let Some(r) = ob.update(&mut self.fluid, nf) {
-                if let Some(w) = &mut self.rhs.walls {
-                    w.n_fluid = r.n_fluid;
-                }
-                if let Some(b) = &mut self.rhs.buffer {
-                    b.start = ob.n_free;
-                }
+                let n_free = ob.n_free;
+                self.set_layout(n_free, r.n_fluid);
                 // the neighbour lists are indexed by row: carry the rhs list through a removal
                 // (nearly every step once particles leave), rebuild after a creation
                 match &r.old_of_new {
@@ -539,7 +550,7 @@ impl Simulation {
             r.momentum[0] += s.mom[i][0];
             r.momentum[1] += s.mom[i][1];
             // the free-surface band has truncated support: left out, as from the IIPS trigger
-            if flags.get(i).is_none_or(|&f| f == 0) {
+            if free_surface::interior(flags, i) {
                 gmax = gmax.max(aux.grad_c[i].norm());
             }
             r.max_density_deviation = r.max_density_deviation.max((aux.rho[i] / rho0 - 1.0).abs());
@@ -696,13 +707,7 @@ impl Simulation {
             if !ob.from_snapshot(&flow) {
                 return Err(bad(format!("open_flow has {} entries, 8 expected", flow.len())));
             }
-            ob.n_free = n_free;
-            if let Some(w) = &mut self.rhs.walls {
-                w.n_fluid = nf;
-            }
-            if let Some(b) = &mut self.rhs.buffer {
-                b.start = n_free;
-            }
+            self.set_layout(n_free, nf);
         }
         Ok(r.output_index as usize)
     }

@@ -27,6 +27,18 @@ pub const INTERIOR: u8 = 0;
 pub const BAND: u8 = 1;
 pub const SURFACE: u8 = 2;
 
+/// True if row i is outside the band F (also when detection is off: `flags` is then empty).
+#[inline]
+pub fn interior(flags: &[u8], i: usize) -> bool {
+    flags.get(i).is_none_or(|&f| f == INTERIOR)
+}
+
+/// True if row i is in F₀.
+#[inline]
+pub fn on_surface(flags: &[u8], i: usize) -> bool {
+    flags.get(i) == Some(&SURFACE)
+}
+
 /// The detection parameters.
 #[derive(Clone, Copy, Debug)]
 pub struct FreeSurface {

@@ -233,24 +233,26 @@ pub fn read_columns(path: &Path, names: &[&str]) -> Result<Vec<Vec<f64>>> {
 /// The jet's plate pressure p/(ρU²) against x/H for each (label, run folder), with Taylor's
 /// solution (S-17).
 pub fn plate_pressure(path: &Path, runs: &[(String, PathBuf)]) -> Result<()> {
-    let mut series = Vec::new();
-    for (label, dir) in runs {
-        let c = read_columns(&dir.join("plate_pressure.csv"), &["x_over_h", "p_over_rho_u2"])?;
-        series.push((label.clone(), c[0].iter().copied().zip(c[1].iter().copied()).collect::<Vec<_>>()));
-    }
+    let mut series = run_series(runs, "plate_pressure.csv", "x_over_h", "p_over_rho_u2")?;
     let taylor: Vec<(f64, f64)> =
         (-200..=200).map(|k| k as f64 / 40.0).map(|x| (x, crate::case::taylor_jet::pressure(x))).collect();
     series.push(("Taylor (1966), S-17".into(), taylor));
-    lines(path, "Plate pressure, averaged over tU/L ∈ [2, 3]", "x/H", "p/(ρU²)", &series)
+    lines(path, "Plate pressure, averaged over setup.average_window", "x/H", "p/(ρU²)", &series)
+}
+
+/// (label, points (x, y)) of each run, from columns `x` and `y` of the run folder's `file`.
+fn run_series(runs: &[(String, PathBuf)], file: &str, x: &str, y: &str) -> Result<Vec<(String, Vec<(f64, f64)>)>> {
+    runs.iter()
+        .map(|(label, dir)| {
+            let c = read_columns(&dir.join(file), &[x, y])?;
+            Ok((label.clone(), c[0].iter().copied().zip(c[1].iter().copied()).collect()))
+        })
+        .collect()
 }
 
 /// The jet's stagnation pressure p(0)/(ρU²) against tU/L for each (label, run folder).
 pub fn stagnation(path: &Path, runs: &[(String, PathBuf)]) -> Result<()> {
-    let mut series = Vec::new();
-    for (label, dir) in runs {
-        let c = read_columns(&dir.join("stagnation.csv"), &["t_u_over_l", "p_over_rho_u2"])?;
-        series.push((label.clone(), c[0].iter().copied().zip(c[1].iter().copied()).collect::<Vec<_>>()));
-    }
+    let series = run_series(runs, "stagnation.csv", "t_u_over_l", "p_over_rho_u2")?;
     lines(path, "Stagnation pressure p(0)/(ρU²)", "tU/L", "p/(ρU²)", &series)
 }
 

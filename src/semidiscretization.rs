@@ -14,6 +14,7 @@
 //! the pair loop is generic over them, so an effect that is off costs nothing.
 
 use crate::eos::Tait;
+use crate::free_surface;
 use crate::geometry::Domain;
 use crate::kernel::{Kernel, WendlandC2};
 use crate::neighbors::{NeighborList, VerletList};
@@ -230,6 +231,7 @@ impl SemiDiscretization {
     /// gradients). Public so that diagnostics and the shifting passes can reuse it.
     pub fn prepare(&mut self, s: &State) {
         let n = s.len();
+        let (nf, n_free) = (self.n_fluid(n), self.n_free(n));
         let t = self.timers.start();
         self.verlet.update(&s.x, &self.domain, self.kernel.support());
         self.timers.stop(Phase::Neighbours, t);
@@ -256,7 +258,6 @@ impl SemiDiscretization {
                 *p = eos.pressure(*rho);
                 *c = eos.sound_speed(*rho);
             });
-        let nf = self.walls.as_ref().map_or(n, |w| w.n_fluid);
         if let Some(b) = self.buffer {
             // the buffer carries the inflow state, whatever mass it has gathered since its last
             // restore (see crate::open_boundary)
@@ -271,19 +272,16 @@ impl SemiDiscretization {
         }
         pb.geo.grad_c(&self.verlet.list, &s.vol, &mut aux.grad_c);
         match &self.free_surface {
-            Some(fs) => {
-                let n_free = self.buffer.map_or(nf, |b| b.start);
-                fs.detect(
-                    &self.verlet.list,
-                    &pb.geo,
-                    &s.vol,
-                    &aux.grad_c,
-                    &self.kernel,
-                    n_free,
-                    &mut aux.kernel_sum,
-                    &mut aux.surface,
-                )
-            }
+            Some(fs) => fs.detect(
+                &self.verlet.list,
+                &pb.geo,
+                &s.vol,
+                &aux.grad_c,
+                &self.kernel,
+                n_free,
+                &mut aux.kernel_sum,
+                &mut aux.surface,
+            ),
             None => aux.surface.clear(),
         }
         self.timers.stop(Phase::Gradients, t);
@@ -315,7 +313,7 @@ impl SemiDiscretization {
             aux.grad_rho.par_iter_mut().zip(aux.grad_v.par_iter_mut()).enumerate().for_each(|(i, (gr, gv))| {
                 // wall rows: fluid–wall pairs are first order (§10.2); the inlet buffer carries a
                 // uniform state; the free surface F₀ is first order (§10.5)
-                if i >= n_free || flags.get(i) == Some(&crate::free_surface::SURFACE) {
+                if i >= n_free || free_surface::on_surface(flags, i) {
                     (*gr, *gv) = (Vec2::zeros(), Mat2::zeros());
                     return;
                 }
@@ -342,7 +340,7 @@ impl SemiDiscretization {
             let (vel, gc, flags) = (&aux.vel, &aux.grad_c, &aux.surface);
             aux.v0[..nf].par_iter_mut().enumerate().for_each(|(i, v0)| {
                 // the free-surface band stays Lagrangian (§8.7); the buffer moves with the inflow
-                *v0 = if i >= n_free || flags.get(i).is_some_and(|&f| f != 0) {
+                *v0 = if i >= n_free || !free_surface::interior(flags, i) {
                     vel[i]
                 } else {
                     tr.transport_velocity(vel[i], gc[i])
