@@ -69,6 +69,10 @@ pub struct SweepArgs {
     /// Sweep folder (default out/sweep_<case file stem>).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Keep the runs already completed in the sweep folder (same case, overrides and version)
+    /// instead of running them again: an interrupted sweep goes on where it stopped.
+    #[arg(long)]
+    pub resume: bool,
 }
 
 #[derive(Args, Debug)]
@@ -123,7 +127,7 @@ pub fn main_with(cli: Cli) -> i32 {
                 return Err(Error::Input(format!("--out {}: exists and is not a folder", out.display())));
             }
             let threads = a.threads.unwrap_or_else(|| (rayon::current_num_threads() / a.jobs).max(1));
-            crate::sweep::sweep(&a.case.case, &a.case.set, &a.vary, a.jobs, threads, &out)?;
+            crate::sweep::sweep(&a.case.case, &a.case.set, &a.vary, a.jobs, threads, &out, a.resume)?;
             print!("{}", crate::report::report(&out)?);
             eprintln!("sweep written to {} (sweep.csv, {})", out.display(), crate::plot::FIGURES.join(", "));
             Ok(())

@@ -170,7 +170,9 @@ fn label(keys: &[String], values: &[String]) -> String {
         .collect()
 }
 
-/// Runs the sweep; returns the table (also written to `out/sweep.csv`).
+/// Runs the sweep; returns the table (also written to `out/sweep.csv`). With `resume`, a run whose
+/// folder already holds a completed summary.json of the same case, overrides and asphodel version
+/// is kept as it is (see [`completed_run`]), so an interrupted sweep goes on where it stopped.
 pub fn sweep(
     case_path: &Path,
     base: &[String],
@@ -178,6 +180,7 @@ pub fn sweep(
     jobs: usize,
     threads: usize,
     out: &Path,
+    resume: bool,
 ) -> Result<Table> {
     let keys: Vec<String> = varies.iter().map(|v| v.key.clone()).collect();
     // Cartesian product, last key fastest.
@@ -210,14 +213,23 @@ pub fn sweep(
                     let Some((k, case)) = queue.lock().unwrap().pop() else { break };
                     let lab = label(&keys, &combos[k]);
                     let dir = case.output_dir.clone();
-                    let res = pool.install(|| driver::run(case, &RunOptions { quiet: true, ..Default::default() }));
-                    let fields = row_fields(&dir, &res);
+                    let kept = resume && completed_run(&case);
+                    let status = if kept {
+                        "completed".to_string()
+                    } else {
+                        match pool.install(|| driver::run(case, &RunOptions { quiet: true, ..Default::default() })) {
+                            Ok(_) => "completed".to_string(),
+                            Err(e) => status_of_error(&dir, &e),
+                        }
+                    };
+                    let fields = row_fields(&dir, status);
                     let mut d = done.lock().unwrap();
                     *d += 1;
                     eprintln!(
-                        "[{}/{n}] {lab}: {} ({} s, l2_vx {})",
+                        "[{}/{n}] {lab}: {}{} ({} s, l2_vx {})",
                         *d,
                         fields[column("status").unwrap()],
+                        if kept { ", kept from an earlier sweep" } else { "" },
                         fields[column("wall_time_s").unwrap()],
                         Some(&fields[column("l2_vx").unwrap()]).filter(|v| !v.is_empty()).map_or("—", |v| v.as_str())
                     );
@@ -236,17 +248,42 @@ pub fn sweep(
     Ok(table)
 }
 
-/// The fixed columns of one run, from its summary.json (or the error if it has none).
-fn row_fields(dir: &Path, res: &Result<driver::RunReport>) -> Vec<String> {
+/// Whether `case.output_dir` already holds a finished run of this very case: summary.json with
+/// status "completed", the same case name, the same overrides (in any order) and the same
+/// asphodel version. Anything else (no summary, a failed or interrupted run, other keys) is rerun.
+pub fn completed_run(case: &Case) -> bool {
+    let Some(s) = read_summary(&case.output_dir) else { return false };
+    let sorted = |v: &mut Vec<String>| {
+        v.sort();
+        v.clone()
+    };
+    let theirs: Option<Vec<String>> =
+        s["overrides"].as_array().map(|a| a.iter().filter_map(|x| x.as_str().map(str::to_string)).collect());
+    s["status"] == "completed"
+        && s["case"] == case.name.as_str()
+        && s["version"] == env!("CARGO_PKG_VERSION")
+        && theirs.map(|mut t| sorted(&mut t)) == Some(sorted(&mut case.overrides.clone()))
+}
+
+fn read_summary(dir: &Path) -> Option<serde_json::Value> {
+    std::fs::read_to_string(dir.join("summary.json")).ok().and_then(|t| serde_json::from_str(&t).ok())
+}
+
+/// The status column of a run that returned an error: "failed" when the solver stopped it (its
+/// summary says so), "error" when it could not run.
+fn status_of_error(dir: &Path, e: &Error) -> String {
+    match read_summary(dir) {
+        Some(s) if s["status"] == "failed" => format!("failed (exit {})", e.exit_code()),
+        _ => format!("error (exit {})", e.exit_code()),
+    }
+}
+
+/// The fixed columns of one run, from its summary.json.
+fn row_fields(dir: &Path, status: String) -> Vec<String> {
     let mut f = vec![String::new(); fixed_columns().len()];
     let at = |name: &str| column(name).expect("a sweep.csv column");
-    let summary: Option<serde_json::Value> =
-        std::fs::read_to_string(dir.join("summary.json")).ok().and_then(|t| serde_json::from_str(&t).ok());
-    f[at("status")] = match (res, &summary) {
-        (Ok(_), _) => "completed".to_string(),
-        (Err(e), Some(s)) if s["status"] == "failed" => format!("failed (exit {})", e.exit_code()),
-        (Err(e), _) => format!("error (exit {})", e.exit_code()),
-    };
+    let summary = read_summary(dir);
+    f[at("status")] = status;
     let Some(s) = summary else { return f };
     let num = |v: &serde_json::Value| v.as_f64().map(|x| format!("{x:.6e}")).unwrap_or_default();
     let int = |v: &serde_json::Value| v.as_u64().map(|x| x.to_string()).unwrap_or_default();

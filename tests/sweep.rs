@@ -71,6 +71,43 @@ fn small_sweep_table_figures_and_report() {
     let p = Command::new(env!("CARGO_BIN_EXE_asphodel")).args(["plot", out.to_str().unwrap()]).output().unwrap();
     assert_eq!(p.status.code(), Some(0));
     assert!(out.join("phases.png").exists());
+    // --resume keeps the four completed runs (same case, overrides, version) and runs only the
+    // two new ones; the kept rows carry the first sweep's numbers unchanged.
+    let mtime = |p: &std::path::Path| std::fs::metadata(p.join("summary.json")).unwrap().modified().unwrap();
+    let kept_dir = out.join("runs").join("resolution.dx=0.05__shifting.kind=iips-acs");
+    let before = mtime(&kept_dir);
+    let o = Command::new(env!("CARGO_BIN_EXE_asphodel"))
+        .args([
+            "sweep",
+            case.to_str().unwrap(),
+            "--vary",
+            "resolution.dx=0.05,0.025",
+            "--vary",
+            "shifting.kind=explicit,iips-acs,iips",
+            "--set",
+            "time.t_end=0.05",
+            "--set",
+            "output.dt=0.05",
+            "--threads",
+            "1",
+            "--resume",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(0), "{err}");
+    assert_eq!(err.matches("kept from an earlier sweep").count(), 4, "{err}");
+    assert_eq!(mtime(&kept_dir), before);
+    let t2 = asphodel::sweep::Table::read(&out.join("sweep.csv")).unwrap();
+    assert_eq!(t2.rows.len(), 6);
+    for r in &t.rows {
+        let q = t2.rows.iter().find(|q| q.varied == r.varied).unwrap();
+        assert_eq!(q.fields, r.fields, "{:?}", r.varied);
+    }
+    assert!(t2.rows.iter().filter(|q| q.varied[1] == "iips").all(|q| q.fields[0] == "completed"));
+
     // report on a single run
     let run_dir = std::fs::read_dir(out.join("runs")).unwrap().next().unwrap().unwrap().path();
     let rep =
