@@ -37,7 +37,23 @@ pub struct Simulation {
     pub open: Option<OpenBoundaries>,
     /// The jet's plate-pressure probes.
     pub plate: Option<PlateProbe>,
+    /// Wall time of the run before a restart, from the snapshot's `run_totals` [s].
+    pub prior_wall_s: f64,
+    /// Step of the last IIPS activation (a snapshot written at that step is already regularised).
+    last_activation_step: Option<u64>,
+    /// Set by a restart from a regularised snapshot: its step is not regularised again.
+    skip_regularise_at: Option<u64>,
     ws: RkWorkspace,
+}
+
+/// What a snapshot carries of the run so far (attribute `run_totals`, JSON), so that the summary
+/// of a restarted run counts the whole run and its first step is not regularised twice.
+#[derive(Debug, Default, serde::Serialize, serde::Deserialize)]
+struct RunTotals {
+    wall_time_s: f64,
+    phases: std::collections::BTreeMap<String, f64>,
+    iips: Option<IipsTotals>,
+    last_activation_step: Option<u64>,
 }
 
 /// IIPS with its field update, run after a complete step when h·L∞(∇C) passes the threshold.
@@ -85,7 +101,7 @@ pub struct Activation {
 }
 
 /// Totals over the run (summary.json `iips`).
-#[derive(Clone, Copy, Debug, Default, serde::Serialize)]
+#[derive(Clone, Copy, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct IipsTotals {
     pub activations: u64,
     /// Activations whose last IIPS solve ended above the stop level.
@@ -188,6 +204,9 @@ impl Simulation {
             shifting,
             open,
             plate,
+            prior_wall_s: 0.0,
+            last_activation_step: None,
+            skip_regularise_at: None,
             ws: RkWorkspace::default(),
         }
     }
@@ -263,9 +282,32 @@ impl Simulation {
     /// activation, if any.
     pub fn evaluate_and_regularise(&mut self) -> Option<Activation> {
         self.evaluate();
+        if self.skip_regularise_at.take() == Some(self.step) {
+            return None;
+        }
         let act = self.regularise()?;
+        self.last_activation_step = Some(self.step);
         self.evaluate();
         Some(act)
+    }
+
+    /// The phase times of the solver and of its right-hand side together.
+    pub fn phase_timers(&self) -> PhaseTimers {
+        let mut timers = self.timers.clone();
+        timers.merge(&self.rhs.timers);
+        timers
+    }
+
+    /// The `run_totals` attribute of a snapshot written `segment_s` seconds into this run.
+    fn run_totals(&self, segment_s: f64) -> String {
+        let timers = self.phase_timers();
+        let totals = RunTotals {
+            wall_time_s: self.prior_wall_s + segment_s,
+            phases: Phase::ALL.iter().map(|p| (p.name().to_string(), timers.seconds(*p))).collect(),
+            iips: self.shifting.as_ref().map(|sp| sp.totals),
+            last_activation_step: self.last_activation_step,
+        };
+        serde_json::to_string(&totals).expect("run totals serialise")
     }
 
     /// IIPS + field update, repeated (up to `shifting.max_rounds`) while the ∇C of the updated
@@ -610,7 +652,12 @@ impl Simulation {
         RowFields { vel, kind, surface }
     }
 
-    fn snapshot_data<'a>(&'a self, output_index: u64, fields: &'a RowFields) -> snapshot::SnapshotData<'a> {
+    fn snapshot_data<'a>(
+        &'a self,
+        output_index: u64,
+        fields: &'a RowFields,
+        run_totals: Option<&'a str>,
+    ) -> snapshot::SnapshotData<'a> {
         let s = &self.fluid.state;
         let aux = &self.rhs.aux;
         snapshot::SnapshotData {
@@ -619,6 +666,7 @@ impl Simulation {
             kind: &fields.kind,
             surface: &fields.surface,
             open_flow: self.open.as_ref().map(|ob| ob.to_snapshot()),
+            run_totals,
             velocity_scale: self.case.velocity_scale(),
             pressure_scale: self.case.file.fluid.rho0 * self.case.velocity_scale().powi(2),
             density: &aux.rho,
@@ -703,6 +751,19 @@ impl Simulation {
         self.fluid.id = r.id;
         self.t = r.time;
         self.step = r.step;
+        if let Some(text) = &r.run_totals {
+            let totals: RunTotals = serde_json::from_str(text)
+                .map_err(|e| bad(format!("its run_totals attribute is not readable: {e}")))?;
+            self.prior_wall_s = totals.wall_time_s;
+            for p in Phase::ALL {
+                self.timers.add_seconds(p, totals.phases.get(p.name()).copied().unwrap_or(0.0));
+            }
+            if let (Some(sp), Some(t)) = (&mut self.shifting, totals.iips) {
+                sp.totals = t;
+            }
+            self.last_activation_step = totals.last_activation_step;
+            self.skip_regularise_at = totals.last_activation_step.filter(|&s| s == r.step);
+        }
         if let (Some((n_free, nf, flow)), Some(ob)) = (open_layout, &mut self.open) {
             if !ob.from_snapshot(&flow) {
                 return Err(bad(format!("open_flow has {} entries, 8 expected", flow.len())));
@@ -798,10 +859,12 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
             }
         }
         kept_diag = truncate_log(&out_dir.join("diagnostics.csv"), 2, sim.step)?;
-        kept_iips = truncate_log(&out_dir.join("iips.csv"), 0, sim.step)?;
+        // an activation at the snapshot's step came before the snapshot: keep its row
+        kept_iips = truncate_log(&out_dir.join("iips.csv"), 0, sim.step + 1)?;
         kept_forces = truncate_log(&out_dir.join("forces.csv"), 0, sim.step)?;
         kept_stag = truncate_log(&out_dir.join("stagnation.csv"), 0, sim.step)?;
     }
+    let first_step = sim.step;
     let header = describe(&mut sim);
     if !opts.quiet {
         eprintln!("{header}");
@@ -878,7 +941,8 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
         if let Some((i, q, v, why)) = sim.check() {
             let path = out_dir.join("failed_state.h5");
             let fields = sim.row_fields();
-            let written = snapshot::write(&path, &sim.snapshot_data(next_out as u64, &fields)).is_ok();
+            let totals = sim.run_totals(wall.elapsed().as_secs_f64());
+            let written = snapshot::write(&path, &sim.snapshot_data(next_out as u64, &fields, Some(&totals))).is_ok();
             failure = Some(Error::Numerical {
                 step: sim.step,
                 time: sim.t,
@@ -901,7 +965,8 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
             let to = Instant::now();
             let name = format!("snap_{next_out:06}.h5");
             let fields = sim.row_fields();
-            snapshot::write(&snap_dir.join(&name), &sim.snapshot_data(next_out as u64, &fields))?;
+            let totals = sim.run_totals(wall.elapsed().as_secs_f64());
+            snapshot::write(&snap_dir.join(&name), &sim.snapshot_data(next_out as u64, &fields, Some(&totals)))?;
             xmf.push(XdmfEntry { file: format!("snapshots/{name}"), time: sim.t, n: sim.particles() });
             output::write_atomic(&out_dir.join("snapshots.xmf"), output::xdmf(&xmf).as_bytes())?;
             diag.flush()?;
@@ -938,7 +1003,7 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
         last_dt = dt;
         if let Some(pb) = &progress {
             pb.set_position(((sim.t / t_end) * 1000.0) as u64);
-            let sps = sim.step as f64 / wall.elapsed().as_secs_f64();
+            let sps = (sim.step - first_step) as f64 / wall.elapsed().as_secs_f64();
             pb.set_message(format!("t = {:.4} s, step {}, {sps:.1} steps/s", sim.t, sim.step));
         }
     }
@@ -960,8 +1025,8 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
     }
 
     let red = sim.reduce();
-    let mut timers = sim.timers.clone();
-    timers.merge(&sim.rhs.timers);
+    let timers = sim.phase_timers();
+    let wall_s = sim.prior_wall_s + wall.elapsed().as_secs_f64();
     let phases: serde_json::Map<String, serde_json::Value> =
         Phase::ALL.iter().map(|p| (p.name().to_string(), json!(timers.seconds(*p)))).collect();
     let status = match &failure {
@@ -986,8 +1051,8 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
         "h": sim.case.h,
         "c0": sim.case.file.fluid.c0,
         "threads": rayon::current_num_threads(),
-        "wall_time_s": wall.elapsed().as_secs_f64(),
-        "particle_steps_per_s": (sim.particles() as f64) * (sim.step as f64) / wall.elapsed().as_secs_f64(),
+        "wall_time_s": wall_s,
+        "particle_steps_per_s": (sim.particles() as f64) * (sim.step as f64) / wall_s,
         "phases": phases,
         "effects": sim.effects(),
         "conservation": {
@@ -1000,6 +1065,7 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
         "max_speed": red.max_speed,
         "snapshots": xmf.len(),
         "restart": opts.restart.as_ref().map(|p| p.display().to_string()),
+        "wall_time_before_restart_s": sim.prior_wall_s,
     });
     if let Some(e) = red.errors {
         summary["errors"] = serde_json::to_value(e).unwrap();
@@ -1025,7 +1091,7 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
             .iter()
             .map(|&p| timers.seconds(p))
             .sum();
-        v["share_of_wall_time"] = json!(iips_time / wall.elapsed().as_secs_f64());
+        v["share_of_wall_time"] = json!(iips_time / wall_s);
         summary["iips"] = v;
     }
     if let Some(ob) = &sim.open {

@@ -50,7 +50,7 @@ fn restart_is_bitwise() {
         for f in ["snap_000000.h5", "snap_000001.h5"] {
             std::fs::copy(a.join("snapshots").join(f), b.join("snapshots").join(f)).unwrap();
         }
-        for f in ["diagnostics.csv", "forces.csv", "stagnation.csv"] {
+        for f in ["diagnostics.csv", "forces.csv", "stagnation.csv", "iips.csv"] {
             if a.join(f).exists() {
                 std::fs::copy(a.join(f), b.join(f)).unwrap();
             }
@@ -76,12 +76,28 @@ fn restart_is_bitwise() {
                 assert!(fa == fb, "{file}: {log} of the restarted run differs");
             }
         }
+        let summary = |d: &Path| -> serde_json::Value {
+            serde_json::from_str(&std::fs::read_to_string(d.join("summary.json")).unwrap()).unwrap()
+        };
+        let (sa, sb) = (summary(&a), summary(&b));
         if file == "impinging_jet.toml" {
-            let summary = |d: &Path| -> serde_json::Value {
-                serde_json::from_str(&std::fs::read_to_string(d.join("summary.json")).unwrap()).unwrap()
-            };
-            let (sa, sb) = (summary(&a), summary(&b));
             assert_eq!(sa["open_boundaries"], sb["open_boundaries"], "{file}: the open-boundary counters differ");
+        }
+        // The snapshot's run_totals carry the wall time and the IIPS totals on: the restarted
+        // run's summary counts the whole run, and iips.csv has every activation once (the
+        // timing columns, the last three, are wall times).
+        let before = sb["wall_time_before_restart_s"].as_f64().unwrap();
+        assert!(before > 0.0 && sb["wall_time_s"].as_f64().unwrap() > before, "{file}: {sb}");
+        if kind != "explicit" {
+            for k in ["activations", "unconverged", "rounds", "outer", "inner", "max_shift_over_dx", "worst_after"] {
+                assert_eq!(sa["iips"][k], sb["iips"][k], "{file} {kind}: iips.{k}");
+            }
+            let rows = |d: &Path| -> Vec<String> {
+                let text = std::fs::read_to_string(d.join("iips.csv")).unwrap();
+                text.lines().map(|l| l.rsplitn(4, ',').last().unwrap().to_string()).collect()
+            };
+            assert_eq!(rows(&a), rows(&b), "{file} {kind}: iips.csv of the restarted run differs");
+            assert!(rows(&a).len() > 1, "{file} {kind}: no IIPS activation to compare");
         }
         assert!(std::fs::read_to_string(b.join("snapshots.xmf")).unwrap().matches("<Time Value").count() == 3);
     }

@@ -10,7 +10,9 @@
 //! Attributes: `time`, `step`, `output_index`, `dx`, `h`, `velocity_scale` (U), `pressure_scale`
 //! (ρ0U²), `case`, `version`,
 //! and with open boundaries `open_flow` = [mass_in, mass_out, created, converted, removed,
-//! next_id, initial_mass, correction_mass_change] (what a restart needs to carry the balance on).
+//! next_id, initial_mass, correction_mass_change] (what a restart needs to carry the balance on);
+//! `run_totals` (JSON: wall time, phase times and IIPS totals so far, the step of the last IIPS
+//! activation) so that a restarted run's summary counts the whole run.
 
 use crate::error::{Error, Result};
 use crate::output::tmp_path;
@@ -50,6 +52,8 @@ pub struct SnapshotData<'a> {
     pub surface: &'a [u8],
     /// The open-boundary counters (see the module doc), for a case with inflow/outflow.
     pub open_flow: Option<[f64; 8]>,
+    /// The run's totals so far (JSON, see the module doc).
+    pub run_totals: Option<&'a str>,
     /// U of |v|/U.
     pub velocity_scale: f64,
     /// ρ0U², for p/(ρ0U²).
@@ -98,6 +102,10 @@ fn write_inner(path: &Path, d: &SnapshotData) -> hdf5::Result<()> {
     if let Some(flow) = d.open_flow {
         f.new_attr::<f64>().shape(8).create("open_flow")?.write_raw(&flow)?;
     }
+    let s = |v: &str| v.parse::<VarLenUnicode>().unwrap_or_default();
+    if let Some(t) = d.run_totals {
+        f.new_attr::<VarLenUnicode>().create("run_totals")?.write_scalar(&s(t))?;
+    }
     f.new_attr::<f64>().create("velocity_scale")?.write_scalar(&d.velocity_scale)?;
     f.new_attr::<f64>().create("pressure_scale")?.write_scalar(&d.pressure_scale)?;
     f.new_attr::<f64>().create("time")?.write_scalar(&d.time)?;
@@ -105,7 +113,6 @@ fn write_inner(path: &Path, d: &SnapshotData) -> hdf5::Result<()> {
     f.new_attr::<u64>().create("output_index")?.write_scalar(&d.output_index)?;
     f.new_attr::<f64>().create("dx")?.write_scalar(&d.dx)?;
     f.new_attr::<f64>().create("h")?.write_scalar(&d.h)?;
-    let s = |v: &str| v.parse::<VarLenUnicode>().unwrap_or_default();
     f.new_attr::<VarLenUnicode>().create("case")?.write_scalar(&s(d.case))?;
     f.new_attr::<VarLenUnicode>().create("version")?.write_scalar(&s(env!("CARGO_PKG_VERSION")))?;
     f.close()?;
@@ -121,6 +128,7 @@ pub struct ReadBack {
     pub id: Vec<u64>,
     pub kind: Vec<u8>,
     pub open_flow: Option<Vec<f64>>,
+    pub run_totals: Option<String>,
     pub time: f64,
     pub step: u64,
     pub output_index: u64,
@@ -143,6 +151,11 @@ pub fn read(path: &Path) -> Result<ReadBack> {
             id: f.dataset("id")?.read_raw()?,
             kind: f.dataset(KIND_FIELD)?.read_raw()?,
             open_flow: f.attr("open_flow").ok().map(|a| a.read_raw()).transpose()?,
+            run_totals: f
+                .attr("run_totals")
+                .ok()
+                .map(|a| a.read_scalar::<VarLenUnicode>().map(|v| v.as_str().to_string()))
+                .transpose()?,
             time: f.attr("time")?.read_scalar()?,
             step: f.attr("step")?.read_scalar()?,
             output_index: f.attr("output_index")?.read_scalar()?,
