@@ -823,7 +823,7 @@ pub fn describe(sim: &mut Simulation) -> String {
     for e in sim.effects() {
         s.push_str(&format!("│   {e}\n"));
     }
-    s.push_str("└");
+    s.push('└');
     s
 }
 
@@ -986,7 +986,7 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
         }
         let (stable, limiting) = sim.stable_dt_limit();
         let min_dt = *min_dt.get_or_insert_with(|| sim.case.min_dt.unwrap_or(1e-3 * stable));
-        if !(stable >= min_dt) {
+        if stable.is_nan() || stable < min_dt {
             failure = Some(Error::Numerical {
                 step: sim.step,
                 time: sim.t,

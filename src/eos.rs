@@ -23,7 +23,7 @@ impl Tait {
             gamma,
             p0,
             b: rho0 * c0 * c0 / gamma,
-            odd_gamma: (gamma.fract() == 0.0 && gamma >= 1.0 && gamma <= 15.0 && (gamma as i32) % 2 == 1)
+            odd_gamma: (gamma.fract() == 0.0 && (1.0..=15.0).contains(&gamma) && (gamma as i32) % 2 == 1)
                 .then_some(gamma as i32),
         }
     }

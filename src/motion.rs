@@ -115,7 +115,7 @@ impl VelocityTable {
         if t[0] < 0.0 {
             return Err(format!("times must be ≥ 0 (first is {})", t[0]));
         }
-        if let Some(k) = (1..t.len()).find(|&k| !(t[k] > t[k - 1])) {
+        if let Some(k) = (1..t.len()).find(|&k| t[k].partial_cmp(&t[k - 1]) != Some(std::cmp::Ordering::Greater)) {
             return Err(format!("times must increase strictly (row {}: {} after {})", k + 1, t[k], t[k - 1]));
         }
         let mut x = vec![v[0] * t[0]];

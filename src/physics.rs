@@ -8,6 +8,7 @@ use crate::Vec2;
 pub trait Viscosity: Copy + Send + Sync {
     const ACTIVE: bool;
     /// ω_iω_j-weighted pair force on i.
+    #[allow(clippy::too_many_arguments)] // the pair's geometry and states, on the hot path: no struct
     fn pair(&self, w2: f64, rho_i: f64, rho_j: f64, x_ij: Vec2, r_ij: f64, grad_w_ij: Vec2, v_ij: Vec2) -> Vec2;
 }
 

@@ -8,6 +8,9 @@ use plotters::prelude::*;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+/// A labelled line: (label, [(x, y)]).
+pub type Series = (String, Vec<(f64, f64)>);
+
 fn perr<E: std::fmt::Display>(path: &Path) -> impl Fn(E) -> Error + '_ {
     move |e| Error::Input(format!("{}: cannot draw: {e}", path.display()))
 }
@@ -174,7 +177,7 @@ pub fn all(t: &Table, dir: &Path) -> Result<()> {
 }
 
 /// One body's C_D(t) from a run folder's forces.csv: (label, points).
-pub fn read_cd(dir: &Path) -> Result<Vec<(String, Vec<(f64, f64)>)>> {
+pub fn read_cd(dir: &Path) -> Result<Vec<Series>> {
     let path = dir.join("forces.csv");
     let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
     let mut lines = text.lines();
@@ -241,7 +244,7 @@ pub fn plate_pressure(path: &Path, runs: &[(String, PathBuf)]) -> Result<()> {
 }
 
 /// (label, points (x, y)) of each run, from columns `x` and `y` of the run folder's `file`.
-fn run_series(runs: &[(String, PathBuf)], file: &str, x: &str, y: &str) -> Result<Vec<(String, Vec<(f64, f64)>)>> {
+fn run_series(runs: &[(String, PathBuf)], file: &str, x: &str, y: &str) -> Result<Vec<Series>> {
     runs.iter()
         .map(|(label, dir)| {
             let c = read_columns(&dir.join(file), &[x, y])?;
@@ -315,7 +318,9 @@ pub enum MapField {
 /// to the fluid's largest value), walls grey, the inlet buffer light grey.
 pub fn field_map(snapshot: &Path, path: &Path, field: MapField, vmax: Option<f64>) -> Result<()> {
     use plotters::style::colors::colormaps::ViridisRGB;
-    let r = (|| -> hdf5::Result<(Vec<f64>, Vec<f64>, Vec<u8>, f64, f64)> {
+    // (x, y, kind, value, …) of the map
+    type MapData = (Vec<f64>, Vec<f64>, Vec<u8>, f64, f64);
+    let r = (|| -> hdf5::Result<MapData> {
         let f = hdf5::File::open(snapshot)?;
         let values = match field {
             MapField::SpeedRatio => f.dataset("v_over_u")?.read_raw()?,

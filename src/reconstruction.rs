@@ -66,7 +66,7 @@ impl Limiter for FirstOrder {
 #[inline]
 pub fn renormalisation_inverse(b: &Mat2, det_ref: f64) -> Mat2 {
     let det = b.determinant();
-    if !(det > 0.25 * det_ref) {
+    if det.is_nan() || det <= 0.25 * det_ref {
         return Mat2::zeros();
     }
     // cond₂ of a 2×2 matrix from its Frobenius norm and determinant.

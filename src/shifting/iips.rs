@@ -314,6 +314,8 @@ impl Iips {
     }
 
     /// Solves S sol = rhs; returns (iterations, true relative residual).
+    // faer's solver parameters are non-exhaustive: they are built from their default
+    #[allow(clippy::field_reassign_with_default)]
     fn inner_solve(&mut self, s: &SparseColMat<u32, f64>) -> (usize, f64) {
         use faer::dyn_stack::{MemBuffer, MemStack};
         use faer::{MatMut, MatRef, Par};

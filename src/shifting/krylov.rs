@@ -84,7 +84,7 @@ pub fn minres(
             y[k] += step * w;
         }
         std::mem::swap(w_prev2, w_prev);
-        eta = -sigma_next * eta;
+        eta *= -sigma_next;
         // Next Lanczos vector.
         std::mem::swap(v_prev, v);
         if beta_next > 0.0 {

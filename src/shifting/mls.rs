@@ -46,7 +46,7 @@ fn solve<const N: usize>(m: SMatrix<f64, N, N>, b: [SVector<f64, N>; 3], rcond_m
         lo = lo.min(l[(k, k)]);
         hi = hi.max(l[(k, k)]);
     }
-    if !(hi > 0.0) || (lo / hi).powi(2) < rcond_min {
+    if hi.is_nan() || hi <= 0.0 || (lo / hi).powi(2) < rcond_min {
         return None;
     }
     Some([ch.solve(&b[0])[0], ch.solve(&b[1])[0], ch.solve(&b[2])[0]])
