@@ -8,29 +8,18 @@ fn small_sweep_table_figures_and_report() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("sw");
     let case = common::case_path("taylor_green.toml");
-    let o = Command::new(env!("CARGO_BIN_EXE_asphodel"))
-        .args([
-            "sweep",
-            case.to_str().unwrap(),
-            "--vary",
-            "resolution.dx=0.05,0.025",
-            "--vary",
-            "shifting.kind=explicit,iips-acs",
-        ])
-        .args([
-            "--set",
-            "time.t_end=0.05",
-            "--set",
-            "output.dt=0.05",
-            "--jobs",
-            "2",
-            "--threads",
-            "1",
-            "--out",
-            out.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
+    // A coarse, short TGV sweep over `kinds` into `out`, with `extra` arguments.
+    let sweep = |kinds: &str, extra: &[&str]| {
+        let kinds = format!("shifting.kind={kinds}");
+        Command::new(env!("CARGO_BIN_EXE_asphodel"))
+            .args(["sweep", case.to_str().unwrap(), "--vary", "resolution.dx=0.05,0.025", "--vary", &kinds])
+            .args(["--set", "time.t_end=0.05", "--set", "output.dt=0.05", "--threads", "1"])
+            .args(["--out", out.to_str().unwrap()])
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let o = sweep("explicit,iips-acs", &["--jobs", "2"]);
     assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
     let t = asphodel::sweep::Table::read(&out.join("sweep.csv")).unwrap();
     assert_eq!(t.keys, vec!["resolution.dx", "shifting.kind"]);
@@ -76,26 +65,7 @@ fn small_sweep_table_figures_and_report() {
     let mtime = |p: &std::path::Path| std::fs::metadata(p.join("summary.json")).unwrap().modified().unwrap();
     let kept_dir = out.join("runs").join("resolution.dx=0.05__shifting.kind=iips-acs");
     let before = mtime(&kept_dir);
-    let o = Command::new(env!("CARGO_BIN_EXE_asphodel"))
-        .args([
-            "sweep",
-            case.to_str().unwrap(),
-            "--vary",
-            "resolution.dx=0.05,0.025",
-            "--vary",
-            "shifting.kind=explicit,iips-acs,iips",
-            "--set",
-            "time.t_end=0.05",
-            "--set",
-            "output.dt=0.05",
-            "--threads",
-            "1",
-            "--resume",
-            "--out",
-            out.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
+    let o = sweep("explicit,iips-acs,iips", &["--resume"]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(0), "{err}");
     assert_eq!(err.matches("kept from an earlier sweep").count(), 4, "{err}");
