@@ -40,5 +40,21 @@ fn rhs_walls(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, rhs, rhs_walls);
+/// The per-phase timers: one right-hand side starts and stops five of them (neighbours, two
+/// gradient passes, two flux passes). Against `rhs_dx*/default` this is the timing overhead of
+/// summary.json's `phases` (issue: under 1 %).
+fn phase_timers(c: &mut Criterion) {
+    use asphodel::timing::{Phase, PhaseTimers};
+    let mut t = PhaseTimers::default();
+    c.bench_function("phase_timers_one_rhs", |b| {
+        b.iter(|| {
+            for p in [Phase::Neighbours, Phase::Gradients, Phase::Gradients, Phase::Fluxes, Phase::Fluxes] {
+                let s = t.start();
+                t.stop(p, std::hint::black_box(s));
+            }
+        })
+    });
+}
+
+criterion_group!(benches, rhs, rhs_walls, phase_timers);
 criterion_main!(benches);

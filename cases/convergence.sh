@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Taylor–Green convergence table with plain `asphodel run --set …` calls, the way a sweep is
 # scripted on a cluster. Each run writes out/sweep/<label>/summary.json; the table is collected
-# from those files into out/sweep/table.csv.
+# from those files into out/sweep/table.csv. Runs already completed are kept, so the script can be
+# run again after an interruption.
 #
 # usage: cases/convergence.sh [dx list] [scheme list]
 #   dx list      default "0.05 0.025 0.0125"
@@ -20,6 +21,11 @@ for s in $schemes; do
   kind=${s%%:*}; diss=${s##*:}
   for dx in $dxs; do
     label="${kind}_${diss}_dx${dx}"
+    # a run that already completed is kept (run the script again to finish an interrupted table)
+    if grep -qs '"status": "completed"' "$root/$label/summary.json"; then
+      echo "keeping $root/$label (completed)" >&2
+      continue
+    fi
     "$bin" run cases/taylor_green.toml --quiet ${THREADS:+--threads $THREADS} \
       --set resolution.dx="$dx" --set shifting.kind="$kind" --set riemann.dissipation="$diss" \
       --out "$root/$label" || echo "run $label failed (exit $?)" >&2
