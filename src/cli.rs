@@ -71,8 +71,12 @@ pub struct SweepArgs {
     pub out: Option<PathBuf>,
     /// Keep the runs already completed in the sweep folder (same case, overrides and version)
     /// instead of running them again: an interrupted sweep goes on where it stopped.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "collect")]
     pub resume: bool,
+    /// Run nothing: build sweep.csv and the figures from the run folders as they are (a
+    /// combination not completed is a row with its status, or "not run").
+    #[arg(long)]
+    pub collect: bool,
 }
 
 #[derive(Args, Debug)]
@@ -127,7 +131,12 @@ pub fn main_with(cli: Cli) -> i32 {
                 return Err(Error::Input(format!("--out {}: exists and is not a folder", out.display())));
             }
             let threads = a.threads.unwrap_or_else(|| (rayon::current_num_threads() / a.jobs).max(1));
-            crate::sweep::sweep(&a.case.case, &a.case.set, &a.vary, a.jobs, threads, &out, a.resume)?;
+            let existing = match (a.resume, a.collect) {
+                (_, true) => crate::sweep::Existing::Collect,
+                (true, _) => crate::sweep::Existing::Keep,
+                _ => crate::sweep::Existing::Rerun,
+            };
+            crate::sweep::sweep(&a.case.case, &a.case.set, &a.vary, a.jobs, threads, &out, existing)?;
             print!("{}", crate::report::report(&out)?);
             eprintln!("sweep written to {} (sweep.csv, {})", out.display(), crate::plot::FIGURES.join(", "));
             Ok(())

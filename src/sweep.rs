@@ -170,9 +170,23 @@ fn label(keys: &[String], values: &[String]) -> String {
         .collect()
 }
 
-/// Runs the sweep; returns the table (also written to `out/sweep.csv`). With `resume`, a run whose
-/// folder already holds a completed summary.json of the same case, overrides and asphodel version
-/// is kept as it is (see [`completed_run`]), so an interrupted sweep goes on where it stopped.
+/// What `sweep` does with the runs already in the sweep folder.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Existing {
+    /// Run every combination again (the default).
+    #[default]
+    Rerun,
+    /// `--resume`: keep the completed runs (see [`completed_run`]), run the others.
+    Keep,
+    /// `--collect`: run nothing; build the table and the figures from the folders as they are
+    /// (a combination not completed is a row with its summary's status, or "not run").
+    Collect,
+}
+
+/// Runs the sweep; returns the table (also written to `out/sweep.csv`). `existing` says what
+/// happens to runs already in the folder: an interrupted sweep goes on where it stopped
+/// ([`Existing::Keep`]), or the table of a sweep still running elsewhere is drawn
+/// ([`Existing::Collect`]).
 pub fn sweep(
     case_path: &Path,
     base: &[String],
@@ -180,7 +194,7 @@ pub fn sweep(
     jobs: usize,
     threads: usize,
     out: &Path,
-    resume: bool,
+    existing: Existing,
 ) -> Result<Table> {
     let keys: Vec<String> = varies.iter().map(|v| v.key.clone()).collect();
     // Cartesian product, last key fastest.
@@ -213,9 +227,17 @@ pub fn sweep(
                     let Some((k, case)) = queue.lock().unwrap().pop() else { break };
                     let lab = label(&keys, &combos[k]);
                     let dir = case.output_dir.clone();
-                    let kept = resume && completed_run(&case);
+                    let kept = existing != Existing::Rerun && completed_run(&case);
                     let status = if kept {
                         "completed".to_string()
+                    } else if existing == Existing::Collect {
+                        match read_summary(&dir) {
+                            Some(s) if s["status"] == "completed" => {
+                                "not run (its folder holds another run)".to_string()
+                            }
+                            Some(s) => s["status"].as_str().unwrap_or("unknown").to_string(),
+                            None => "not run".to_string(),
+                        }
                     } else {
                         match pool.install(|| driver::run(case, &RunOptions { quiet: true, ..Default::default() })) {
                             Ok(_) => "completed".to_string(),
@@ -278,11 +300,14 @@ fn status_of_error(dir: &Path, e: &Error) -> String {
     }
 }
 
-/// The fixed columns of one run, from its summary.json.
+/// The fixed columns of one run, from its summary.json. The error norms only of a completed run
+/// (a failed or interrupted run's are not at t_end: they would enter the orders and the figures);
+/// nothing of a run that is not this combination's.
 fn row_fields(dir: &Path, status: String) -> Vec<String> {
     let mut f = vec![String::new(); fixed_columns().len()];
     let at = |name: &str| column(name).expect("a sweep.csv column");
-    let summary = read_summary(dir);
+    let summary = read_summary(dir).filter(|_| !status.starts_with("not run"));
+    let completed = status == "completed";
     f[at("status")] = status;
     let Some(s) = summary else { return f };
     let num = |v: &serde_json::Value| v.as_f64().map(|x| format!("{x:.6e}")).unwrap_or_default();
@@ -292,7 +317,9 @@ fn row_fields(dir: &Path, status: String) -> Vec<String> {
     f[at("wall_time_s")] = s["wall_time_s"].as_f64().map(|x| format!("{x:.3}")).unwrap_or_default();
     f[at("particle_steps_per_s")] = num(&s["particle_steps_per_s"]);
     for k in ["l2_vx", "l2_vx_rel", "linf_vx"] {
-        f[at(k)] = num(&s["errors"][k]);
+        if completed {
+            f[at(k)] = num(&s["errors"][k]);
+        }
     }
     f[at("iips_activations")] = int(&s["iips"]["activations"]);
     f[at("iips_unconverged")] = int(&s["iips"]["unconverged"]);

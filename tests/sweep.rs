@@ -100,3 +100,44 @@ fn invalid_sweep_value_creates_nothing() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("resolution.dx"));
     assert!(!out.exists());
 }
+
+/// A run that fails is a row with its status (and no error norms: they are not at t_end), not a
+/// crashed sweep; `--collect` runs nothing and tabulates the folders as they are.
+#[test]
+fn failed_rows_and_collect() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("sw");
+    let case = common::case_path("taylor_green.toml");
+    // a 45 % jitter without shifting leaves a 1 % density band before t = 1 (exit 3, as in
+    // tests/robustness.rs) and stays inside a 50 % band
+    let sweep = |bands: &str, extra: &[&str]| {
+        let bands = format!("guard.density_band={bands}");
+        Command::new(env!("CARGO_BIN_EXE_asphodel"))
+            .args(["sweep", case.to_str().unwrap(), "--vary", &bands, "--threads", "1"])
+            .args(["--set", "setup.perturbation=0.45", "--set", "shifting.kind=none"])
+            .args(["--set", "output.dt=0.5", "--out", out.to_str().unwrap()])
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let o = sweep("0.01,0.5", &[]);
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let t = asphodel::sweep::Table::read(&out.join("sweep.csv")).unwrap();
+    let row = |t: &asphodel::sweep::Table, v: &str| t.rows.iter().find(|r| r.varied[0] == v).unwrap().clone();
+    let (bad, good) = (row(&t, "0.01"), row(&t, "0.5"));
+    assert_eq!(bad.fields[0], "failed (exit 3)");
+    assert!(t.num(&bad, "l2_vx").is_none() && t.num(&bad, "steps").unwrap() > 0.0);
+    assert_eq!(good.fields[0], "completed");
+    assert!(t.num(&good, "l2_vx").unwrap() > 0.0);
+
+    let o = sweep("0.01,0.5,0.9", &["--collect"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(0), "{err}");
+    let t2 = asphodel::sweep::Table::read(&out.join("sweep.csv")).unwrap();
+    assert_eq!(t2.rows.len(), 3);
+    assert_eq!(row(&t2, "0.5").fields, good.fields);
+    assert_eq!(row(&t2, "0.01").fields[0], "failed");
+    assert_eq!(row(&t2, "0.9").fields[0], "not run");
+    assert!(row(&t2, "0.9").fields[1..].iter().all(|f| f.is_empty()));
+    assert!(!out.join("runs/guard.density_band=0.9").exists(), "--collect ran something");
+}
