@@ -14,7 +14,11 @@ pub fn report(dir: &Path) -> Result<String> {
         let p = dir.join("summary.json");
         let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&p).map_err(|e| Error::io(&p, e))?)
             .map_err(|e| Error::Input(format!("{}: {e}", p.display())))?;
-        Ok(run_report(&s))
+        let mut text = run_report(&s);
+        if dir.join("forces.csv").exists() {
+            text.push_str(&body_history(&crate::plot::read_cd(dir)?));
+        }
+        Ok(text)
     } else {
         Err(Error::Input(format!("{}: neither sweep.csv nor summary.json found", dir.display())))
     }
@@ -110,6 +114,42 @@ fn run_report(s: &serde_json::Value) -> String {
     o
 }
 
+/// Half-width of the window of the C_D means [s]: C_D of the moving square oscillates with the
+/// tank's acoustic period (≈ 0.8 s at c0 = 12 m/s), so an instantaneous value is a poor measure.
+const CD_WINDOW: f64 = 0.25;
+
+/// C_D of each body from forces.csv: at every whole second (every tenth of the run if it is
+/// longer than 10 s), instantaneous and the mean over ±0.25 s (one-sided at the end), the peak,
+/// and the mean over the last 60 % of the run (2–5 s of a 5 s run).
+fn body_history(series: &[crate::plot::Series]) -> String {
+    let mut o = String::new();
+    for (name, h) in series {
+        let Some(&(t_last, _)) = h.last() else { continue };
+        let mean = |a: f64, b: f64| {
+            let v: Vec<f64> = h.iter().filter(|(t, _)| *t >= a - 1e-9 && *t <= b + 1e-9).map(|p| p.1).collect();
+            v.iter().sum::<f64>() / v.len().max(1) as f64
+        };
+        let at = |t: f64| h.iter().min_by(|a, b| (a.0 - t).abs().total_cmp(&(b.0 - t).abs())).map_or(f64::NAN, |p| p.1);
+        let every = if t_last > 10.0 { t_last / 10.0 } else { 1.0 };
+        let _ = writeln!(o, "body {name}: C_D (instantaneous, mean over ±{CD_WINDOW} s)");
+        let mut k = 1;
+        while (k as f64) * every <= t_last + 1e-9 {
+            let t = (k as f64) * every;
+            let _ = writeln!(o, "  t {t:7.3} s  {:8.4}  {:8.4}", at(t), mean(t - CD_WINDOW, t + CD_WINDOW));
+            k += 1;
+        }
+        if let Some(&(tp, cp)) = h.iter().max_by(|a, b| a.1.total_cmp(&b.1)) {
+            let a = 0.4 * t_last;
+            let _ = writeln!(
+                o,
+                "  peak {cp:.4} at t = {tp:.3} s;  mean over [{a:.3}, {t_last:.3}] s {:.4}",
+                mean(a, t_last)
+            );
+        }
+    }
+    o
+}
+
 fn sweep_report(t: &Table) -> Result<String> {
     let mut o = String::new();
     let mut head: Vec<String> = t.keys.clone();
@@ -142,4 +182,37 @@ fn sweep_report(t: &Table) -> Result<String> {
         let _ = writeln!(o, "{}", line(r));
     }
     Ok(o)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// C_D = 2 + sin(2πt/0.5) sampled every 1 ms to t = 5 s: each ±0.25 s window spans one period,
+    /// so its mean is 2 to the sampling error (the 501 samples weigh one end twice: 1/501 of an
+    /// amplitude at most); one spike of 4 at t = 0.7 s (outside every window) is the peak.
+    #[test]
+    fn body_history_windows_and_peak() {
+        let h: Vec<(f64, f64)> = (0..=5000)
+            .map(|k| {
+                let t = k as f64 * 1e-3;
+                (t, if k == 700 { 4.0 } else { 2.0 + (2.0 * std::f64::consts::PI * t / 0.5).sin() })
+            })
+            .collect();
+        let text = body_history(&[("square".to_string(), h)]);
+        let lines: Vec<&str> = text.lines().collect();
+        assert_eq!(lines.len(), 1 + 5 + 1, "{text}");
+        for (k, l) in lines[1..6].iter().enumerate() {
+            let v: Vec<f64> = l.split_whitespace().filter_map(|w| w.parse().ok()).collect();
+            assert!((v[0] - (k + 1) as f64).abs() < 1e-12, "{l}");
+            assert!((v[1] - 2.0).abs() < 1e-3, "instantaneous {l}");
+            // the last window is one-sided (4.75–5 s, half a period): its mean is not 2
+            if k < 4 {
+                assert!((v[2] - 2.0).abs() < 2.0 / 501.0 + 1e-9, "window mean {l}");
+            }
+        }
+        assert!(lines[6].contains("peak 4.0000 at t = 0.700 s"), "{}", lines[6]);
+        let m: f64 = lines[6].rsplit(' ').next().unwrap().parse().unwrap();
+        assert!(lines[6].contains("mean over [2.000, 5.000] s") && (m - 2.0).abs() < 1e-3, "{}", lines[6]);
+    }
 }
