@@ -106,6 +106,8 @@ pub struct Aux {
     pub surface: Vec<u8>,
     /// C_i = Σ_j ω_j W_ij (with j = i), when free-surface detection is on.
     pub kernel_sum: Vec<f64>,
+    /// c_i of `viscosity.second_moment_correction` (1 on wall rows); empty when it is off.
+    pub visc_scale: Vec<f64>,
 }
 
 /// The inlet-buffer rows `start..n_fluid` and the inflow state they carry (§10.3).
@@ -348,6 +350,25 @@ impl SemiDiscretization {
             });
         }
 
+        // The second-moment scale of the Morris term, when asked for.
+        match self.scheme.viscosity.filter(|m| m.second_moment_correction && V::ACTIVE) {
+            Some(m) => {
+                let (pr, pfw) = (&pb.geo.r, &pb.geo.fw);
+                aux.visc_scale.resize(n, 1.0);
+                aux.visc_scale.par_iter_mut().enumerate().for_each(|(i, c)| {
+                    *c = if i < nf {
+                        m.second_moment_scale(nl.row(i).map(|e| {
+                            let p = nl.pair_of[e] as usize;
+                            (pr[p], pfw[p], s.vol[nl.col[e] as usize])
+                        }))
+                    } else {
+                        1.0
+                    };
+                });
+            }
+            None => aux.visc_scale.clear(),
+        }
+
         // Pair fluxes, once per unordered pair.
         let t = self.timers.start();
         let np = nl.pairs.len();
@@ -497,7 +518,12 @@ fn pair_flux<R: RiemannSolver, L: Limiter, V: Viscosity>(
     let f_m = w2 * 2.0 * sol.rho * rel;
     let mut f_q = (v_e * (sol.rho * rel) + grad_w_ij * sol.p) * (2.0 * w2);
     if V::ACTIVE {
-        f_q -= visc.pair(w2, rho_i, rho_j, x_ij, r_ij, grad_w_ij, v_i - v_j);
+        // the second-moment correction, when on: (c_i + c_j)/2, symmetric in the pair
+        let w2v = match aux.visc_scale.is_empty() {
+            true => w2,
+            false => w2 * 0.5 * (aux.visc_scale[i] + aux.visc_scale[j]),
+        };
+        f_q -= visc.pair(w2v, rho_i, rho_j, x_ij, r_ij, grad_w_ij, v_i - v_j);
     }
     let f_v = w2 * (aux.v0[j] - aux.v0[i]).dot(&grad_w_ij);
     (f_m, f_q, f_v)

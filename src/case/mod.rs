@@ -424,7 +424,11 @@ fn validate(
         (ReconstructionKey::Muscl, LimiterKey::None) => LimiterKind::Unlimited,
     };
     let eta2 = nonneg("viscosity.eta2_over_h2", file.viscosity.eta2_over_h2)?;
-    let viscosity = (f.nu > 0.0).then_some(Morris1997 { nu: f.nu, eta2: eta2 * h * h });
+    let viscosity = (f.nu > 0.0).then_some(Morris1997 {
+        nu: f.nu,
+        eta2: eta2 * h * h,
+        second_moment_correction: file.viscosity.second_moment_correction,
+    });
     let sh = &file.shifting;
     let transport = match sh.kind {
         ShiftingKind::Explicit => {
