@@ -76,7 +76,8 @@ impl Scheme {
             }
         )];
         if let Some(v) = self.viscosity {
-            e.push(format!("viscosity(morris1997, nu={})", v.nu));
+            let corrected = if v.second_moment_correction { ", second-moment corrected" } else { "" };
+            e.push(format!("viscosity(morris1997, nu={}{corrected})", v.nu));
         }
         if let Some(g) = self.gravity {
             e.push(format!("gravity({}, {})", g[0], g[1]));
