@@ -275,16 +275,15 @@ pub fn sweep(
 /// asphodel version. Anything else (no summary, a failed or interrupted run, other keys) is rerun.
 pub fn completed_run(case: &Case) -> bool {
     let Some(s) = read_summary(&case.output_dir) else { return false };
-    let sorted = |v: &mut Vec<String>| {
-        v.sort();
-        v.clone()
-    };
-    let theirs: Option<Vec<String>> =
-        s["overrides"].as_array().map(|a| a.iter().filter_map(|x| x.as_str().map(str::to_string)).collect());
+    let Some(theirs) = s["overrides"].as_array() else { return false };
+    let mut theirs: Vec<&str> = theirs.iter().filter_map(|x| x.as_str()).collect();
+    let mut ours: Vec<&str> = case.overrides.iter().map(String::as_str).collect();
+    theirs.sort_unstable();
+    ours.sort_unstable();
     s["status"] == "completed"
         && s["case"] == case.name.as_str()
         && s["version"] == env!("CARGO_PKG_VERSION")
-        && theirs.map(|mut t| sorted(&mut t)) == Some(sorted(&mut case.overrides.clone()))
+        && theirs == ours
 }
 
 fn read_summary(dir: &Path) -> Option<serde_json::Value> {
