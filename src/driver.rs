@@ -354,8 +354,11 @@ impl Simulation {
                 }
             });
             // ∇C of the updated state (new positions and, after ACS/MLS, new volumes).
-            let t = Instant::now();
+            // prepare() times itself as neighbours and gradients; inside IIPS that time is IIPS's,
+            // so it is moved out of those phases rather than counted twice.
+            let (t, before) = (Instant::now(), self.rhs.timers.clone());
             self.rhs.prepare(&self.fluid.state);
+            self.rhs.timers.take_since(&before, &[Phase::Neighbours, Phase::Gradients]);
             self.timers.add_seconds(Phase::Iips, t.elapsed().as_secs_f64());
             let sp = self.shifting.as_ref().unwrap();
             let level = sp.iips.h_linf(&self.rhs.aux.grad_c, &sp.active);
@@ -556,10 +559,7 @@ impl Simulation {
                 }
             }
         }
-        let inner: f64 = [Phase::Neighbours, Phase::Gradients, Phase::Fluxes]
-            .iter()
-            .map(|&p| self.rhs.timers.seconds(p) - before.seconds(p))
-            .sum();
+        let inner = self.rhs.timers.since(&before, &[Phase::Neighbours, Phase::Gradients, Phase::Fluxes]);
         let total = t0.elapsed().as_secs_f64();
         self.timers.stop(Phase::Integration, t0);
         // Only the part outside the right-hand side counts as integration.

@@ -5,6 +5,7 @@ use crate::error::{Error, Result};
 use crate::sweep::Table;
 use crate::timing::Phase;
 use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -101,49 +102,99 @@ fn loglog(
     finish(chart, &root, legend, path)
 }
 
+/// Per-phase time of every run as shares of its wall time, stacked to 100 % (the rest, "other",
+/// is set-up, output and what no timer covers), with the run's wall time written over its bar.
+/// Shares rather than seconds: a sweep spans three decades of wall time, and on a linear axis in
+/// seconds the finest run hides all the others.
 fn phases(path: &Path, t: &Table) -> Result<()> {
     let e = perr(path);
-    let root = BitMapBackend::new(path, (1000, 620)).into_drawing_area();
+    let root = BitMapBackend::new(path, (1100, 700)).into_drawing_area();
     root.fill(&WHITE).map_err(&e)?;
     let n = t.rows.len();
-    let totals: Vec<Vec<f64>> = t
+    // Per row: the share of each phase and of "other", and the wall time.
+    let bars: Vec<(Vec<f64>, f64)> = t
         .rows
         .iter()
-        .map(|r| Phase::ALL.iter().map(|p| t.num(r, &format!("phase_{}", p.name())).unwrap_or(0.0)).collect())
+        .map(|r| {
+            let secs: Vec<f64> =
+                Phase::ALL.iter().map(|p| t.num(r, &format!("phase_{}", p.name())).unwrap_or(0.0)).collect();
+            let timed: f64 = secs.iter().sum();
+            let wall = t.num(r, "wall_time_s").unwrap_or(timed).max(timed);
+            let mut share: Vec<f64> = secs.iter().map(|s| 100.0 * s / wall.max(1e-12)).collect();
+            share.push(if wall > 0.0 { 100.0 * (wall - timed) / wall } else { 0.0 });
+            (share, wall)
+        })
         .collect();
-    let ymax = totals.iter().map(|v| v.iter().sum::<f64>()).fold(0.0, f64::max).max(1e-6) * 1.1;
+    // Each bar is labelled by its varied values: the non-resolution ones under the bar, the
+    // resolution over it (with the wall time); the empty slots on the right hold the legend.
+    let ix = t.keys.iter().position(|k| k == "resolution.dx");
+    let part = |r: &crate::sweep::Row, want_dx: bool| -> String {
+        let v: Vec<&str> =
+            r.varied.iter().enumerate().filter(|(i, _)| (Some(*i) == ix) == want_dx).map(|(_, v)| v.as_str()).collect();
+        v.join(" ")
+    };
+    let labels: Vec<String> = t.rows.iter().map(|r| part(r, false)).collect();
     let mut chart = ChartBuilder::on(&root)
-        .caption("Time per phase (runs in sweep.csv order)", ("sans-serif", 24))
+        .caption("Share of each run's wall time per phase", ("sans-serif", 22))
         .margin(12)
-        .x_label_area_size(45)
-        .y_label_area_size(70)
-        .build_cartesian_2d(-0.5f64..(n as f64 - 0.5).max(0.5), 0.0..ymax)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(-0.5f64..(n as f64 + 2.0).max(0.5), 0.0..112.0)
         .map_err(&e)?;
+    let label_at = |x: &f64| {
+        let i = x.round();
+        if (x - i).abs() < 1e-6 && i >= 0.0 {
+            labels.get(i as usize).cloned().unwrap_or_default()
+        } else {
+            String::new()
+        }
+    };
     chart
         .configure_mesh()
-        .x_desc("run (row of sweep.csv)")
-        .y_desc("seconds")
-        .x_labels(n.min(30))
-        .x_label_formatter(&|x| format!("{}", x.round() as i64))
+        .y_desc("% of wall time")
+        .x_desc("run: the varied values, resolution and wall time over each bar")
+        .x_labels(n.max(1) * 2 + 6)
+        .x_label_formatter(&label_at)
+        .x_label_style(("sans-serif", 12))
+        .disable_x_mesh()
         .draw()
         .map_err(&e)?;
-    for (k, p) in Phase::ALL.iter().enumerate() {
-        let c = Palette99::pick(k).to_rgba();
-        let rects: Vec<Rectangle<(f64, f64)>> = totals
+    let names: Vec<&str> = Phase::ALL.iter().map(|p| p.name()).chain(["other"]).collect();
+    for (k, name) in names.iter().enumerate() {
+        let c = if k == Phase::ALL.len() { RGBColor(200, 200, 200).to_rgba() } else { Palette99::pick(k).to_rgba() };
+        if bars.iter().all(|(s, _)| s[k] <= 0.0) {
+            continue;
+        }
+        let rects: Vec<Rectangle<(f64, f64)>> = bars
             .iter()
             .enumerate()
-            .map(|(i, v)| {
-                let lo: f64 = v[..k].iter().sum();
-                Rectangle::new([(i as f64 - 0.4, lo), (i as f64 + 0.4, lo + v[k])], c.filled())
+            .map(|(i, (s, _))| {
+                let lo: f64 = s[..k].iter().sum();
+                Rectangle::new([(i as f64 - 0.4, lo), (i as f64 + 0.4, lo + s[k])], c.filled())
             })
             .collect();
         chart
             .draw_series(rects)
             .map_err(&e)?
-            .label(p.name())
+            .label(*name)
             .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 15, y + 5)], c.filled()));
     }
-    finish(chart, &root, SeriesLabelPosition::UpperLeft, path)
+    let style = TextStyle::from(("sans-serif", 12).into_font()).pos(Pos::new(HPos::Center, VPos::Bottom));
+    let tops = t.rows.iter().zip(&bars).enumerate().flat_map(|(i, (r, (_, w)))| {
+        let time = if *w > 0.0 { wall_label(*w) } else { "not run".into() };
+        [(part(r, true), 106.0), (time, 101.0)].map(|(s, y)| Text::new(s, (i as f64, y), style.clone()))
+    });
+    chart.draw_series(tops).map_err(&e)?;
+    finish(chart, &root, SeriesLabelPosition::UpperRight, path)
+}
+
+/// Wall time for a bar label: "0.84 s", "27 s", "6213 s".
+fn wall_label(w: f64) -> String {
+    if w < 10.0 {
+        format!("{w:.2} s")
+    } else {
+        format!("{w:.0} s")
+    }
 }
 
 /// Draws the legend and writes the PNG.

@@ -80,4 +80,19 @@ impl PhaseTimers {
             *d = d.saturating_sub(Duration::from_secs_f64(-s));
         }
     }
+    /// Seconds added to `phases` since `before` (a clone taken earlier).
+    pub fn since(&self, before: &PhaseTimers, phases: &[Phase]) -> f64 {
+        phases.iter().map(|&p| self.seconds(p) - before.seconds(p)).sum()
+    }
+    /// Moves what `phases` gained since `before` out of them (the caller books it elsewhere):
+    /// for a span timed by an outer phase that already contains it.
+    pub fn take_since(&mut self, before: &PhaseTimers, phases: &[Phase]) -> f64 {
+        let mut total = 0.0;
+        for &p in phases {
+            let d = self.seconds(p) - before.seconds(p);
+            self.add_seconds(p, -d);
+            total += d;
+        }
+        total
+    }
 }

@@ -186,3 +186,40 @@ fn bad_body_input_is_refused() {
         }
     }
 }
+
+/// The phases of summary.json are exclusive: their sum cannot exceed the run's wall time. (It did,
+/// by 2–5 % on IIPS runs, while the neighbour rebuild inside the IIPS loop was booked both as
+/// IIPS and as neighbours/gradients.) Every timer runs inside the wall-time span, so the bound is
+/// exact up to the clock's resolution; 1 ms covers that.
+#[test]
+fn phase_times_do_not_overlap() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let c = case();
+    let o = asphodel(
+        &[
+            "run",
+            &c,
+            "--quiet",
+            "--threads",
+            "1",
+            "--out",
+            out.to_str().unwrap(),
+            "--set",
+            "resolution.dx=0.05",
+            "--set",
+            "shifting.kind=iips-acs",
+            "--set",
+            "time.t_end=0.3",
+        ],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert!(s["iips"]["activations"].as_u64().unwrap() > 0, "no IIPS activation: the test would not test");
+    let phases: f64 = s["phases"].as_object().unwrap().values().map(|v| v.as_f64().unwrap()).sum();
+    let wall = s["wall_time_s"].as_f64().unwrap();
+    assert!(phases <= wall + 1e-3, "phases sum to {phases} s, wall time {wall} s");
+    assert!(s["phases"]["iips"].as_f64().unwrap() > 0.0);
+}
