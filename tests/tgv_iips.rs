@@ -113,9 +113,10 @@ fn iips_acs() {
     let b = run("iips-acs", 0.025, &[]);
     check("iips-acs 0.025", &b, 0.0189);
     assert!(b.mass_drift < 1e-12);
-    // Measured θ = 1.66 (0.01405 → 0.00445) and 1.58 on to Δ = 0.0125 (0.00149): short of the
-    // order 2 that issue 3 asks for (the error is dominated by the amplitude, +0.6 % at 0.0125,
-    // i.e. the Morris viscosity deficit plus the O(Ma²) compressibility error; see README). This
+    // Measured θ = 1.76 (0.01409 → 0.00416), 1.45 on to Δ = 0.0125 (0.00152) and 0.59 on to
+    // 0.00625 (0.00101): short of the order 2 that issue 3 asks for. The error is a too slow
+    // decay (amplitude +0.59 % at 0.0125, +0.43 % at 0.00625), the Morris viscous sum on the
+    // particles IIPS leaves, whose second moment nothing controls (README, Taylor–Green). This
     // bound guards the measured order against regressions; it is not the target.
     let th = order(a.l2, b.l2);
     eprintln!("iips-acs order 0.05→0.025: {th:.2}");
@@ -128,8 +129,8 @@ fn iips_mls() {
     check("iips-mls 0.05", &a, 0.1062);
     let b = run("iips-mls", 0.025, &[]);
     check("iips-mls 0.025", &b, 0.0218);
-    // Increment form (default): 0.0064 → 0.00259, θ = 1.30 — smaller errors than the value form
-    // at every Δ but a lower order (its error is the amplitude floor shared with ACS). Guard only.
+    // Increment form (default): 0.00631 → 0.00275, θ = 1.20 — smaller errors than the value form
+    // at every Δ but a lower order (its error is the decay floor shared with ACS). Guard only.
     let th = order(a.l2, b.l2);
     eprintln!("iips-mls order 0.05→0.025: {th:.2}");
     assert!(th >= 1.15, "iips-mls order {th}");
