@@ -12,7 +12,10 @@ For each snapshot (an asphodel TGV run's snapshots/snap_NNNNNN.h5; L = U = 1, nu
                    the viscosity the solver actually applies to the vortex there;
 * corrected        the same with each pair scaled by (c_i + c_j)/2, c_i = 2 / tr M_i,
                    M_i = -1/2 sum_j w_j F_ij x_ij (x) x_ij (the second moment the Morris sum
-                   needs to be the identity); not an asphodel option, a diagnosis.
+                   needs to be the identity), as `viscosity.second_moment_correction` does;
+* longitudinal     the RMS of the curl-free (compressible, acoustic) part of the v_x error,
+                   from a volume-weighted Fourier transform of the velocity error over
+                   |k_x|, |k_y| <= 8 (the incompressible solution has none).
 
 The decay error of the mode is about 8 pi^2 nu t * (1 - nu_eff/nu) = 0.79 (1 - nu_eff/nu) at t = 1.
 
@@ -62,14 +65,32 @@ def split(path):
         np.add.at(lap, j, w[i] * f * (phi[j] - phi[i]))
         return (w * phi * lap).sum() / (w * phi * (-2.0 * k * k) * phi).sum()
 
-    return t, l2, a / e - 1.0, residual, quotient(fij), quotient(fij * 0.5 * (c[i] + c[j]))
+    return t, l2, a / e - 1.0, residual, quotient(fij), quotient(fij * 0.5 * (c[i] + c[j])), longitudinal(x, v, w, t)
+
+
+def longitudinal(x, v, w, t, kmax=8):
+    """RMS of the x-component of the curl-free part of v - v_exact (modes |k_x|, |k_y| <= kmax)."""
+    e = np.exp(-8.0 * np.pi**2 * NU * t)
+    k = 2.0 * np.pi
+    err = v - e * np.stack([-np.cos(k * x[:, 0]) * np.sin(k * x[:, 1]), np.sin(k * x[:, 0]) * np.cos(k * x[:, 1])], 1)
+    ww = w / w.sum()
+    total = 0.0
+    for kx in range(-kmax, kmax + 1):
+        for ky in range(-kmax, kmax + 1):
+            if kx == 0 and ky == 0:
+                continue
+            ph = ww * np.exp(-1j * k * (kx * x[:, 0] + ky * x[:, 1]))
+            ex, ey = (ph * err[:, 0]).sum(), (ph * err[:, 1]).sum()
+            # x-component of the projection onto k: k_x (k . e) / |k|^2
+            total += abs(kx * (kx * ex + ky * ey) / (kx * kx + ky * ky)) ** 2
+    return np.sqrt(total)
 
 
 def main():
-    print("snapshot  t  l2_vx  amplitude  residual  nu_eff/nu  corrected")
+    print("snapshot  t  l2_vx  amplitude  residual  nu_eff/nu  corrected  longitudinal")
     for p in sys.argv[1:]:
-        t, l2, amp, res, nu, nuc = split(p)
-        print(f"{p}  {t:.3f}  {l2:.4e}  {100 * amp:+.3f} %  {res:.3e}  {nu:.5f}  {nuc:.5f}")
+        t, l2, amp, res, nu, nuc, lon = split(p)
+        print(f"{p}  {t:.3f}  {l2:.4e}  {100 * amp:+.3f} %  {res:.3e}  {nu:.5f}  {nuc:.5f}  {lon:.3e}")
 
 
 if __name__ == "__main__":
