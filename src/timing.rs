@@ -86,13 +86,9 @@ impl PhaseTimers {
     }
     /// Moves what `phases` gained since `before` out of them (the caller books it elsewhere):
     /// for a span timed by an outer phase that already contains it.
-    pub fn take_since(&mut self, before: &PhaseTimers, phases: &[Phase]) -> f64 {
-        let mut total = 0.0;
+    pub fn take_since(&mut self, before: &PhaseTimers, phases: &[Phase]) {
         for &p in phases {
-            let d = self.seconds(p) - before.seconds(p);
-            self.add_seconds(p, -d);
-            total += d;
+            self.add_seconds(p, -self.since(before, &[p]));
         }
-        total
     }
 }
