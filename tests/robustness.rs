@@ -178,6 +178,31 @@ fn sigint_writes_snapshot_and_summary() {
     let step: u64 = f.attr("step").unwrap().read_scalar().unwrap();
     assert!(step > 0 && step == s["steps"].as_u64().unwrap());
     assert_eq!(std::fs::read_to_string(a.join("snapshots.xmf")).unwrap().matches("<Time Value").count(), 2);
+
+    // The interrupted snapshot stands in the slot of the output time it had not reached (here
+    // t_end, brought forward to just after it): the restarted run writes that output as
+    // snap_000001 at its time, and no output time is skipped.
+    let t_i: f64 = f.attr("time").unwrap().read_scalar().unwrap();
+    drop(f);
+    let t_end = format!("time.t_end={}", t_i + 0.01);
+    let o = asphodel(&[
+        "run",
+        c.to_str().unwrap(),
+        "--quiet",
+        "--out",
+        a.to_str().unwrap(),
+        "--set",
+        &t_end,
+        "--set",
+        "output.dt=50",
+        "--restart",
+        snap.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let t1: f64 = hdf5::File::open(&snap).unwrap().attr("time").unwrap().read_scalar().unwrap();
+    assert!((t1 - (t_i + 0.01)).abs() < 1e-9, "snap_000001 at t = {t1}, interrupted at {t_i}");
+    assert!(!a.join("snapshots/snap_000002.h5").exists());
+    assert_eq!(std::fs::read_to_string(a.join("snapshots.xmf")).unwrap().matches("<Time Value").count(), 2);
 }
 
 /// A run pushed out of its density band stops with exit 3, naming step, particle and quantity,
