@@ -50,6 +50,10 @@ pub enum Command {
     Report {
         /// A run folder (summary.json) or a sweep folder (sweep.csv).
         dir: PathBuf,
+        /// Width of the windows of the C_D means of a run with bodies [s], centred on each whole
+        /// second (the last one ends at the end of the run).
+        #[arg(long, default_value_t = crate::report::DEFAULT_CD_WINDOW)]
+        cd_window: f64,
     },
 }
 
@@ -137,12 +141,12 @@ pub fn main_with(cli: Cli) -> i32 {
                 _ => crate::sweep::Existing::Rerun,
             };
             crate::sweep::sweep(&a.case.case, &a.case.set, &a.vary, a.jobs, threads, &out, existing)?;
-            print!("{}", crate::report::report(&out)?);
+            print!("{}", crate::report::report(&out, crate::report::DEFAULT_CD_WINDOW)?);
             eprintln!("sweep written to {} (sweep.csv, {})", out.display(), crate::plot::FIGURES.join(", "));
             Ok(())
         })(),
         Command::Plot { paths, out, vmax, field } => plot(&paths, out.as_deref(), vmax, field),
-        Command::Report { dir } => crate::report::report(&dir).map(|s| print!("{s}")),
+        Command::Report { dir, cd_window } => crate::report::report(&dir, cd_window).map(|s| print!("{s}")),
         Command::Run(a) => (|| {
             if a.threads == Some(0) {
                 return Err(Error::InvalidValue {

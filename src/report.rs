@@ -6,8 +6,12 @@ use crate::timing::Phase;
 use std::fmt::Write;
 use std::path::Path;
 
-/// The report text for a run or sweep folder.
-pub fn report(dir: &Path) -> Result<String> {
+/// The report text for a run or sweep folder; `cd_window` [s] is the width of the windows of the
+/// C_D means of a run with bodies.
+pub fn report(dir: &Path, cd_window: f64) -> Result<String> {
+    if !(cd_window.is_finite() && cd_window > 0.0) {
+        return Err(Error::Input(format!("--cd-window = {cd_window}: a window width in seconds > 0 is expected")));
+    }
     if dir.join("sweep.csv").exists() {
         sweep_report(&Table::read(&dir.join("sweep.csv"))?)
     } else if dir.join("summary.json").exists() {
@@ -16,7 +20,7 @@ pub fn report(dir: &Path) -> Result<String> {
             .map_err(|e| Error::Input(format!("{}: {e}", p.display())))?;
         let mut text = run_report(&s);
         if dir.join("forces.csv").exists() {
-            text.push_str(&body_history(&crate::plot::read_cd(dir)?));
+            text.push_str(&body_history(&crate::plot::read_cd(dir)?, cd_window));
         }
         Ok(text)
     } else {
@@ -114,14 +118,18 @@ fn run_report(s: &serde_json::Value) -> String {
     o
 }
 
-/// Half-width of the window of the C_D means [s]: C_D of the moving square oscillates with the
-/// tank's acoustic period (≈ 0.8 s at c0 = 12 m/s), so an instantaneous value is a poor measure.
-const CD_WINDOW: f64 = 0.25;
+/// Default width of the windows of the C_D means [s]. C_D of the moving square oscillates by ±1.5
+/// with the tank's acoustic sloshing (the pressure wave of the start-up; its strongest period over
+/// 1–5 s is 0.75–0.79 s at c0 = 12 m/s), so an instantaneous value measures mostly the phase of
+/// that wave; a window of at least one period averages it out. 1 s is a little longer than the
+/// period, which errs on the side of smoothing.
+pub const DEFAULT_CD_WINDOW: f64 = 1.0;
 
 /// C_D of each body from forces.csv: at every whole second (every tenth of the run if it is
-/// longer than 10 s), instantaneous and the mean over ±0.25 s (one-sided at the end), the peak,
-/// and the mean over the last 60 % of the run (2–5 s of a 5 s run).
-fn body_history(series: &[crate::plot::Series]) -> String {
+/// longer than 10 s), instantaneous and the mean over a window of width `window` centred on t (the
+/// last `window` of the run where it would reach beyond the end), the peak, and the mean over the
+/// last 60 % of the run (2–5 s of a 5 s run).
+fn body_history(series: &[crate::plot::Series], window: f64) -> String {
     let mut o = String::new();
     for (name, h) in series {
         let Some(&(t_last, _)) = h.last() else { continue };
@@ -131,11 +139,16 @@ fn body_history(series: &[crate::plot::Series]) -> String {
         };
         let at = |t: f64| h.iter().min_by(|a, b| (a.0 - t).abs().total_cmp(&(b.0 - t).abs())).map_or(f64::NAN, |p| p.1);
         let every = if t_last > 10.0 { t_last / 10.0 } else { 1.0 };
-        let _ = writeln!(o, "body {name}: C_D (instantaneous, mean over ±{CD_WINDOW} s)");
+        let _ = writeln!(o, "body {name}: C_D (instantaneous, mean over a window of {window} s centred on t)");
         let mut k = 1;
         while (k as f64) * every <= t_last + 1e-9 {
             let t = (k as f64) * every;
-            let _ = writeln!(o, "  t {t:7.3} s  {:8.4}  {:8.4}", at(t), mean(t - CD_WINDOW, t + CD_WINDOW));
+            let (a, b) = if t + 0.5 * window > t_last + 1e-9 {
+                (t_last - window, t_last)
+            } else {
+                (t - 0.5 * window, t + 0.5 * window)
+            };
+            let _ = writeln!(o, "  t {t:7.3} s  {:8.4}  {:8.4}", at(t), mean(a.max(0.0), b));
             k += 1;
         }
         if let Some(&(tp, cp)) = h.iter().max_by(|a, b| a.1.total_cmp(&b.1)) {
@@ -188,9 +201,10 @@ fn sweep_report(t: &Table) -> Result<String> {
 mod tests {
     use super::*;
 
-    /// C_D = 2 + sin(2πt/0.5) sampled every 1 ms to t = 5 s: each ±0.25 s window spans one period,
-    /// so its mean is 2 to the sampling error (the 501 samples weigh one end twice: 1/501 of an
-    /// amplitude at most); one spike of 4 at t = 0.7 s (outside every window) is the peak.
+    /// C_D = 2 + sin(2πt/0.5) sampled every 1 ms to t = 5 s with 0.5 s windows: each window spans
+    /// one period, so its mean is 2 to the sampling error (the 501 samples weigh one end twice:
+    /// 1/501 of an amplitude at most), the last one (4.5–5 s) included; one spike of 4 at
+    /// t = 0.7 s (outside every window) is the peak.
     #[test]
     fn body_history_windows_and_peak() {
         let h: Vec<(f64, f64)> = (0..=5000)
@@ -199,17 +213,14 @@ mod tests {
                 (t, if k == 700 { 4.0 } else { 2.0 + (2.0 * std::f64::consts::PI * t / 0.5).sin() })
             })
             .collect();
-        let text = body_history(&[("square".to_string(), h)]);
+        let text = body_history(&[("square".to_string(), h)], 0.5);
         let lines: Vec<&str> = text.lines().collect();
         assert_eq!(lines.len(), 1 + 5 + 1, "{text}");
         for (k, l) in lines[1..6].iter().enumerate() {
             let v: Vec<f64> = l.split_whitespace().filter_map(|w| w.parse().ok()).collect();
             assert!((v[0] - (k + 1) as f64).abs() < 1e-12, "{l}");
             assert!((v[1] - 2.0).abs() < 1e-3, "instantaneous {l}");
-            // the last window is one-sided (4.75–5 s, half a period): its mean is not 2
-            if k < 4 {
-                assert!((v[2] - 2.0).abs() < 2.0 / 501.0 + 1e-9, "window mean {l}");
-            }
+            assert!((v[2] - 2.0).abs() < 2.0 / 501.0 + 1e-9, "window mean {l}");
         }
         assert!(lines[6].contains("peak 4.0000 at t = 0.700 s"), "{}", lines[6]);
         let m: f64 = lines[6].rsplit(' ').next().unwrap().parse().unwrap();

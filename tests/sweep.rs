@@ -84,6 +84,13 @@ fn small_sweep_table_figures_and_report() {
         Command::new(env!("CARGO_BIN_EXE_asphodel")).args(["report", run_dir.to_str().unwrap()]).output().unwrap();
     let text = String::from_utf8_lossy(&rep.stdout);
     assert!(text.contains("particles") && text.contains("l2_vx") && text.contains("phases"), "{text}");
+    // a window that is not a positive width is an input error
+    let rep = Command::new(env!("CARGO_BIN_EXE_asphodel"))
+        .args(["report", run_dir.to_str().unwrap(), "--cd-window", "0"])
+        .output()
+        .unwrap();
+    assert_eq!(rep.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&rep.stderr).contains("--cd-window = 0"));
 }
 
 /// A sweep with an invalid value anywhere is rejected before anything runs or is created.
