@@ -9,6 +9,17 @@ fn asphodel(args: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_asphodel")).args(args).output().unwrap()
 }
 
+/// `asphodel run cases/taylor_green.toml --quiet --out OUT --set S...` followed by `extra`.
+fn tgv(out: &Path, sets: &[&str], extra: &[&str]) -> std::process::Output {
+    let c = common::case_path("taylor_green.toml");
+    let mut args = vec!["run", c.to_str().unwrap(), "--quiet", "--out", out.to_str().unwrap()];
+    for s in sets {
+        args.extend(["--set", s]);
+    }
+    args.extend(extra);
+    asphodel(&args)
+}
+
 fn state(path: &Path) -> Vec<Vec<f64>> {
     let f = hdf5::File::open(path).unwrap();
     let mut v: Vec<Vec<f64>> = ["position", "volume", "mass", "momentum"]
@@ -107,32 +118,10 @@ fn restart_is_bitwise() {
 fn restart_with_another_resolution_is_an_input_error() {
     let dir = tempfile::tempdir().unwrap();
     let a = dir.path().join("a");
-    let c = common::case_path("taylor_green.toml");
-    let c = c.to_str().unwrap();
-    let o = asphodel(&[
-        "run",
-        c,
-        "--quiet",
-        "--out",
-        a.to_str().unwrap(),
-        "--set",
-        "time.t_end=0.01",
-        "--set",
-        "output.dt=0.01",
-    ]);
+    let o = tgv(&a, &["time.t_end=0.01", "output.dt=0.01"], &[]);
     assert_eq!(o.status.code(), Some(0));
     let snap = a.join("snapshots/snap_000001.h5");
-    let o = asphodel(&[
-        "run",
-        c,
-        "--quiet",
-        "--out",
-        a.to_str().unwrap(),
-        "--set",
-        "resolution.dx=0.025",
-        "--restart",
-        snap.to_str().unwrap(),
-    ]);
+    let o = tgv(&a, &["resolution.dx=0.025"], &["--restart", snap.to_str().unwrap()]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(err.contains("1600") && err.contains("400"), "{err}");
@@ -185,19 +174,7 @@ fn sigint_writes_snapshot_and_summary() {
     let t_i: f64 = f.attr("time").unwrap().read_scalar().unwrap();
     drop(f);
     let t_end = format!("time.t_end={}", t_i + 0.01);
-    let o = asphodel(&[
-        "run",
-        c.to_str().unwrap(),
-        "--quiet",
-        "--out",
-        a.to_str().unwrap(),
-        "--set",
-        &t_end,
-        "--set",
-        "output.dt=50",
-        "--restart",
-        snap.to_str().unwrap(),
-    ]);
+    let o = tgv(&a, &[&t_end, "output.dt=50"], &["--restart", snap.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
     let t1: f64 = hdf5::File::open(&snap).unwrap().attr("time").unwrap().read_scalar().unwrap();
     assert!((t1 - (t_i + 0.01)).abs() < 1e-9, "snap_000001 at t = {t1}, interrupted at {t_i}");
@@ -213,22 +190,8 @@ fn sigint_writes_snapshot_and_summary() {
 fn density_guard_stops_with_exit_3() {
     let dir = tempfile::tempdir().unwrap();
     let a = dir.path().join("a");
-    let c = common::case_path("taylor_green.toml");
-    let o = asphodel(&[
-        "run",
-        c.to_str().unwrap(),
-        "--quiet",
-        "--out",
-        a.to_str().unwrap(),
-        "--set",
-        "setup.perturbation=0.45",
-        "--set",
-        "guard.density_band=0.01",
-        "--set",
-        "shifting.kind=none",
-        "--set",
-        "output.dt=0.001",
-    ]);
+    let o =
+        tgv(&a, &["setup.perturbation=0.45", "guard.density_band=0.01", "shifting.kind=none", "output.dt=0.001"], &[]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(3), "{err}");
     assert!(err.contains("numerical failure at step") && err.contains("particle") && err.contains("density"), "{err}");
@@ -273,10 +236,8 @@ fn kill_9_leaves_snapshots_readable() {
 fn min_dt_guard() {
     let dir = tempfile::tempdir().unwrap();
     let a = dir.path().join("a");
-    let c = common::case_path("taylor_green.toml");
     // The initial stable step is 3.9e-3 s: a floor of 1 s trips at once.
-    let o =
-        asphodel(&["run", c.to_str().unwrap(), "--quiet", "--out", a.to_str().unwrap(), "--set", "guard.min_dt=1.0"]);
+    let o = tgv(&a, &["guard.min_dt=1.0"], &[]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(3), "{err}");
     assert!(err.contains("dt") && err.contains("guard.min_dt") && err.contains("particle"), "{err}");
