@@ -833,11 +833,6 @@ fn create_dir(p: &Path) -> Result<()> {
     std::fs::create_dir_all(p).map_err(|e| Error::Input(format!("output.dir: cannot create {}: {e}", p.display())))
 }
 
-/// Output times: k·output.dt, and t_end itself.
-fn output_time(k: usize, out_dt: f64, t_end: f64) -> f64 {
-    ((k as f64) * out_dt).min(t_end)
-}
-
 /// Runs a validated case to t_end with full output under `case.output_dir`.
 pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
     let wall = Instant::now();
@@ -847,6 +842,11 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
     }
     let mut sim = Simulation::new(case);
     let snap_dir = out_dir.join("snapshots");
+    let t_end = sim.case.t_end;
+    let out_dt = sim.case.output_dt;
+    // Output times k·output.dt, and t_end itself.
+    let out_time = |k: usize| ((k as f64) * out_dt).min(t_end);
+    let eps = 1e-12 * t_end;
     // Restart: state, clock and output index from the snapshot; the logs keep their earlier rows.
     let mut next_out = 0usize;
     let mut xmf: Vec<XdmfEntry> = Vec::new();
@@ -859,8 +859,7 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
         // A snapshot written on SIGINT takes the index of the output time it had not reached yet;
         // the restarted run writes that output at its time (replacing the file), so snapshot k
         // stays the state at k·output.dt however often the run was interrupted.
-        let on_time = sim.t >= output_time(index, sim.case.output_dt, sim.case.t_end) - 1e-12 * sim.case.t_end;
-        next_out = if on_time { index + 1 } else { index };
+        next_out = if sim.t >= out_time(index) - eps { index + 1 } else { index };
         for k in 0..next_out {
             let name = format!("snap_{k:06}.h5");
             if let Ok(r) = snapshot::read(&snap_dir.join(&name)) {
@@ -907,10 +906,6 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
         eprintln!("note: plate_pressure.csv averages only the part of the window after the restart");
     }
 
-    let t_end = sim.case.t_end;
-    let out_dt = sim.case.output_dt;
-    let out_time = |k: usize| output_time(k, out_dt, t_end);
-    let eps = 1e-12 * t_end;
     let progress = progress_bar(opts.quiet, t_end);
     let mut last_dt = 0.0;
     let mut failure: Option<Error> = None;
