@@ -146,3 +146,25 @@ fn iips_mls() {
     eprintln!("iips-mls value order 0.05→0.025: {th:.2}");
     assert!(th >= 2.0, "iips-mls value-form order {th}");
 }
+
+/// The setting README recommends for the schemes with a field update at fine Δ: c0 = 20 (method.md
+/// §11.1's rule, since the c0 = 10 compressibility error at 0.00625 is above 1.4e-4) and the
+/// second-moment Morris correction. Measured here: iips-acs 0.01519 → 0.00417 (θ 1.86), iips-mls
+/// 0.00720 → 0.00215 (θ 1.74); `asphodel run`, whose steps also stop on the output times, gives
+/// 0.01500 → 0.00408 and 0.00728 → 0.00215, and at the finest pair 0.00122 → 0.000256 (θ 2.26)
+/// and 0.000574 → 0.000251 (θ 1.19). The paper bounds each run; the order bound 1.7 sits under
+/// both measured coarse orders and guards them against regressions (the runs are deterministic
+/// and thread-count independent, so a change of the scheme, not noise, is what would move them).
+#[test]
+fn recommended_fine_setting() {
+    let set = ["viscosity.second_moment_correction=true", "fluid.c0=20.0"];
+    for (kind, paper) in [("iips-acs", [0.1111, 0.0189]), ("iips-mls", [0.1062, 0.0218])] {
+        let a = run(kind, 0.05, &set);
+        check(&format!("{kind} c0 = 20, corrected, 0.05"), &a, paper[0]);
+        let b = run(kind, 0.025, &set);
+        check(&format!("{kind} c0 = 20, corrected, 0.025"), &b, paper[1]);
+        let th = order(a.l2, b.l2);
+        eprintln!("{kind} c0 = 20, corrected, order 0.05→0.025: {th:.2}");
+        assert!(th >= 1.7, "{kind} c0 = 20 corrected order {th}");
+    }
+}
