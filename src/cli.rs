@@ -61,7 +61,8 @@ pub enum Command {
 pub struct SweepArgs {
     #[command(flatten)]
     pub case: CaseArgs,
-    /// A key and its values, e.g. --vary resolution.dx=0.05,0.025 (repeatable; cartesian product).
+    /// A key and its values, e.g. --vary resolution.dx=0.05,0.025 (repeatable; cartesian product),
+    /// or keys varied together, e.g. --vary resolution.dx:shifting.threshold=0.05:0.004,0.025:0.002.
     #[arg(long = "vary", value_name = "KEY=V1,V2,...", required = true)]
     pub vary: Vec<crate::sweep::Vary>,
     /// Runs side by side (default 1).

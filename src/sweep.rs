@@ -1,6 +1,7 @@
-//! `asphodel sweep`: the cartesian product of `--vary key=v1,v2,…` lists, each run in its own
-//! folder, collected into `sweep.csv` (one row per run) with the observed order against the
-//! next-coarser run of the same scheme, and the three PNG figures of [`crate::plot`].
+//! `asphodel sweep`: the cartesian product of `--vary key=v1,v2,…` lists (or of tied lists
+//! `k1:k2=a1:b1,…`), each run in its own folder, collected into `sweep.csv` (one row per run)
+//! with the observed order against the next-coarser run of the same scheme, and the three PNG
+//! figures of [`crate::plot`].
 
 use crate::case::Case;
 use crate::driver::{self, RunOptions};
@@ -9,22 +10,43 @@ use crate::timing::Phase;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
-/// One `--vary key=v1,v2,…`.
+/// One `--vary key=v1,v2,…`, or `--vary k1:k2=a1:b1,a2:b2,…`: several keys that vary together
+/// (a tied variation — e.g. `resolution.dx:shifting.threshold=0.05:0.004,0.025:0.002` refines
+/// the threshold with the resolution), one tuple of values per run. Separate `--vary` lists
+/// combine as a cartesian product.
 #[derive(Clone, Debug)]
 pub struct Vary {
-    pub key: String,
-    pub values: Vec<String>,
+    pub keys: Vec<String>,
+    /// One tuple per value, each as long as `keys`.
+    pub values: Vec<Vec<String>>,
 }
 
 impl std::str::FromStr for Vary {
     type Err = String;
     fn from_str(s: &str) -> std::result::Result<Self, String> {
-        let (k, v) = s.split_once('=').ok_or_else(|| format!("--vary {s}: expected key=v1,v2,…"))?;
-        let values: Vec<String> = v.split(',').map(|x| x.trim().to_string()).filter(|x| !x.is_empty()).collect();
-        if k.trim().is_empty() || values.is_empty() {
-            return Err(format!("--vary {s}: expected key=v1,v2,…"));
+        let usage = || format!("--vary {s}: expected key=v1,v2,… or key1:key2=a1:b1,a2:b2,…");
+        let (k, v) = s.split_once('=').ok_or_else(usage)?;
+        let keys: Vec<String> = k.split(':').map(|x| x.trim().to_string()).collect();
+        if keys.iter().any(|k| k.is_empty()) {
+            return Err(usage());
         }
-        Ok(Vary { key: k.trim().to_string(), values })
+        let mut values = Vec::new();
+        for tuple in v.split(',').map(str::trim).filter(|x| !x.is_empty()) {
+            let t: Vec<String> = tuple.split(':').map(|x| x.trim().to_string()).collect();
+            if t.len() != keys.len() || t.iter().any(|x| x.is_empty()) {
+                return Err(format!(
+                    "--vary {s}: value `{tuple}` has {} part(s) for the {} key(s) {} (tied values are separated by `:`)",
+                    t.len(),
+                    keys.len(),
+                    keys.join(":")
+                ));
+            }
+            values.push(t);
+        }
+        if values.is_empty() {
+            return Err(usage());
+        }
+        Ok(Vary { keys, values })
     }
 }
 
@@ -79,13 +101,17 @@ impl Table {
     pub fn num(&self, row: &Row, name: &str) -> Option<f64> {
         row.fields.get(self.col(name)?)?.parse::<f64>().ok().filter(|v| v.is_finite())
     }
-    /// The series a row belongs to: every varied value except resolution.dx.
+    /// The series a row belongs to: every varied value except resolution.dx and the keys whose
+    /// value the resolution determines (one value per Δ across the table — a key tied to
+    /// resolution.dx, such as a threshold refined with Δ, is part of the refinement path).
     pub fn series(&self, row: &Row) -> String {
         let s: Vec<String> = self
             .keys
             .iter()
+            .enumerate()
             .zip(&row.varied)
-            .filter(|(k, _)| k.as_str() != "resolution.dx")
+            .filter(|((i, k), _)| k.as_str() != "resolution.dx" && !self.follows_dx(*i))
+            .map(|((_, k), v)| (k, v))
             .map(|(k, v)| format!("{}={v}", k.rsplit('.').next().unwrap_or(k)))
             .collect();
         if s.is_empty() {
@@ -93,6 +119,24 @@ impl Table {
         } else {
             s.join(", ")
         }
+    }
+    /// Whether varied key `k` takes one value per resolution.dx in every row (and more than one
+    /// value in the table): then it varies with the resolution, not as a separate series. In a
+    /// cartesian product this never holds, since every value of k meets every Δ.
+    fn follows_dx(&self, k: usize) -> bool {
+        let Some(d) = self.keys.iter().position(|k| k == "resolution.dx") else { return false };
+        let mut seen: Vec<(&str, &str)> = Vec::new();
+        for r in &self.rows {
+            let (dx, v) = (r.varied[d].as_str(), r.varied[k].as_str());
+            match seen.iter().find(|(x, _)| *x == dx) {
+                Some((_, w)) if *w != v => return false,
+                Some(_) => {}
+                None => seen.push((dx, v)),
+            }
+        }
+        let mut vals: Vec<&str> = seen.iter().map(|(_, v)| *v).collect();
+        vals.dedup();
+        vals.len() > 1
     }
     pub fn dx(&self, row: &Row) -> Option<f64> {
         let k = self.keys.iter().position(|k| k == "resolution.dx")?;
@@ -196,14 +240,15 @@ pub fn sweep(
     out: &Path,
     existing: Existing,
 ) -> Result<Table> {
-    let keys: Vec<String> = varies.iter().map(|v| v.key.clone()).collect();
-    // Cartesian product, last key fastest.
+    let keys: Vec<String> = varies.iter().flat_map(|v| v.keys.iter().cloned()).collect();
+    if let Some(k) = keys.iter().enumerate().find(|(i, k)| keys[..*i].contains(k)).map(|(_, k)| k) {
+        return Err(Error::Input(format!("--vary: the key {k} is varied twice (give it once; tie keys with `:`)")));
+    }
+    // Cartesian product of the --vary lists, last list fastest; a tied list adds its tuple.
     let mut combos: Vec<Vec<String>> = vec![vec![]];
     for v in varies {
-        combos = combos
-            .into_iter()
-            .flat_map(|c| v.values.iter().map(move |x| [c.clone(), vec![x.clone()]].concat()))
-            .collect();
+        combos =
+            combos.into_iter().flat_map(|c| v.values.iter().map(move |x| [c.clone(), x.clone()].concat())).collect();
     }
     // Validate every run before running any.
     let mut cases = Vec::new();

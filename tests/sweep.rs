@@ -148,3 +148,65 @@ fn failed_rows_and_collect() {
     assert!(row(&t2, "0.9").fields[1..].iter().all(|f| f.is_empty()));
     assert!(!out.join("runs/guard.density_band=0.9").exists(), "--collect ran something");
 }
+
+/// A tied `--vary` (`k1:k2=a1:b1,…`) runs one case per tuple, crossed with the other lists; the key
+/// tied to resolution.dx is part of the refinement path, so the order is still taken against the
+/// next-coarser Δ of the same scheme. Malformed tuples and a key varied twice are input errors.
+#[test]
+fn tied_vary_refines_a_key_with_the_resolution() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("sw");
+    let case = common::case_path("taylor_green.toml");
+    let sweep = |vary: &[&str]| {
+        let mut c = Command::new(env!("CARGO_BIN_EXE_asphodel"));
+        c.args(["sweep", case.to_str().unwrap()]);
+        for v in vary {
+            c.args(["--vary", v]);
+        }
+        c.args(["--set", "time.t_end=0.05", "--set", "output.dt=0.05", "--threads", "1"])
+            .args(["--out", out.to_str().unwrap()])
+            .output()
+            .unwrap()
+    };
+    let o = sweep(&["resolution.dx:shifting.threshold=0.05:0.004,0.025:0.002", "shifting.kind=iips-acs,iips-mls"]);
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let t = asphodel::sweep::Table::read(&out.join("sweep.csv")).unwrap();
+    assert_eq!(t.keys, vec!["resolution.dx", "shifting.threshold", "shifting.kind"]);
+    // 2 tuples × 2 kinds, not the 2 × 2 × 2 of a cartesian product
+    assert_eq!(t.rows.len(), 4);
+    for r in &t.rows {
+        assert_eq!(r.fields[0], "completed");
+        let dir = out.join("runs").join(format!(
+            "resolution.dx={}__shifting.threshold={}__shifting.kind={}",
+            r.varied[0], r.varied[1], r.varied[2]
+        ));
+        let s: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+        let ov: Vec<&str> = s["overrides"].as_array().unwrap().iter().map(|v| v.as_str().unwrap()).collect();
+        assert!(ov.contains(&format!("shifting.threshold={}", r.varied[1]).as_str()), "{ov:?}");
+        assert_eq!(t.series(r), format!("kind={}", r.varied[2]));
+        if r.varied[0] == "0.025" {
+            assert_eq!(r.varied[1], "0.002");
+            let coarse = t.rows.iter().find(|q| q.varied[0] == "0.05" && q.varied[2] == r.varied[2]).unwrap();
+            let expect = (t.num(coarse, "l2_vx").unwrap() / t.num(r, "l2_vx").unwrap()).ln() / 2f64.ln();
+            assert!((t.num(r, "order").unwrap() - expect).abs() < 1e-3, "order {:?} vs {expect}", t.num(r, "order"));
+        }
+    }
+    // input errors: exit 2, a message naming the flag, nothing created
+    let out2 = dir.path().join("none");
+    for (vary, msg) in [
+        (vec!["resolution.dx:shifting.threshold=0.05:0.004,0.025"], "has 1 part(s) for the 2 key(s)"),
+        (vec!["resolution.dx=0.05", "resolution.dx:shifting.threshold=0.05:0.004"], "varied twice"),
+    ] {
+        let mut c = Command::new(env!("CARGO_BIN_EXE_asphodel"));
+        c.args(["sweep", case.to_str().unwrap(), "--out", out2.to_str().unwrap()]);
+        for v in &vary {
+            c.args(["--vary", v]);
+        }
+        let o = c.output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{err}");
+        assert!(err.contains(msg), "{err}");
+        assert!(!out2.exists());
+    }
+}
