@@ -152,8 +152,8 @@ fn iips_mls() {
 /// second-moment Morris correction. Measured here: iips-acs 0.01519 → 0.00417 (θ 1.86), iips-mls
 /// 0.00720 → 0.00215 (θ 1.74); `asphodel run`, whose steps also stop on the output times, gives
 /// 0.01500 → 0.00408 and 0.00728 → 0.00215, and at the finest pair 0.00122 → 0.000256 (θ 2.26)
-/// and 0.000574 → 0.000251 (θ 1.19; 0.000102, θ 2.50, with `shifting.threshold = 0.0005` at
-/// 0.00625, README). The paper bounds each run; the order bound 1.7 sits under both measured
+/// and 0.000574 → 0.000251 (θ 1.19); with `shifting.threshold = 0.0005` at 0.00625, 0.000215
+/// (θ 2.51) and 0.000102 (θ 2.50), README and docs/sweep_tgv_th.csv. The paper bounds each run; the order bound 1.7 sits under both measured
 /// coarse orders and guards them against regressions (the runs are deterministic and thread-count
 /// independent, so a change of the scheme, not noise, is what would move them).
 #[test]
