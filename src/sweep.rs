@@ -111,8 +111,7 @@ impl Table {
             .enumerate()
             .zip(&row.varied)
             .filter(|((i, k), _)| k.as_str() != "resolution.dx" && !self.follows_dx(*i))
-            .map(|((_, k), v)| (k, v))
-            .map(|(k, v)| format!("{}={v}", k.rsplit('.').next().unwrap_or(k)))
+            .map(|((_, k), v)| format!("{}={v}", k.rsplit('.').next().unwrap_or(k)))
             .collect();
         if s.is_empty() {
             "run".into()
@@ -134,9 +133,7 @@ impl Table {
                 None => seen.push((dx, v)),
             }
         }
-        let mut vals: Vec<&str> = seen.iter().map(|(_, v)| *v).collect();
-        vals.dedup();
-        vals.len() > 1
+        seen.iter().any(|(_, v)| *v != seen[0].1)
     }
     pub fn dx(&self, row: &Row) -> Option<f64> {
         let k = self.keys.iter().position(|k| k == "resolution.dx")?;
@@ -187,13 +184,15 @@ impl Table {
         for r in self.rows.iter_mut() {
             r.fields[oc] = String::new();
         }
+        // Each row's series once: it scans the whole table (`follows_dx`).
+        let series: Vec<String> = rows.iter().map(|r| self.series(r)).collect();
         for (i, r) in rows.iter().enumerate() {
             let (Some(dx), Some(e)) = (self.dx(r), self.num(r, "l2_vx")) else { continue };
-            let series = self.series(r);
             let coarser = rows
                 .iter()
-                .filter(|q| self.series(q) == series)
-                .filter_map(|q| Some((self.dx(q)?, self.num(q, "l2_vx")?)))
+                .zip(&series)
+                .filter(|(_, s)| **s == series[i])
+                .filter_map(|(q, _)| Some((self.dx(q)?, self.num(q, "l2_vx")?)))
                 .filter(|(d, _)| *d > dx * (1.0 + 1e-12))
                 .min_by(|a, b| a.0.total_cmp(&b.0));
             if let Some((dc, ec)) = coarser {

@@ -157,7 +157,7 @@ fn tied_vary_refines_a_key_with_the_resolution() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("sw");
     let case = common::case_path("taylor_green.toml");
-    let sweep = |vary: &[&str]| {
+    let sweep = |out: &std::path::Path, vary: &[&str]| {
         let mut c = Command::new(env!("CARGO_BIN_EXE_asphodel"));
         c.args(["sweep", case.to_str().unwrap()]);
         for v in vary {
@@ -168,7 +168,8 @@ fn tied_vary_refines_a_key_with_the_resolution() {
             .output()
             .unwrap()
     };
-    let o = sweep(&["resolution.dx:shifting.threshold=0.05:0.004,0.025:0.002", "shifting.kind=iips-acs,iips-mls"]);
+    let o =
+        sweep(&out, &["resolution.dx:shifting.threshold=0.05:0.004,0.025:0.002", "shifting.kind=iips-acs,iips-mls"]);
     assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
     let t = asphodel::sweep::Table::read(&out.join("sweep.csv")).unwrap();
     assert_eq!(t.keys, vec!["resolution.dx", "shifting.threshold", "shifting.kind"]);
@@ -198,12 +199,7 @@ fn tied_vary_refines_a_key_with_the_resolution() {
         (vec!["resolution.dx:shifting.threshold=0.05:0.004,0.025"], "has 1 part(s) for the 2 key(s)"),
         (vec!["resolution.dx=0.05", "resolution.dx:shifting.threshold=0.05:0.004"], "varied twice"),
     ] {
-        let mut c = Command::new(env!("CARGO_BIN_EXE_asphodel"));
-        c.args(["sweep", case.to_str().unwrap(), "--out", out2.to_str().unwrap()]);
-        for v in &vary {
-            c.args(["--vary", v]);
-        }
-        let o = c.output().unwrap();
+        let o = sweep(&out2, &vary);
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(2), "{err}");
         assert!(err.contains(msg), "{err}");

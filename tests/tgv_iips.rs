@@ -153,9 +153,10 @@ fn iips_mls() {
 /// 0.00720 → 0.00215 (θ 1.74); `asphodel run`, whose steps also stop on the output times, gives
 /// 0.01500 → 0.00408 and 0.00728 → 0.00215, and at the finest pair 0.00122 → 0.000256 (θ 2.26)
 /// and 0.000574 → 0.000251 (θ 1.19); with `shifting.threshold = 0.0005` at 0.00625, 0.000215
-/// (θ 2.51) and 0.000102 (θ 2.50), README and docs/sweep_tgv_th.csv. The paper bounds each run; the order bound 1.7 sits under both measured
-/// coarse orders and guards them against regressions (the runs are deterministic and thread-count
-/// independent, so a change of the scheme, not noise, is what would move them).
+/// (θ 2.51) and 0.000102 (θ 2.50), README and docs/sweep_tgv_th.csv. The paper bounds each run;
+/// the order bound 1.7 sits under both measured coarse orders and guards them against regressions
+/// (the runs are deterministic and thread-count independent, so a change of the scheme, not noise,
+/// is what would move them).
 #[test]
 fn recommended_fine_setting() {
     let set = ["viscosity.second_moment_correction=true", "fluid.c0=20.0"];
