@@ -31,28 +31,38 @@ pub struct XdmfEntry {
     pub n: usize,
 }
 
-/// The XDMF index `snapshots.xmf`: a temporal collection of Polyvertex grids whose
-/// connectivity is the `id` array (ids are 0..N−1 in storage order), with
-/// every snapshot field as a node attribute. ParaView's Xdmf3 reader opens it directly.
+/// The XDMF index `snapshots.xmf`: a temporal collection of Polyvertex grids. The connectivity
+/// is each snapshot's `connectivity` dataset, the rows 0..N−1 (u32), so that it stays valid when
+/// outflow removes particles and the ids run past the row count; `id` is a node attribute like
+/// every other field. Each DataItem's NumberType and Precision are those of its HDF5 dataset
+/// ([`snapshot::Dataset`]). ParaView's XDMF readers open it directly.
 pub fn xdmf(entries: &[XdmfEntry]) -> String {
     let mut s = String::from(
         "<?xml version=\"1.0\" ?>\n<!DOCTYPE Xdmf SYSTEM \"Xdmf.dtd\" []>\n<Xdmf Version=\"3.0\">\n <Domain>\n  <Grid Name=\"particles\" GridType=\"Collection\" CollectionType=\"Temporal\">\n",
     );
     for e in entries {
         let (f, n) = (&e.file, e.n);
+        let item = |d: &snapshot::Dataset| {
+            let dims = if d.vector { format!("{n} 2") } else { format!("{n}") };
+            let (ty, precision) = d.ty.xdmf();
+            format!(
+                "<DataItem Dimensions=\"{dims}\" NumberType=\"{ty}\" Precision=\"{precision}\" Format=\"HDF\">{f}:/{}</DataItem>",
+                d.name
+            )
+        };
         s.push_str(&format!(
-            "   <Grid Name=\"t{:.6e}\" GridType=\"Uniform\">\n    <Time Value=\"{:.17e}\"/>\n    <Topology TopologyType=\"Polyvertex\" NumberOfElements=\"{n}\" NodesPerElement=\"1\">\n     <DataItem Dimensions=\"{n}\" NumberType=\"UInt\" Precision=\"8\" Format=\"HDF\">{f}:/id</DataItem>\n    </Topology>\n    <Geometry GeometryType=\"XY\">\n     <DataItem Dimensions=\"{n} 2\" NumberType=\"Float\" Precision=\"8\" Format=\"HDF\">{f}:/position</DataItem>\n    </Geometry>\n",
-            e.time, e.time
+            "   <Grid Name=\"t{:.6e}\" GridType=\"Uniform\">\n    <Time Value=\"{:.17e}\"/>\n    <Topology TopologyType=\"Polyvertex\" NumberOfElements=\"{n}\" NodesPerElement=\"1\">\n     {}\n    </Topology>\n    <Geometry GeometryType=\"XY\">\n     {}\n    </Geometry>\n",
+            e.time,
+            e.time,
+            item(&snapshot::CONNECTIVITY),
+            item(&snapshot::POSITION),
         ));
-        for (name, vector) in snapshot::FIELDS {
-            let (ty, dims) = if *vector { ("Vector", format!("{n} 2")) } else { ("Scalar", format!("{n}")) };
+        for d in snapshot::ATTRIBUTES {
+            let ty = if d.vector { "Vector" } else { "Scalar" };
             s.push_str(&format!(
-                "    <Attribute Name=\"{name}\" AttributeType=\"{ty}\" Center=\"Node\">\n     <DataItem Dimensions=\"{dims}\" NumberType=\"Float\" Precision=\"8\" Format=\"HDF\">{f}:/{name}</DataItem>\n    </Attribute>\n"
-            ));
-        }
-        for k in snapshot::U8_FIELDS {
-            s.push_str(&format!(
-                "    <Attribute Name=\"{k}\" AttributeType=\"Scalar\" Center=\"Node\">\n     <DataItem Dimensions=\"{n}\" NumberType=\"UInt\" Precision=\"1\" Format=\"HDF\">{f}:/{k}</DataItem>\n    </Attribute>\n"
+                "    <Attribute Name=\"{}\" AttributeType=\"{ty}\" Center=\"Node\">\n     {}\n    </Attribute>\n",
+                d.name,
+                item(d)
             ));
         }
         s.push_str("   </Grid>\n");

@@ -2,7 +2,7 @@
 //!
 //! Datasets: `position` (N×2), `velocity` (N×2), `density`, `pressure`, `volume`, `mass`,
 //! `momentum` (N×2, q = m v as integrated, so that a restart is exact), `grad_c` (N×2),
-//! `v_over_u` (|v|/U), `id` (u64), `kind` (u8: 0 fluid, 1 tank wall or plate, 2 + k body k,
+//! `v_over_u` (|v|/U), `id` (u64), `connectivity` (u32, the rows 0..N−1: the XDMF topology), `kind` (u8: 0 fluid, 1 tank wall or plate, 2 + k body k,
 //! 255 inlet buffer), `surface` (u8: 0 interior, 1 band of truncated support, 2 free surface;
 //! all 0 when detection is off). Wall rows carry their wall velocity and their ghost density and
 //! pressure (method.md §10.2). The row count changes between the snapshots of a case with inflow
@@ -20,21 +20,60 @@ use crate::Vec2;
 use hdf5::types::VarLenUnicode;
 use std::path::Path;
 
-/// Node fields written as XDMF attributes: (name, is a 2-vector).
-pub const FIELDS: &[(&str, bool)] = &[
-    ("velocity", true),
-    ("density", false),
-    ("pressure", false),
-    ("volume", false),
-    ("mass", false),
-    ("grad_c", true),
-    ("v_over_u", false),
+/// The element type of a snapshot dataset.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Elem {
+    F64,
+    U64,
+    U32,
+    U8,
+}
+
+impl Elem {
+    /// XDMF NumberType and Precision of this HDF5 type.
+    pub fn xdmf(self) -> (&'static str, u8) {
+        match self {
+            Elem::F64 => ("Float", 8),
+            Elem::U64 => ("UInt", 8),
+            Elem::U32 => ("UInt", 4),
+            Elem::U8 => ("UChar", 1),
+        }
+    }
+}
+
+/// One per-row dataset of a snapshot: name, whether it is N×2, its element type.
+#[derive(Clone, Copy, Debug)]
+pub struct Dataset {
+    pub name: &'static str,
+    pub vector: bool,
+    pub ty: Elem,
+}
+
+const fn ds(name: &'static str, vector: bool, ty: Elem) -> Dataset {
+    Dataset { name, vector, ty }
+}
+
+/// Rows 0..N−1, the Polyvertex connectivity of the XDMF index.
+pub const CONNECTIVITY: Dataset = ds("connectivity", false, Elem::U32);
+pub const POSITION: Dataset = ds("position", true, Elem::F64);
+/// The node fields written as XDMF attributes (every per-row dataset but `position`,
+/// `momentum` and `connectivity`).
+pub const ATTRIBUTES: &[Dataset] = &[
+    ds("velocity", true, Elem::F64),
+    ds("density", false, Elem::F64),
+    ds("pressure", false, Elem::F64),
+    ds("volume", false, Elem::F64),
+    ds("mass", false, Elem::F64),
+    ds("grad_c", true, Elem::F64),
+    ds("v_over_u", false, Elem::F64),
+    ds("id", false, Elem::U64),
+    ds(KIND_FIELD, false, Elem::U8),
+    ds(SURFACE_FIELD, false, Elem::U8),
 ];
 
 /// Integer node fields (u8).
 pub const KIND_FIELD: &str = "kind";
 pub const SURFACE_FIELD: &str = "surface";
-pub const U8_FIELDS: [&str; 2] = [KIND_FIELD, SURFACE_FIELD];
 /// `kind` of an inlet-buffer row.
 pub const KIND_INLET: u8 = 255;
 
@@ -97,6 +136,8 @@ fn write_inner(path: &Path, d: &SnapshotData) -> hdf5::Result<()> {
     let ratio: Vec<f64> = d.velocity.iter().map(|v| v.norm() / d.velocity_scale).collect();
     scalar("v_over_u", &ratio)?;
     f.new_dataset::<u64>().shape(n).create("id")?.write_raw(d.id)?;
+    let rows: Vec<u32> = (0..n as u32).collect();
+    f.new_dataset::<u32>().shape(n).create(CONNECTIVITY.name)?.write_raw(&rows)?;
     f.new_dataset::<u8>().shape(n).create(KIND_FIELD)?.write_raw(d.kind)?;
     f.new_dataset::<u8>().shape(n).create(SURFACE_FIELD)?.write_raw(d.surface)?;
     if let Some(flow) = d.open_flow {
