@@ -819,6 +819,12 @@ pub fn describe(sim: &mut Simulation) -> String {
         (c.t_end / dt).ceil()
     ));
     s.push_str(&format!("│ output {} every {} s\n", c.output_dir.display(), c.output_dt));
+    let e = crate::case::estimate::estimate(c);
+    let peak = if e.peak_particles > e.particles { format!(" (up to {:.0})", e.peak_particles) } else { String::new() };
+    s.push_str(&format!(
+        "│ estimate: {:.0} particles{peak}, ≈ {:.0} steps, {:.0} snapshots, ≈ {:.0} MB memory, ≈ {:.1} MB disk\n",
+        e.particles, e.steps, e.snapshots, e.memory_mb, e.disk_mb
+    ));
     s.push_str("│ effects:\n");
     for e in sim.effects() {
         s.push_str(&format!("│   {e}\n"));
@@ -841,6 +847,7 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
         return Err(Error::Input(format!("output.dir = {}: exists and is not a folder", out_dir.display())));
     }
     let mut sim = Simulation::new(case);
+    let particles_initial = sim.particles();
     let snap_dir = out_dir.join("snapshots");
     let t_end = sim.case.t_end;
     let out_dt = sim.case.output_dt;
@@ -1044,6 +1051,7 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
         "overrides": sim.case.overrides,
         "version": env!("CARGO_PKG_VERSION"),
         "particles": sim.particles(),
+        "particles_initial": particles_initial,
         "fluid_particles": sim.n_free(),
         "inlet_particles": sim.n_fluid() - sim.n_free(),
         "wall_particles": sim.particles() - sim.n_fluid(),

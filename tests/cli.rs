@@ -223,3 +223,81 @@ fn phase_times_do_not_overlap() {
     assert!(phases <= wall + 1e-3, "phases sum to {phases} s, wall time {wall} s");
     assert!(s["phases"]["iips"].as_f64().unwrap() > 0.0);
 }
+
+/// Positive but absurd values — a mistyped exponent — are refused before anything is built:
+/// exit 2, the key and its value named with the estimate that passes the limit, nothing created.
+#[test]
+fn absurd_but_positive_input_exits_2_and_creates_nothing() {
+    assert_rejected(&["--set", "time.cfl=1e-320"], &["time.cfl", "1e-320", "time steps", "at most 1e8"]);
+    assert_rejected(&["--set", "time.cfl=1e-7"], &["time.cfl", "1e-7", "time steps"]);
+    assert_rejected(&["--set", "output.dt=1e-320"], &["output.dt", "1e-320", "snapshots", "at most 1e5"]);
+    assert_rejected(&["--set", "output.dt=1e-6"], &["output.dt", "snapshots"]);
+    // t_end/dt: 1e6 s at dt ≈ 4e-3 s, with output.dt large enough not to trip the snapshot limit
+    assert_rejected(
+        &["--set", "time.t_end=1e6", "--set", "output.dt=1e5"],
+        &["time.t_end", "1e6", "time steps", "at most 1e8"],
+    );
+    // a viscosity that makes h²/(8ν) the step
+    assert_rejected(&["--set", "fluid.nu=1e6"], &["fluid.nu", "viscous limit"]);
+    // tiny dx: 1.6e9 particles
+    assert_rejected(&["--set", "resolution.dx=2.5e-5"], &["resolution.dx", "particles", "at most"]);
+}
+
+/// More memory than the machine has (the moving square at Δ = 2 mm: 1.3e7 particles, ≈ 38 GB),
+/// refused by `check` as by `run`, naming the machine's memory. Skipped where /proc/meminfo says
+/// the machine has more than the estimate.
+#[test]
+fn more_memory_than_the_machine_has_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let case = common::case_path("moving_box.toml").display().to_string();
+    let o = asphodel(&["check", &case, "--set", "resolution.dx=0.002"], dir.path());
+    let err = String::from_utf8_lossy(&o.stderr);
+    let total = asphodel::case::estimate::machine_memory_mb().unwrap_or(f64::INFINITY);
+    if total > 38_000.0 {
+        eprintln!("this machine has {total:.0} MB: the refusal is not reachable here");
+        return;
+    }
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("resolution.dx") && err.contains("MB of memory") && err.contains("this machine has"), "{err}");
+    assert!(std::fs::read_dir(dir.path()).unwrap().next().is_none());
+}
+
+/// `check`'s estimate against what a short run does: particles (at t = 0) and steps within 10 %
+/// for Taylor–Green, the moving square and the jet (the estimate takes the speed of sound as the
+/// signal speed; the runs' local sound speed and |v − v0| move dt by a few per cent).
+#[test]
+fn check_estimate_is_within_10_percent_of_a_short_run() {
+    for (file, set) in [
+        ("taylor_green.toml", vec!["resolution.dx=0.025", "time.t_end=0.2"]),
+        ("moving_box.toml", vec!["resolution.dx=0.1", "time.t_end=0.3", "shifting.kind=\"explicit\""]),
+        ("impinging_jet.toml", vec!["resolution.dx=0.2", "time.t_end=0.02", "shifting.kind=\"explicit\""]),
+    ] {
+        let dir = tempfile::tempdir().unwrap();
+        let case = common::case_path(file).display().to_string();
+        let mut args = vec!["check", case.as_str()];
+        for s in &set {
+            args.extend(["--set", s]);
+        }
+        let o = asphodel(&args, dir.path());
+        let text = String::from_utf8_lossy(&o.stdout);
+        assert_eq!(o.status.code(), Some(0), "{file}: {}", String::from_utf8_lossy(&o.stderr));
+        let line = text.lines().find(|l| l.contains("estimate:")).unwrap_or_else(|| panic!("no estimate in {text}"));
+        let word_before = |unit: &str| -> f64 {
+            let w: Vec<&str> = line.split_whitespace().collect();
+            let k = w.iter().position(|x| x.trim_end_matches(',') == unit).unwrap();
+            w[k - 1].parse().unwrap()
+        };
+        let (particles, steps) = (word_before("particles"), word_before("steps"));
+        let out = dir.path().join("run");
+        args[0] = "run";
+        args.extend(["--quiet", "--out", out.to_str().unwrap()]);
+        let o = asphodel(&args, dir.path());
+        assert_eq!(o.status.code(), Some(0), "{file}: {}", String::from_utf8_lossy(&o.stderr));
+        let s: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+        let (n, k) = (s["particles_initial"].as_f64().unwrap(), s["steps"].as_f64().unwrap());
+        eprintln!("{file}: particles {particles} (run {n}), steps {steps} (run {k})");
+        assert!((particles / n - 1.0).abs() < 0.10, "{file}: estimated {particles} particles, the run had {n}");
+        assert!((steps / k - 1.0).abs() < 0.10, "{file}: estimated {steps} steps, the run took {k}");
+    }
+}

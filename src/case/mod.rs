@@ -2,6 +2,7 @@
 //! setups. Everything is checked here, before any output is created, so that the solver proper
 //! cannot fail on its input.
 
+pub mod estimate;
 pub mod jet;
 pub mod schema;
 pub mod tank;
@@ -525,7 +526,7 @@ fn validate(
         return Err(bad("guard.density_band", band.to_string(), "must lie in (0, 1) (fraction of rho0)"));
     }
 
-    Ok(Case {
+    let case = Case {
         name,
         source: path.to_path_buf(),
         overrides: overrides.to_vec(),
@@ -555,7 +556,12 @@ fn validate(
         },
         free_surface,
         file,
-    })
+    };
+    // Bounded work: a case whose estimate passes a limit is refused before anything is built.
+    if let Some((key, value, why)) = estimate::refusal(&case, &estimate::estimate(&case)) {
+        return Err(bad(key, value, &why));
+    }
+    Ok(case)
 }
 
 /// Validates the tank section: sizes, fill height, wall layers, bodies inside the tank, motion
