@@ -6,11 +6,27 @@ use crate::error::Error;
 use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
 
+const EXAMPLES: &str = "Examples:
+  asphodel run cases/taylor_green.toml                      # Taylor-Green at dx = 0.05, into out/taylor_green
+  asphodel check cases/moving_box.toml --set resolution.dx=0.025   # what a run would cost, running nothing
+  asphodel sweep cases/taylor_green.toml --vary resolution.dx=0.05,0.025 --vary shifting.kind=explicit,iips-acs";
+
 #[derive(Parser, Debug)]
-#[command(name = "asphodel", version, about = "SPH-ALE solver with implicit iterative particle shifting")]
+#[command(
+    name = "asphodel",
+    version = concat!(env!("CARGO_PKG_VERSION"), " (", env!("ASPHODEL_GIT_COMMIT"), ")"),
+    about = "SPH-ALE solver with implicit iterative particle shifting",
+    after_help = EXAMPLES
+)]
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,
+    /// Fewer messages: warnings and errors only, no start-up box, no progress bar (-qq: errors).
+    #[arg(short, long, global = true, action = clap::ArgAction::Count)]
+    pub quiet: u8,
+    /// More messages (-v: debug).
+    #[arg(short, long, global = true, action = clap::ArgAction::Count)]
+    pub verbose: u8,
 }
 
 /// `--field` of `asphodel plot`.
@@ -46,6 +62,11 @@ pub enum Command {
         #[arg(long, value_enum, default_value = "v-over-u")]
         field: MapFieldArg,
     },
+    /// Print a shell completion script, e.g. `asphodel completions bash > ~/.local/share/bash-completion/completions/asphodel`.
+    Completions {
+        #[arg(value_enum)]
+        shell: clap_complete::Shell,
+    },
     /// Print a readable table of a finished run or sweep folder.
     Report {
         /// A run folder (summary.json) or a sweep folder (sweep.csv).
@@ -74,10 +95,18 @@ pub struct SweepArgs {
     /// Sweep folder (default out/sweep_<case file stem>).
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Keep the runs already completed in the sweep folder (same case, overrides and version)
-    /// instead of running them again: an interrupted sweep goes on where it stopped.
+    /// Keep the runs already completed in the sweep folder (same case, overrides, version and
+    /// build commit) instead of running them again, and continue interrupted ones from their last
+    /// snapshot: an interrupted sweep goes on where it stopped.
     #[arg(long, conflicts_with = "collect")]
     pub resume: bool,
+    /// With --resume: keep (and continue) runs made by another build of asphodel too.
+    #[arg(long, requires = "resume")]
+    pub any_commit: bool,
+    /// Run nothing: print one `asphodel run` command per combination (into the sweep's run
+    /// folders), for GNU parallel or a job array; `asphodel sweep --collect` then builds the table.
+    #[arg(long, conflicts_with_all = ["resume", "collect"])]
+    pub print_commands: bool,
     /// Run nothing: build sweep.csv and the figures from the run folders as they are (a
     /// combination not completed is a row with its status, or "not run").
     #[arg(long)]
@@ -103,9 +132,6 @@ pub struct RunArgs {
     /// Worker threads (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
-    /// No start-up box and no progress bar.
-    #[arg(long)]
-    pub quiet: bool,
     /// Continue from a snapshot of this case (out/<case>/snapshots/snap_NNNNNN.h5).
     #[arg(long, value_name = "SNAPSHOT")]
     pub restart: Option<PathBuf>,
@@ -115,48 +141,97 @@ fn load(a: &CaseArgs) -> Result<Case, Error> {
     Case::load(&a.case, &a.set)
 }
 
+/// SIGINT/SIGTERM set the returned flag: a run finishes its step, writes a snapshot and a
+/// summary and exits 130.
+fn interrupt_flag() -> Result<std::sync::Arc<std::sync::atomic::AtomicBool>, Error> {
+    let flag = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(sig, flag.clone()).map_err(|e| Error::Input(format!("signal handler: {e}")))?;
+    }
+    Ok(flag)
+}
+
+fn at_least_one(key: &str, v: usize) -> Result<(), Error> {
+    if v == 0 {
+        return Err(Error::InvalidValue {
+            origin: "command line".into(),
+            key: key.into(),
+            value: "0".into(),
+            allowed: "must be an integer ≥ 1".into(),
+        });
+    }
+    Ok(())
+}
+
 /// Runs the command; returns the process exit code.
 pub fn main_with(cli: Cli) -> i32 {
+    crate::logging::init(crate::logging::level(cli.quiet, cli.verbose));
+    let quiet = cli.quiet > 0;
     let res = match cli.command {
         Command::Check(a) => load(&a).map(|case| {
             let mut sim = Simulation::new(case);
             println!("{}", driver::describe(&mut sim));
         }),
+        Command::Completions { shell } => {
+            let mut cmd = <Cli as clap::CommandFactory>::command();
+            clap_complete::generate(shell, &mut cmd, "asphodel", &mut std::io::stdout());
+            Ok(())
+        }
         Command::Sweep(a) => (|| {
-            if a.jobs == 0 || a.threads == Some(0) {
-                return Err(Error::InvalidValue {
-                    origin: "command line".into(),
-                    key: if a.jobs == 0 { "--jobs".into() } else { "--threads".into() },
-                    value: "0".into(),
-                    allowed: "must be an integer ≥ 1".into(),
-                });
-            }
+            at_least_one("--jobs", a.jobs)?;
+            at_least_one("--threads", a.threads.unwrap_or(1))?;
             let out = a.out.clone().unwrap_or_else(|| crate::sweep::default_out(&a.case.case));
+            if a.print_commands {
+                for c in crate::sweep::commands(&a.case.case, &a.case.set, &a.vary, &out)? {
+                    println!("{c}");
+                }
+                return Ok(());
+            }
             if out.exists() && !out.is_dir() {
                 return Err(Error::Input(format!("--out {}: exists and is not a folder", out.display())));
             }
-            let threads = a.threads.unwrap_or_else(|| (rayon::current_num_threads() / a.jobs).max(1));
-            let existing = match (a.resume, a.collect) {
-                (_, true) => crate::sweep::Existing::Collect,
-                (true, _) => crate::sweep::Existing::Keep,
-                _ => crate::sweep::Existing::Rerun,
+            let opts = crate::sweep::SweepOptions {
+                jobs: a.jobs,
+                threads: a.threads.unwrap_or_else(|| (rayon::current_num_threads() / a.jobs).max(1)),
+                out: out.clone(),
+                existing: match (a.resume, a.collect) {
+                    (_, true) => crate::sweep::Existing::Collect,
+                    (true, _) => crate::sweep::Existing::Keep,
+                    _ => crate::sweep::Existing::Rerun,
+                },
+                any_commit: a.any_commit,
+                interrupt: Some(interrupt_flag()?),
             };
-            crate::sweep::sweep(&a.case.case, &a.case.set, &a.vary, a.jobs, threads, &out, existing)?;
+            let table = crate::sweep::sweep(&a.case.case, &a.case.set, &a.vary, &opts)?;
             print!("{}", crate::report::report(&out, crate::report::DEFAULT_CD_WINDOW)?);
-            eprintln!("sweep written to {} (sweep.csv, {})", out.display(), crate::plot::FIGURES.join(", "));
+            log::info!("sweep written to {} (sweep.csv and the figures with data)", out.display());
+            // a run that failed makes the sweep fail (after everything is written), so that a
+            // script or a scheduler sees it; --collect only tabulates
+            let failed: Vec<String> = table
+                .rows
+                .iter()
+                .filter(|r| r.fields[0].starts_with("failed") || r.fields[0].starts_with("error"))
+                .map(|r| {
+                    format!(
+                        "{} ({})",
+                        table.keys.iter().zip(&r.varied).map(|(k, v)| format!("{k}={v}")).collect::<Vec<_>>().join(" "),
+                        r.fields[0]
+                    )
+                })
+                .collect();
+            if !failed.is_empty() && !a.collect {
+                return Err(Error::SweepFailed {
+                    failed: failed.len(),
+                    total: table.rows.len(),
+                    which: failed.join(", "),
+                });
+            }
             Ok(())
         })(),
         Command::Plot { paths, out, vmax, field } => plot(&paths, out.as_deref(), vmax, field),
         Command::Report { dir, cd_window } => crate::report::report(&dir, cd_window).map(|s| print!("{s}")),
         Command::Run(a) => (|| {
-            if a.threads == Some(0) {
-                return Err(Error::InvalidValue {
-                    origin: "command line".into(),
-                    key: "--threads".into(),
-                    value: "0".into(),
-                    allowed: "must be an integer ≥ 1".into(),
-                });
-            }
+            at_least_one("--threads", a.threads.unwrap_or(1))?;
             let mut case = load(&a.case)?;
             if let Some(o) = &a.out {
                 case.output_dir = o.clone();
@@ -166,37 +241,29 @@ pub fn main_with(cli: Cli) -> i32 {
                     return Err(Error::Input(format!("--restart {}: no such snapshot file", r.display())));
                 }
             }
-            // SIGINT/SIGTERM finish the current step, write a snapshot and a summary, exit 130.
-            let flag = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
-            for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-                signal_hook::flag::register(sig, flag.clone())
-                    .map_err(|e| Error::Input(format!("signal handler: {e}")))?;
-            }
-            let opts = RunOptions { quiet: a.quiet, restart: a.restart.clone(), interrupt: Some(flag) };
+            let opts = RunOptions { quiet, restart: a.restart.clone(), interrupt: Some(interrupt_flag()?) };
             let pool = rayon::ThreadPoolBuilder::new()
                 .num_threads(a.threads.unwrap_or(0))
                 .build()
                 .map_err(|e| Error::Input(format!("--threads: {e}")))?;
             let report = pool.install(|| driver::run(case, &opts))?;
-            if !a.quiet {
-                let s = &report.summary;
-                eprintln!(
-                    "done: {} steps, {:.2} s wall{} → {}",
-                    s["steps"],
-                    s["wall_time_s"].as_f64().unwrap_or(0.0),
-                    s.get("errors")
-                        .map(|e| format!(", l2_vx = {:.4e}", e["l2_vx"].as_f64().unwrap_or(f64::NAN)))
-                        .unwrap_or_default(),
-                    report.out_dir.display()
-                );
-            }
+            let s = &report.summary;
+            log::info!(
+                "done: {} steps, {:.2} s wall{} → {}",
+                s["steps"],
+                s["wall_time_s"].as_f64().unwrap_or(0.0),
+                s.get("errors")
+                    .map(|e| format!(", l2_vx = {:.4e}", e["l2_vx"].as_f64().unwrap_or(f64::NAN)))
+                    .unwrap_or_default(),
+                report.out_dir.display()
+            );
             Ok(())
         })(),
     };
     match res {
         Ok(()) => 0,
         Err(e) => {
-            eprintln!("error: {e}");
+            log::error!("{e}");
             e.exit_code()
         }
     }
@@ -230,11 +297,13 @@ fn plot(
                 p.with_file_name(format!("{}_{name}.png", p.file_stem().unwrap_or_default().to_string_lossy()))
             });
             plot::field_map(p, &o, f, vmax)?;
-            eprintln!("wrote {}", o.display());
+            log::info!("wrote {}", o.display());
             return Ok(());
         }
         if p.join("sweep.csv").is_file() {
-            return crate::sweep::Table::read(&p.join("sweep.csv")).and_then(|t| plot::all(&t, p));
+            let drawn = plot::all(&crate::sweep::Table::read(&p.join("sweep.csv"))?, p)?;
+            log::info!("wrote {} in {}", drawn.join(", "), p.display());
+            return Ok(());
         }
     }
     if paths.iter().all(|p| p.join("stagnation.csv").is_file()) {
@@ -258,12 +327,12 @@ fn plot(
         (None, _) => PathBuf::from("cd.png"),
     };
     plot::cd_history(&cd, &series)?;
-    eprintln!("wrote {}", cd.display());
+    log::info!("wrote {}", cd.display());
     if let [p] = paths {
-        if let Some(last) = last_snapshot(p) {
+        if let Some(last) = crate::output::last_snapshot(p) {
             let o = p.join("v_over_u.png");
             plot::speed_map(&last, &o, vmax)?;
-            eprintln!("wrote {}", o.display());
+            log::info!("wrote {}", o.display());
         }
     }
     Ok(())
@@ -272,17 +341,6 @@ fn plot(
 /// A run folder's label in overlaid figures: its name.
 fn run_label(p: &std::path::Path) -> String {
     p.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default()
-}
-
-/// The last snapshot of a run folder.
-fn last_snapshot(run: &std::path::Path) -> Option<PathBuf> {
-    let mut snaps: Vec<PathBuf> = std::fs::read_dir(run.join("snapshots"))
-        .map(|d| {
-            d.filter_map(|e| e.ok().map(|e| e.path())).filter(|f| f.extension().is_some_and(|x| x == "h5")).collect()
-        })
-        .unwrap_or_default();
-    snaps.sort();
-    snaps.pop()
 }
 
 /// `asphodel plot` of jet runs: the plate pressure against Taylor's solution (when the runs
@@ -298,19 +356,19 @@ fn plot_jet(paths: &[PathBuf], out: Option<&std::path::Path>, vmax: Option<f64>)
     };
     if paths.iter().all(|p| p.join("plate_pressure.csv").is_file()) {
         plot::plate_pressure(&plate, &runs)?;
-        eprintln!("wrote {}", plate.display());
+        log::info!("wrote {}", plate.display());
     }
     let stag = match out {
         Some(o) => o.with_file_name(format!("{}_stagnation.png", o.file_stem().unwrap_or_default().to_string_lossy())),
         None => plate.with_file_name("stagnation.png"),
     };
     plot::stagnation(&stag, &runs)?;
-    eprintln!("wrote {}", stag.display());
+    log::info!("wrote {}", stag.display());
     if let [p] = paths {
-        if let Some(last) = last_snapshot(p) {
+        if let Some(last) = crate::output::last_snapshot(p) {
             let o = p.join("pressure.png");
             plot::field_map(&last, &o, plot::MapField::Pressure, vmax)?;
-            eprintln!("wrote {}", o.display());
+            log::info!("wrote {}", o.display());
         }
     }
     Ok(())

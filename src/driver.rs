@@ -5,7 +5,7 @@ use crate::error::{Error, Result};
 use crate::free_surface;
 use crate::kernel::WendlandC2;
 use crate::open_boundary::OpenBoundaries;
-use crate::output::{self, snapshot, CsvLog, XdmfEntry};
+use crate::output::{self, snapshot, CsvLog, CsvRow, DiagnosticsRow, XdmfEntry};
 use crate::particles::{Fluid, Rates};
 use crate::plate::PlateProbe;
 use crate::semidiscretization::{BufferRows, SemiDiscretization};
@@ -124,35 +124,98 @@ pub struct IipsTotals {
 /// forces.csv: one row per body per step, the force of the fluid on the body [N/m] and
 /// C_D = −F·e/(½ρ0U²L), C_L = F·e⊥/(½ρ0U²L), e the body's direction of motion (+x for a fixed
 /// or tabulated body), so that the drag resisting the motion is positive.
-pub const FORCES_HEADER: &str = "step,t,body,fx,fy,fx_pressure,fy_pressure,fx_viscous,fy_viscous,cd,cl";
+#[derive(serde::Serialize, Clone, Debug, Default)]
+pub struct ForceRow {
+    pub step: u64,
+    pub t: f64,
+    pub body: String,
+    pub fx: f64,
+    pub fy: f64,
+    pub fx_pressure: f64,
+    pub fy_pressure: f64,
+    pub fx_viscous: f64,
+    pub fy_viscous: f64,
+    pub cd: f64,
+    pub cl: f64,
+}
 
-pub const IIPS_HEADER: &str = "step,t,before,after,after_update,rounds,outer,inner,max_shift_over_dx,converged,worst_inner_residual,polish_accepted,clipped,acs_substeps,mls_first_order,mls_shepard,t_assemble,t_solve,t_update";
+impl CsvRow for ForceRow {
+    const HEADER: &'static [&'static str] =
+        &["step", "t", "body", "fx", "fy", "fx_pressure", "fy_pressure", "fx_viscous", "fy_viscous", "cd", "cl"];
+}
+
+/// One row of iips.csv: an activation (`converged` 1 when its last solve reached the stop level).
+#[derive(serde::Serialize, Clone, Copy, Debug, Default)]
+pub struct IipsRow {
+    pub step: u64,
+    pub t: f64,
+    pub before: f64,
+    pub after: f64,
+    pub after_update: f64,
+    pub rounds: usize,
+    pub outer: usize,
+    pub inner: usize,
+    pub max_shift_over_dx: f64,
+    pub converged: u8,
+    pub worst_inner_residual: f64,
+    pub polish_accepted: usize,
+    pub clipped: usize,
+    pub acs_substeps: usize,
+    pub mls_first_order: usize,
+    pub mls_shepard: usize,
+    pub t_assemble: f64,
+    pub t_solve: f64,
+    pub t_update: f64,
+}
+
+impl CsvRow for IipsRow {
+    const HEADER: &'static [&'static str] = &[
+        "step",
+        "t",
+        "before",
+        "after",
+        "after_update",
+        "rounds",
+        "outer",
+        "inner",
+        "max_shift_over_dx",
+        "converged",
+        "worst_inner_residual",
+        "polish_accepted",
+        "clipped",
+        "acs_substeps",
+        "mls_first_order",
+        "mls_shepard",
+        "t_assemble",
+        "t_solve",
+        "t_update",
+    ];
+}
 
 impl Activation {
-    pub fn csv_row(&self, dx: f64) -> String {
+    pub fn csv_row(&self, dx: f64) -> IipsRow {
         let r = &self.report;
-        format!(
-            "{},{:.10e},{:.6e},{:.6e},{:.6e},{},{},{},{:.6e},{},{:.4e},{},{},{},{},{},{:.4e},{:.4e},{:.4e}",
-            self.step,
-            self.t,
-            r.before,
-            r.after,
-            self.after_update,
-            self.rounds,
-            r.outer,
-            r.inner,
-            r.max_shift / dx,
-            r.converged as u8,
-            r.worst_inner_residual,
-            r.polish_accepted,
-            self.clipped,
-            self.acs_substeps,
-            self.mls.first_order,
-            self.mls.shepard,
-            r.t_assemble,
-            r.t_solve,
-            self.t_update
-        )
+        IipsRow {
+            step: self.step,
+            t: self.t,
+            before: r.before,
+            after: r.after,
+            after_update: self.after_update,
+            rounds: self.rounds,
+            outer: r.outer,
+            inner: r.inner,
+            max_shift_over_dx: r.max_shift / dx,
+            converged: r.converged as u8,
+            worst_inner_residual: r.worst_inner_residual,
+            polish_accepted: r.polish_accepted as usize,
+            clipped: self.clipped,
+            acs_substeps: self.acs_substeps,
+            mls_first_order: self.mls.first_order,
+            mls_shepard: self.mls.shepard,
+            t_assemble: r.t_assemble,
+            t_solve: r.t_solve,
+            t_update: self.t_update,
+        }
     }
 }
 
@@ -466,7 +529,7 @@ impl Simulation {
     }
 
     /// Force of the fluid on each body of the evaluated state, with (C_D, C_L) (see
-    /// [`FORCES_HEADER`]).
+    /// [`ForceRow`]).
     pub fn body_forces(&self) -> Vec<BodyForce> {
         let Some(w) = &self.rhs.walls else { return Vec::new() };
         let f = self.rhs.wall_forces(&self.fluid.state);
@@ -484,25 +547,24 @@ impl Simulation {
     }
 
     /// forces.csv rows of the evaluated state, one per body.
-    pub fn force_rows(&self) -> Vec<String> {
+    pub fn force_rows(&self) -> Vec<ForceRow> {
         self.body_forces()
             .into_iter()
             .map(|b| {
                 let (f, tot) = (b.force, b.force.total());
-                format!(
-                    "{},{:.10e},{},{:.10e},{:.10e},{:.10e},{:.10e},{:.10e},{:.10e},{:.10e},{:.10e}",
-                    self.step,
-                    self.t,
-                    b.name,
-                    tot[0],
-                    tot[1],
-                    f.pressure[0],
-                    f.pressure[1],
-                    f.viscous[0],
-                    f.viscous[1],
-                    b.cd,
-                    b.cl
-                )
+                ForceRow {
+                    step: self.step,
+                    t: self.t,
+                    body: b.name,
+                    fx: tot[0],
+                    fy: tot[1],
+                    fx_pressure: f.pressure[0],
+                    fy_pressure: f.pressure[1],
+                    fx_viscous: f.viscous[0],
+                    fy_viscous: f.viscous[1],
+                    cd: b.cd,
+                    cl: b.cl,
+                }
             })
             .collect()
     }
@@ -774,20 +836,16 @@ impl Simulation {
     }
 }
 
-/// Keeps the header and the rows whose integer column `col` is below `step` (the rows a
-/// restarted run will write again are dropped).
-fn truncate_log(path: &Path, col: usize, step: u64) -> Result<Option<String>> {
-    let Ok(text) = std::fs::read_to_string(path) else { return Ok(None) };
-    let mut out = String::new();
-    for (k, line) in text.lines().enumerate() {
-        let keep =
-            k == 0 || line.split(',').nth(col).and_then(|v| v.parse::<f64>().ok()).is_some_and(|s| (s as u64) < step);
-        if keep {
-            out.push_str(line);
-            out.push('\n');
-        }
+/// The rows of a log whose integer column `col` is below `step` (the rows a restarted run will
+/// write again are dropped); `None` when there is no log.
+fn truncate_log(path: &Path, col: &str, step: u64) -> Result<Option<Vec<csv::StringRecord>>> {
+    if !path.is_file() {
+        return Ok(None);
     }
-    Ok(Some(out))
+    let (header, rows) = output::read_records(path)?;
+    let c = output::column_of(path, &header, col)?;
+    let keep = |r: &csv::StringRecord| r.get(c).and_then(|v| v.parse::<f64>().ok()).is_some_and(|s| (s as u64) < step);
+    Ok(Some(rows.into_iter().filter(keep).collect()))
 }
 
 /// What a finished run reports (also written as summary.json).
@@ -873,47 +931,48 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
                 xmf.push(XdmfEntry { file: format!("snapshots/{name}"), time: r.time, n: r.position.len() });
             }
         }
-        kept_diag = truncate_log(&out_dir.join("diagnostics.csv"), 2, sim.step)?;
+        kept_diag = truncate_log(&out_dir.join("diagnostics.csv"), "step", sim.step)?;
         // an activation at the snapshot's step came before the snapshot: keep its row
-        kept_iips = truncate_log(&out_dir.join("iips.csv"), 0, sim.step + 1)?;
-        kept_forces = truncate_log(&out_dir.join("forces.csv"), 0, sim.step)?;
-        kept_stag = truncate_log(&out_dir.join("stagnation.csv"), 0, sim.step)?;
+        kept_iips = truncate_log(&out_dir.join("iips.csv"), "step", sim.step + 1)?;
+        kept_forces = truncate_log(&out_dir.join("forces.csv"), "step", sim.step)?;
+        kept_stag = truncate_log(&out_dir.join("stagnation.csv"), "step", sim.step)?;
     }
     let first_step = sim.step;
     let header = describe(&mut sim);
     if !opts.quiet {
-        eprintln!("{header}");
+        log::info!("{header}");
         if let Some(p) = &opts.restart {
-            eprintln!("restarted from {} at t = {} s, step {}", p.display(), sim.t, sim.step);
+            log::info!("restarted from {} at t = {} s, step {}", p.display(), sim.t, sim.step);
         }
     }
+    let resolved = crate::case::resolved::resolved_toml(&sim.case)?;
     create_dir(&snap_dir)?;
-    let mut diag = CsvLog::create(&out_dir.join("diagnostics.csv"), output::DIAGNOSTICS_HEADER, kept_diag.as_deref())?;
+    output::write_atomic(&out_dir.join("case.resolved.toml"), resolved.as_bytes())?;
+    let mut diag = CsvLog::create::<DiagnosticsRow>(&out_dir.join("diagnostics.csv"), kept_diag.as_deref())?;
     let mut iips_log = match sim.shifting {
-        Some(_) => Some(CsvLog::create(&out_dir.join("iips.csv"), IIPS_HEADER, kept_iips.as_deref())?),
+        Some(_) => Some(CsvLog::create::<IipsRow>(&out_dir.join("iips.csv"), kept_iips.as_deref())?),
         None => None,
     };
 
     let has_bodies = sim.rhs.walls.as_ref().is_some_and(|w| w.sets.len() > 1);
     let mut forces_log = match has_bodies {
-        true => Some(CsvLog::create(&out_dir.join("forces.csv"), FORCES_HEADER, kept_forces.as_deref())?),
+        true => Some(CsvLog::create::<ForceRow>(&out_dir.join("forces.csv"), kept_forces.as_deref())?),
         false => None,
     };
 
     let mut stag_log = match sim.plate {
-        Some(_) => Some(CsvLog::create(
-            &out_dir.join("stagnation.csv"),
-            crate::plate::STAGNATION_HEADER,
-            kept_stag.as_deref(),
-        )?),
+        Some(_) => {
+            Some(CsvLog::create::<crate::plate::StagnationRow>(&out_dir.join("stagnation.csv"), kept_stag.as_deref())?)
+        }
         None => None,
     };
     if opts.restart.is_some() && sim.plate.is_some() {
         // the time average restarts with the run (its partial sums are not in the snapshot)
-        eprintln!("note: plate_pressure.csv averages only the part of the window after the restart");
+        log::info!("note: plate_pressure.csv averages only the part of the window after the restart");
     }
 
     let progress = progress_bar(opts.quiet, t_end);
+    crate::logging::set_progress(progress.clone());
     let mut last_dt = 0.0;
     let mut failure: Option<Error> = None;
     let mut min_dt: Option<f64> = None;
@@ -922,13 +981,13 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
         if let Some(act) = sim.evaluate_and_regularise() {
             let r = &act.report;
             if !r.converged {
-                eprintln!(
-                    "warning: IIPS at step {} (t = {:.6} s) stopped after {} outer iterations at h·L∞(∇C) = {:.3e}, above the stop level {:.3e}",
+                log::warn!(
+                    "IIPS at step {} (t = {:.6} s) stopped after {} outer iterations at h·L∞(∇C) = {:.3e}, above the stop level {:.3e}",
                     act.step, act.t, r.outer, r.after, sim.shifting.as_ref().map(|s| s.iips.params.stop).unwrap_or(0.0)
                 );
             }
             if let Some(log) = &mut iips_log {
-                log.line(&act.csv_row(sim.case.dx))?;
+                log.row(&act.csv_row(sim.case.dx))?;
             }
         }
         let td = Instant::now();
@@ -938,13 +997,19 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
             let v = pp.sample(&st.x, &aux.p, &st.vol, n_free, &sim.rhs.kernel);
             if let Some(log) = &mut stag_log {
                 let t = sim.t;
-                log.line(&format!("{},{t:.10e},{:.6e},{:.6e}", sim.step, pp.t_over_tl(t), v[pp.stagnation_index()]))?;
+                let row = crate::plate::StagnationRow {
+                    step: sim.step,
+                    t,
+                    t_u_over_l: pp.t_over_tl(t),
+                    p_over_rho_u2: v[pp.stagnation_index()],
+                };
+                log.row(&row)?;
             }
             pp.accumulate(sim.t, last_dt, &v);
         }
         if let Some(log) = &mut forces_log {
-            for line in sim.force_rows() {
-                log.line(&line)?;
+            for row in sim.force_rows() {
+                log.row(&row)?;
             }
         }
         let red = sim.reduce();
@@ -1019,6 +1084,7 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
     }
     if let Some(pb) = progress {
         pb.finish_and_clear();
+        crate::logging::set_progress(None);
     }
     diag.flush()?;
     if let Some(log) = &mut iips_log {
@@ -1030,8 +1096,8 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
     if let Some(log) = &mut stag_log {
         log.flush()?;
     }
-    if let Some(csv) = sim.plate.as_ref().and_then(|p| p.csv()) {
-        output::write_atomic(&out_dir.join("plate_pressure.csv"), csv.as_bytes())?;
+    if let Some(rows) = sim.plate.as_ref().and_then(|p| p.rows()) {
+        output::write_atomic(&out_dir.join("plate_pressure.csv"), output::csv_text(&rows)?.as_bytes())?;
     }
 
     let red = sim.reduce();
@@ -1049,7 +1115,9 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
         "case": sim.case.name,
         "case_file": sim.case.source.display().to_string(),
         "overrides": sim.case.overrides,
+        "schema_version": crate::SCHEMA_VERSION,
         "version": env!("CARGO_PKG_VERSION"),
+        "git_commit": crate::GIT_COMMIT,
         "particles": sim.particles(),
         "particles_initial": particles_initial,
         "fluid_particles": sim.n_free(),
@@ -1136,20 +1204,32 @@ fn diag_row(diag: &mut CsvLog, sim: &Simulation, dt: f64, r: &Reduced) -> Result
         l2_vx_rel: f64::NAN,
         linf_vx: f64::NAN,
     });
-    diag.row(&[
-        sim.t,
+    diag.row(&DiagnosticsRow {
+        t: sim.t,
         dt,
-        sim.step as f64,
-        r.kinetic_energy,
-        r.mass,
-        r.momentum[0],
-        r.momentum[1],
-        r.h_linf_grad_c,
-        r.max_density_deviation,
-        e.l2_vx,
-        e.l2_vx_rel,
-        e.linf_vx,
-    ])
+        step: sim.step,
+        kinetic_energy: r.kinetic_energy,
+        total_mass: r.mass,
+        momentum_x: r.momentum[0],
+        momentum_y: r.momentum[1],
+        h_linf_grad_c: r.h_linf_grad_c,
+        max_density_deviation: r.max_density_deviation,
+        l2_vx: e.l2_vx,
+        l2_vx_rel: e.l2_vx_rel,
+        linf_vx: e.linf_vx,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    #[test]
+    fn log_headers() {
+        crate::output::tests::header_matches::<ForceRow>();
+        crate::output::tests::header_matches::<IipsRow>();
+        crate::output::tests::header_matches::<crate::plate::StagnationRow>();
+        crate::output::tests::header_matches::<crate::plate::PlateRow>();
+    }
 }
 
 fn progress_bar(quiet: bool, _t_end: f64) -> Option<indicatif::ProgressBar> {

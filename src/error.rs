@@ -19,6 +19,11 @@ pub enum Error {
         "interrupted at step {step} (t = {time:.6e} s); state saved in {snapshot} (continue with --restart {snapshot})"
     )]
     Interrupted { step: u64, time: f64, snapshot: String },
+    #[error("interrupted: {done} of {total} runs of the sweep finished; sweep.csv in {out} holds them (continue with --resume)")]
+    SweepInterrupted { done: usize, total: usize, out: String },
+    /// Some runs of a sweep failed (the table and the other runs are written).
+    #[error("{failed} of {total} runs of the sweep did not complete: {which}")]
+    SweepFailed { failed: usize, total: usize, which: String },
     #[error("{path}: {source}")]
     Io { path: PathBuf, source: std::io::Error },
     #[error("{path}: HDF5: {source}")]
@@ -31,7 +36,7 @@ impl Error {
         match self {
             Error::Input(_) | Error::InvalidValue { .. } => 2,
             Error::Numerical { .. } => 3,
-            Error::Interrupted { .. } => 130,
+            Error::Interrupted { .. } | Error::SweepInterrupted { .. } => 130,
             _ => 1,
         }
     }

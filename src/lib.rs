@@ -31,6 +31,7 @@ pub mod error;
 pub mod free_surface;
 pub mod geometry;
 pub mod kernel;
+pub mod logging;
 pub mod motion;
 pub mod neighbors;
 pub mod open_boundary;
@@ -49,6 +50,13 @@ pub mod sweep;
 pub mod time;
 pub mod timing;
 pub mod walls;
+
+/// The git commit this binary was built from (`-dirty` with uncommitted changes; "unknown"
+/// outside a checkout).
+pub const GIT_COMMIT: &str = env!("ASPHODEL_GIT_COMMIT");
+/// Version of the layout of summary.json (and of the other files a run folder holds); raised when
+/// a key is renamed or removed.
+pub const SCHEMA_VERSION: u32 = 2;
 
 /// A 2-D vector.
 pub type Vec2 = nalgebra::Vector2<f64>;

@@ -125,23 +125,31 @@ impl VelocityTable {
         Ok(Self { t, v, x })
     }
 
-    /// Reads `t,vx,vy` rows; a first line that does not parse as numbers is a header.
+    /// Reads `t,vx,vy` rows (CSV; `#` starts a comment line); a first row that does not parse
+    /// as numbers is a header.
     pub fn read(path: &std::path::Path) -> Result<Self, String> {
-        let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+        let mut r = csv::ReaderBuilder::new()
+            .has_headers(false)
+            .comment(Some(b'#'))
+            .flexible(true)
+            .trim(csv::Trim::All)
+            .from_path(path)
+            .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
         let (mut t, mut v) = (Vec::new(), Vec::new());
-        for (k, line) in text.lines().enumerate() {
-            let line = line.trim();
-            if line.is_empty() || line.starts_with('#') {
+        for (k, rec) in r.records().enumerate() {
+            let rec = rec.map_err(|e| format!("{}: {e}", path.display()))?;
+            let line = rec.position().map_or(k as u64 + 1, |p| p.line());
+            if rec.iter().all(|c| c.is_empty()) {
                 continue;
             }
-            let nums: Result<Vec<f64>, _> = line.split(',').map(|c| c.trim().parse::<f64>()).collect();
+            let nums: Result<Vec<f64>, _> = rec.iter().map(|c| c.parse::<f64>()).collect();
             match nums {
                 Ok(n) if n.len() == 3 && n.iter().all(|x| x.is_finite()) => {
                     t.push(n[0]);
                     v.push(Vec2::new(n[1], n[2]));
                 }
                 _ if k == 0 => continue,
-                _ => return Err(format!("{} line {}: expected three numbers t,vx,vy", path.display(), k + 1)),
+                _ => return Err(format!("{} line {line}: expected three numbers t,vx,vy", path.display())),
             }
         }
         Self::new(t, v)

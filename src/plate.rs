@@ -10,8 +10,30 @@ use crate::case::taylor_jet;
 use crate::kernel::{Kernel, WendlandC2};
 use crate::Vec2;
 
-pub const STAGNATION_HEADER: &str = "step,t,t_u_over_l,p_over_rho_u2";
-pub const PLATE_HEADER: &str = "x_over_h,x_over_l,p_over_rho_u2,taylor,error_percent";
+/// One row of stagnation.csv: P(0)/ρU² at every step.
+#[derive(serde::Serialize, Clone, Copy, Debug, Default)]
+pub struct StagnationRow {
+    pub step: u64,
+    pub t: f64,
+    pub t_u_over_l: f64,
+    pub p_over_rho_u2: f64,
+}
+impl crate::output::CsvRow for StagnationRow {
+    const HEADER: &'static [&'static str] = &["step", "t", "t_u_over_l", "p_over_rho_u2"];
+}
+
+/// One row of plate_pressure.csv: the time-averaged p/ρU² at x/H, Taylor's value and the error.
+#[derive(serde::Serialize, Clone, Copy, Debug, Default)]
+pub struct PlateRow {
+    pub x_over_h: f64,
+    pub x_over_l: f64,
+    pub p_over_rho_u2: f64,
+    pub taylor: f64,
+    pub error_percent: f64,
+}
+impl crate::output::CsvRow for PlateRow {
+    const HEADER: &'static [&'static str] = &["x_over_h", "x_over_l", "p_over_rho_u2", "taylor", "error_percent"];
+}
 
 /// Points per H: every H/8, so every x/L = 0.025 when L = 5H.
 const PER_H: i64 = 8;
@@ -103,18 +125,24 @@ impl PlateProbe {
         (self.weight > 0.0).then(|| self.sum.iter().map(|s| s / self.weight).collect())
     }
 
-    /// plate_pressure.csv (see [`PLATE_HEADER`]).
-    pub fn csv(&self) -> Option<String> {
+    /// The rows of plate_pressure.csv (see [`PlateRow`]), once the window has been sampled.
+    pub fn rows(&self) -> Option<Vec<PlateRow>> {
         let mean = self.mean()?;
-        let mut s = format!("{PLATE_HEADER}\n");
-        for (xh, p) in self.x_over_h.iter().zip(&mean) {
-            let exact = taylor_jet::pressure(*xh);
-            s.push_str(&format!(
-                "{xh},{},{p:.6e},{exact:.6e},{:.4}\n",
-                xh * self.half_width / self.l_ref,
-                100.0 * (p - exact) / exact
-            ));
-        }
-        Some(s)
+        Some(
+            self.x_over_h
+                .iter()
+                .zip(&mean)
+                .map(|(&x_over_h, &p)| {
+                    let taylor = taylor_jet::pressure(x_over_h);
+                    PlateRow {
+                        x_over_h,
+                        x_over_l: x_over_h * self.half_width / self.l_ref,
+                        p_over_rho_u2: p,
+                        taylor,
+                        error_percent: 100.0 * (p - taylor) / taylor,
+                    }
+                })
+                .collect(),
+        )
     }
 }

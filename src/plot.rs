@@ -54,15 +54,17 @@ fn loglog(
     xdesc: &str,
     slopes: bool,
     legend: SeriesLabelPosition,
-) -> Result<()> {
+) -> Result<bool> {
     let m = series(t, xcol);
     let e = perr(path);
+    let Some(((x0, x1), (y0, y1))) = bounds(&m) else {
+        // no run with an L2 error (a tank or jet sweep, or none completed): no empty figure
+        let _ = std::fs::remove_file(path);
+        log::info!("{}: not drawn (no completed run has an L2 error of vx)", path.display());
+        return Ok(false);
+    };
     let root = BitMapBackend::new(path, (900, 620)).into_drawing_area();
     root.fill(&WHITE).map_err(&e)?;
-    let Some(((x0, x1), (y0, y1))) = bounds(&m) else {
-        root.present().map_err(&e)?;
-        return Ok(());
-    };
     let mut chart = ChartBuilder::on(&root)
         .caption(title, ("sans-serif", 24))
         .margin(12)
@@ -99,7 +101,8 @@ fn loglog(
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
         chart.draw_series(pts.iter().map(|p| Circle::new(*p, 4, c.filled()))).map_err(&e)?;
     }
-    finish(chart, &root, legend, path)
+    finish(chart, &root, legend, path)?;
+    Ok(true)
 }
 
 /// Per-phase time of every run as shares of its wall time, stacked to 100 % (the rest, "other",
@@ -219,31 +222,35 @@ fn finish<'a, 'b: 'a, X: Ranged, Y: Ranged>(
 /// Names of the figure files, as written into a sweep folder.
 pub const FIGURES: [&str; 3] = ["l2_vs_dx.png", "l2_vs_wall_time.png", "phases.png"];
 
-/// Draws the three figures into `dir`.
-pub fn all(t: &Table, dir: &Path) -> Result<()> {
+/// Draws the figures that have data into `dir`; returns the names of those drawn.
+pub fn all(t: &Table, dir: &Path) -> Result<Vec<&'static str>> {
     let (lr, ur) = (SeriesLabelPosition::LowerRight, SeriesLabelPosition::UpperRight);
-    loglog(&dir.join(FIGURES[0]), t, "dx", "L2 error of vx against resolution", "particle spacing dx [m]", true, lr)?;
-    loglog(&dir.join(FIGURES[1]), t, "wall_time_s", "Accuracy against cost", "wall time [s]", false, ur)?;
-    phases(&dir.join(FIGURES[2]), t)
+    let mut drawn = Vec::new();
+    if loglog(&dir.join(FIGURES[0]), t, "dx", "L2 error of vx against resolution", "particle spacing dx [m]", true, lr)?
+    {
+        drawn.push(FIGURES[0]);
+    }
+    if loglog(&dir.join(FIGURES[1]), t, "wall_time_s", "Accuracy against cost", "wall time [s]", false, ur)? {
+        drawn.push(FIGURES[1]);
+    }
+    if t.rows.iter().any(|r| t.num(r, "wall_time_s").is_some()) {
+        phases(&dir.join(FIGURES[2]), t)?;
+        drawn.push(FIGURES[2]);
+    } else {
+        log::info!("{}: not drawn (no run has timings)", dir.join(FIGURES[2]).display());
+    }
+    Ok(drawn)
 }
 
 /// One body's C_D(t) from a run folder's forces.csv: (label, points).
 pub fn read_cd(dir: &Path) -> Result<Vec<Series>> {
     let path = dir.join("forces.csv");
-    let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
-    let col = |name: &str| {
-        header
-            .iter()
-            .position(|h| *h == name)
-            .ok_or_else(|| Error::Input(format!("{}: no column `{name}`", path.display())))
-    };
+    let (header, rows) = crate::output::read_records(&path)?;
+    let col = |name: &str| crate::output::column_of(&path, &header, name);
     let (ct, cb, cc) = (col("t")?, col("body")?, col("cd")?);
     let mut m: BTreeMap<String, Vec<(f64, f64)>> = BTreeMap::new();
-    for l in lines {
-        let f: Vec<&str> = l.split(',').collect();
-        if let (Some(t), Some(b), Some(c)) = (f.get(ct), f.get(cb), f.get(cc)) {
+    for r in &rows {
+        if let (Some(t), Some(b), Some(c)) = (r.get(ct), r.get(cb), r.get(cc)) {
             if let (Ok(t), Ok(c)) = (t.parse::<f64>(), c.parse::<f64>()) {
                 m.entry(b.to_string()).or_default().push((t, c));
             }
@@ -259,22 +266,11 @@ pub fn cd_history(path: &Path, series: &[(String, Vec<(f64, f64)>)]) -> Result<(
 
 /// Numeric columns of a CSV file with a header row (rows with an unparsable field are skipped).
 pub fn read_columns(path: &Path, names: &[&str]) -> Result<Vec<Vec<f64>>> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-    let mut rows = text.lines();
-    let header: Vec<&str> = rows.next().unwrap_or("").split(',').collect();
-    let cols = names
-        .iter()
-        .map(|n| {
-            header
-                .iter()
-                .position(|h| h == n)
-                .ok_or_else(|| Error::Input(format!("{}: no column `{n}`", path.display())))
-        })
-        .collect::<Result<Vec<usize>>>()?;
+    let (header, rows) = crate::output::read_records(path)?;
+    let cols = names.iter().map(|n| crate::output::column_of(path, &header, n)).collect::<Result<Vec<usize>>>()?;
     let mut out = vec![Vec::new(); names.len()];
-    for l in rows {
-        let f: Vec<&str> = l.split(',').collect();
-        let v: Option<Vec<f64>> = cols.iter().map(|&c| f.get(c).and_then(|x| x.parse().ok())).collect();
+    for r in &rows {
+        let v: Option<Vec<f64>> = cols.iter().map(|&c| r.get(c).and_then(|x| x.parse().ok())).collect();
         if let Some(v) = v {
             for (o, x) in out.iter_mut().zip(v) {
                 o.push(x);

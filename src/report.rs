@@ -125,12 +125,24 @@ fn run_report(s: &serde_json::Value) -> String {
 /// period, which errs on the side of smoothing.
 pub const DEFAULT_CD_WINDOW: f64 = 1.0;
 
+/// C_D statistics of one body (see [`cd_stats`]).
+#[derive(Clone, Debug)]
+pub struct CdStats {
+    pub name: String,
+    /// (t, instantaneous C_D, mean over the window around t) at each whole second.
+    pub windows: Vec<(f64, f64, f64)>,
+    /// (t, C_D) of the largest C_D.
+    pub peak: Option<(f64, f64)>,
+    /// (a, b, mean over [a, b]): the last 60 % of the run.
+    pub late: (f64, f64, f64),
+}
+
 /// C_D of each body from forces.csv: at every whole second (every tenth of the run if it is
 /// longer than 10 s), instantaneous and the mean over a window of width `window` centred on t (the
 /// last `window` of the run where it would reach beyond the end), the peak, and the mean over the
 /// last 60 % of the run (2–5 s of a 5 s run).
-fn body_history(series: &[crate::plot::Series], window: f64) -> String {
-    let mut o = String::new();
+pub fn cd_stats(series: &[crate::plot::Series], window: f64) -> Vec<CdStats> {
+    let mut out = Vec::new();
     for (name, h) in series {
         let Some(&(t_last, _)) = h.last() else { continue };
         let mean = |a: f64, b: f64| {
@@ -139,7 +151,7 @@ fn body_history(series: &[crate::plot::Series], window: f64) -> String {
         };
         let at = |t: f64| h.iter().min_by(|a, b| (a.0 - t).abs().total_cmp(&(b.0 - t).abs())).map_or(f64::NAN, |p| p.1);
         let every = if t_last > 10.0 { t_last / 10.0 } else { 1.0 };
-        let _ = writeln!(o, "body {name}: C_D (instantaneous, mean over a window of {window} s centred on t)");
+        let mut windows = Vec::new();
         let mut k = 1;
         while (k as f64) * every <= t_last + 1e-9 {
             let t = (k as f64) * every;
@@ -148,16 +160,27 @@ fn body_history(series: &[crate::plot::Series], window: f64) -> String {
             } else {
                 (t - 0.5 * window, t + 0.5 * window)
             };
-            let _ = writeln!(o, "  t {t:7.3} s  {:8.4}  {:8.4}", at(t), mean(a.max(0.0), b));
+            windows.push((t, at(t), mean(a.max(0.0), b)));
             k += 1;
         }
-        if let Some(&(tp, cp)) = h.iter().max_by(|a, b| a.1.total_cmp(&b.1)) {
-            let a = 0.4 * t_last;
-            let _ = writeln!(
-                o,
-                "  peak {cp:.4} at t = {tp:.3} s;  mean over [{a:.3}, {t_last:.3}] s {:.4}",
-                mean(a, t_last)
-            );
+        let peak = h.iter().max_by(|a, b| a.1.total_cmp(&b.1)).copied();
+        let a = 0.4 * t_last;
+        out.push(CdStats { name: name.clone(), windows, peak, late: (a, t_last, mean(a, t_last)) });
+    }
+    out
+}
+
+/// [`cd_stats`] as text.
+fn body_history(series: &[crate::plot::Series], window: f64) -> String {
+    let mut o = String::new();
+    for b in cd_stats(series, window) {
+        let _ = writeln!(o, "body {}: C_D (instantaneous, mean over a window of {window} s centred on t)", b.name);
+        for (t, c, m) in &b.windows {
+            let _ = writeln!(o, "  t {t:7.3} s  {c:8.4}  {m:8.4}");
+        }
+        if let Some((tp, cp)) = b.peak {
+            let (a, t_last, m) = b.late;
+            let _ = writeln!(o, "  peak {cp:.4} at t = {tp:.3} s;  mean over [{a:.3}, {t_last:.3}] s {m:.4}");
         }
     }
     o

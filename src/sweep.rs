@@ -8,7 +8,8 @@ use crate::driver::{self, RunOptions};
 use crate::error::{Error, Result};
 use crate::timing::Phase;
 use std::path::{Path, PathBuf};
-use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
 
 /// One `--vary key=v1,v2,…`, or `--vary k1:k2=a1:b1,a2:b2,…`: several keys that vary together
 /// (a tied variation — e.g. `resolution.dx:shifting.threshold=0.05:0.004,0.025:0.002` refines
@@ -80,23 +81,25 @@ pub fn column(name: &str) -> Option<usize> {
     fixed_columns().iter().position(|c| c == name)
 }
 
-/// A row of sweep.csv: the varied values, then the fixed columns as strings.
+/// A row of sweep.csv: the varied values, then one field per [`Table::columns`].
 #[derive(Clone, Debug)]
 pub struct Row {
     pub varied: Vec<String>,
     pub fields: Vec<String>,
 }
 
-/// A parsed sweep.csv.
+/// A parsed sweep.csv: the varied keys, the columns after them (the [`fixed_columns`], then
+/// those of the case kind: C_D statistics per body for a tank, P(0)/ρU² for the jet), the rows.
 #[derive(Clone, Debug)]
 pub struct Table {
     pub keys: Vec<String>,
+    pub columns: Vec<String>,
     pub rows: Vec<Row>,
 }
 
 impl Table {
     pub fn col(&self, name: &str) -> Option<usize> {
-        column(name)
+        self.columns.iter().position(|c| c == name)
     }
     pub fn num(&self, row: &Row, name: &str) -> Option<f64> {
         row.fields.get(self.col(name)?)?.parse::<f64>().ok().filter(|v| v.is_finite())
@@ -140,40 +143,33 @@ impl Table {
         row.varied[k].parse().ok()
     }
 
-    pub fn to_csv(&self) -> String {
-        let mut s = self.keys.join(",");
-        s.push(',');
-        s.push_str(&fixed_columns().join(","));
-        s.push('\n');
+    pub fn to_csv(&self) -> Result<String> {
+        let mut w = csv::Writer::from_writer(Vec::new());
+        let err = |e: csv::Error| Error::Input(format!("sweep.csv: {e}"));
+        w.write_record(self.keys.iter().chain(&self.columns)).map_err(err)?;
         for r in &self.rows {
-            s.push_str(&r.varied.join(","));
-            s.push(',');
-            s.push_str(&r.fields.join(","));
-            s.push('\n');
+            w.write_record(r.varied.iter().chain(&r.fields)).map_err(err)?;
         }
-        s
+        let bytes = w.into_inner().map_err(|e| Error::Input(format!("sweep.csv: {e}")))?;
+        Ok(String::from_utf8(bytes).expect("UTF-8 fields"))
     }
 
     pub fn read(path: &Path) -> Result<Table> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-        let mut lines = text.lines();
-        let header: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
-        let nfixed = fixed_columns().len();
-        if header.len() < nfixed
-            || header[header.len() - nfixed..] != fixed_columns().iter().map(|s| s.as_str()).collect::<Vec<_>>()[..]
-        {
+        let (header, records) = crate::output::read_records(path)?;
+        let header: Vec<String> = header.iter().map(String::from).collect();
+        let fixed = fixed_columns();
+        let nk = header.iter().position(|h| h == "status").unwrap_or(header.len());
+        if header.len() < nk + fixed.len() || header[nk..nk + fixed.len()] != fixed[..] {
             return Err(Error::Input(format!("{}: not a sweep.csv of this version (header differs)", path.display())));
         }
-        let nk = header.len() - nfixed;
-        let keys = header[..nk].iter().map(|s| s.to_string()).collect();
-        let rows = lines
-            .filter(|l| !l.trim().is_empty())
-            .map(|l| {
-                let v: Vec<String> = l.split(',').map(|s| s.to_string()).collect();
+        let rows = records
+            .iter()
+            .map(|r| {
+                let v: Vec<String> = r.iter().map(String::from).collect();
                 Row { varied: v[..nk.min(v.len())].to_vec(), fields: v[nk.min(v.len())..].to_vec() }
             })
             .collect();
-        Ok(Table { keys, rows })
+        Ok(Table { keys: header[..nk].to_vec(), columns: header[nk..].to_vec(), rows })
     }
 
     /// Fills the `order` column: θ = ln(e_coarse/e)/ln(Δ_coarse/Δ) against the next-coarser Δ of
@@ -219,59 +215,126 @@ pub enum Existing {
     /// Run every combination again (the default).
     #[default]
     Rerun,
-    /// `--resume`: keep the completed runs (see [`completed_run`]), run the others.
+    /// `--resume`: keep the completed runs (see [`completed_run`]), continue the interrupted ones
+    /// from their last snapshot, run the others.
     Keep,
     /// `--collect`: run nothing; build the table and the figures from the folders as they are
     /// (a combination not completed is a row with its summary's status, or "not run").
     Collect,
 }
 
-/// Runs the sweep; returns the table (also written to `out/sweep.csv`). `existing` says what
-/// happens to runs already in the folder: an interrupted sweep goes on where it stopped
-/// ([`Existing::Keep`]), or the table of a sweep still running elsewhere is drawn
-/// ([`Existing::Collect`]).
-pub fn sweep(
+/// How a sweep runs (the command line's options beside the case and the `--vary` lists).
+#[derive(Clone, Debug)]
+pub struct SweepOptions {
+    /// Runs side by side.
+    pub jobs: usize,
+    /// Threads per run.
+    pub threads: usize,
+    /// The sweep folder.
+    pub out: PathBuf,
+    pub existing: Existing,
+    /// `--any-commit`: with `--resume`, keep (or continue) runs made by another build too.
+    pub any_commit: bool,
+    /// Set by SIGINT/SIGTERM: the runs in progress stop with a snapshot, no new run starts.
+    pub interrupt: Option<Arc<AtomicBool>>,
+}
+
+/// One combination of the sweep: its varied values and its validated case (output folder set).
+pub struct Combination {
+    pub values: Vec<String>,
+    pub case: Case,
+}
+
+/// The varied keys and every combination, validated before anything runs (the cartesian product
+/// of the `--vary` lists, last list fastest; a tied list adds its tuple).
+pub fn combinations(
     case_path: &Path,
     base: &[String],
     varies: &[Vary],
-    jobs: usize,
-    threads: usize,
     out: &Path,
-    existing: Existing,
-) -> Result<Table> {
+) -> Result<(Vec<String>, Vec<Combination>)> {
     let keys: Vec<String> = varies.iter().flat_map(|v| v.keys.iter().cloned()).collect();
     if let Some(k) = keys.iter().enumerate().find(|(i, k)| keys[..*i].contains(k)).map(|(_, k)| k) {
         return Err(Error::Input(format!("--vary: the key {k} is varied twice (give it once; tie keys with `:`)")));
     }
-    // Cartesian product of the --vary lists, last list fastest; a tied list adds its tuple.
     let mut combos: Vec<Vec<String>> = vec![vec![]];
     for v in varies {
         combos =
             combos.into_iter().flat_map(|c| v.values.iter().map(move |x| [c.clone(), x.clone()].concat())).collect();
     }
-    // Validate every run before running any.
-    let mut cases = Vec::new();
-    for c in &combos {
+    let mut out_combos = Vec::new();
+    for c in combos {
         let mut o = base.to_vec();
-        o.extend(keys.iter().zip(c).map(|(k, v)| format!("{k}={v}")));
+        o.extend(keys.iter().zip(&c).map(|(k, v)| format!("{k}={v}")));
         let mut case = Case::load(case_path, &o)?;
-        case.output_dir = out.join("runs").join(label(&keys, c));
-        cases.push(case);
+        case.output_dir = out.join("runs").join(label(&keys, &c));
+        out_combos.push(Combination { values: c, case });
     }
+    Ok((keys, out_combos))
+}
+
+/// `--print-commands`: one `asphodel run` line per combination (shell-quoted), the same runs the
+/// sweep would make into the same folders, for GNU parallel or a scheduler's job array;
+/// `asphodel sweep --collect` then builds the table.
+pub fn commands(case_path: &Path, base: &[String], varies: &[Vary], out: &Path) -> Result<Vec<String>> {
+    let (keys, combos) = combinations(case_path, base, varies, out)?;
+    Ok(combos
+        .iter()
+        .map(|c| {
+            let mut w = vec!["asphodel".to_string(), "run".into(), shell_quote(&case_path.display().to_string())];
+            for o in base.iter().cloned().chain(keys.iter().zip(&c.values).map(|(k, v)| format!("{k}={v}"))) {
+                w.push("--set".into());
+                w.push(shell_quote(&o));
+            }
+            w.push("--out".into());
+            w.push(shell_quote(&c.case.output_dir.display().to_string()));
+            w.join(" ")
+        })
+        .collect())
+}
+
+/// A word as a POSIX shell reads it back unchanged.
+fn shell_quote(w: &str) -> String {
+    if !w.is_empty() && w.chars().all(|c| c.is_ascii_alphanumeric() || "._-/=:,+@%".contains(c)) {
+        w.to_string()
+    } else {
+        format!("'{}'", w.replace('\'', "'\\''"))
+    }
+}
+
+/// Runs the sweep; returns the table (also written to `out/sweep.csv`). `existing` says what
+/// happens to runs already in the folder: an interrupted sweep goes on where it stopped
+/// ([`Existing::Keep`]), or the table of a sweep still running elsewhere is drawn
+/// ([`Existing::Collect`]). Interrupted (SIGINT), it writes the table of what is done and
+/// returns [`Error::SweepInterrupted`].
+pub fn sweep(case_path: &Path, base: &[String], varies: &[Vary], opts: &SweepOptions) -> Result<Table> {
+    let out = opts.out.as_path();
+    let existing = opts.existing;
+    let (keys, combos) = combinations(case_path, base, varies, out)?;
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
-    let n = cases.len();
-    let queue = Mutex::new(cases.into_iter().enumerate().collect::<Vec<_>>());
-    let results: Mutex<Vec<(usize, Vec<String>)>> = Mutex::new(Vec::new());
+    let n = combos.len();
+    let values: Vec<Vec<String>> = combos.iter().map(|c| c.values.clone()).collect();
+    let queue = Mutex::new(combos.into_iter().map(|c| c.case).enumerate().rev().collect::<Vec<_>>());
+    let results: Mutex<Vec<(usize, Vec<String>, Vec<(String, String)>)>> = Mutex::new(Vec::new());
     let done = Mutex::new(0usize);
+    let stop = || opts.interrupt.as_ref().is_some_and(|f| f.load(Ordering::Relaxed));
     std::thread::scope(|s| {
-        for _ in 0..jobs.max(1).min(n) {
+        for _ in 0..opts.jobs.max(1).min(n) {
             s.spawn(|| {
-                let pool = rayon::ThreadPoolBuilder::new().num_threads(threads.max(1)).build().expect("thread pool");
+                let pool =
+                    rayon::ThreadPoolBuilder::new().num_threads(opts.threads.max(1)).build().expect("thread pool");
                 loop {
+                    if stop() {
+                        break;
+                    }
                     let Some((k, case)) = queue.lock().unwrap().pop() else { break };
-                    let lab = label(&keys, &combos[k]);
+                    let lab = label(&keys, &values[k]);
                     let dir = case.output_dir.clone();
-                    let kept = existing != Existing::Rerun && completed_run(&case);
+                    let kept = existing != Existing::Rerun && completed_run(&case, opts.any_commit);
+                    let restart = match existing {
+                        Existing::Keep if !kept => interrupted_run(&case, opts.any_commit),
+                        _ => None,
+                    };
                     let status = if kept {
                         "completed".to_string()
                     } else if existing == Existing::Collect {
@@ -283,51 +346,132 @@ pub fn sweep(
                             None => "not run".to_string(),
                         }
                     } else {
-                        match pool.install(|| driver::run(case, &RunOptions { quiet: true, ..Default::default() })) {
+                        let ro =
+                            RunOptions { quiet: true, restart: restart.clone(), interrupt: opts.interrupt.clone() };
+                        match pool.install(|| driver::run(case, &ro)) {
                             Ok(_) => "completed".to_string(),
+                            Err(Error::Interrupted { .. }) => "interrupted".to_string(),
                             Err(e) => status_of_error(&dir, &e),
                         }
                     };
                     let fields = row_fields(&dir, status);
+                    let extra =
+                        if fields[column("status").unwrap()] == "completed" { extra_fields(&dir) } else { vec![] };
                     let mut d = done.lock().unwrap();
                     *d += 1;
-                    eprintln!(
+                    log::info!(
                         "[{}/{n}] {lab}: {}{} ({} s, l2_vx {})",
                         *d,
                         fields[column("status").unwrap()],
-                        if kept { ", kept from an earlier sweep" } else { "" },
+                        if kept {
+                            ", kept from an earlier sweep"
+                        } else if restart.is_some() {
+                            ", continued from its last snapshot"
+                        } else {
+                            ""
+                        },
                         fields[column("wall_time_s").unwrap()],
                         Some(&fields[column("l2_vx").unwrap()]).filter(|v| !v.is_empty()).map_or("—", |v| v.as_str())
                     );
-                    results.lock().unwrap().push((k, fields));
+                    results.lock().unwrap().push((k, fields, extra));
                 }
             });
         }
     });
     let mut res = results.into_inner().unwrap();
+    // the combinations an interrupt left unstarted
+    for k in 0..n {
+        if !res.iter().any(|r| r.0 == k) {
+            res.push((k, row_fields(&out.join("runs").join(label(&keys, &values[k])), "not run".into()), vec![]));
+        }
+    }
     res.sort_by_key(|r| r.0);
-    let mut table =
-        Table { keys, rows: res.into_iter().map(|(k, f)| Row { varied: combos[k].clone(), fields: f }).collect() };
+    let mut columns = fixed_columns();
+    for (_, _, extra) in &res {
+        for (c, _) in extra {
+            if !columns.contains(c) {
+                columns.push(c.clone());
+            }
+        }
+    }
+    let rows = res
+        .into_iter()
+        .map(|(k, mut f, extra)| {
+            for c in &columns[f.len()..] {
+                f.push(extra.iter().find(|(e, _)| e == c).map(|(_, v)| v.clone()).unwrap_or_default());
+            }
+            Row { varied: values[k].clone(), fields: f }
+        })
+        .collect();
+    let mut table = Table { keys, columns, rows };
     table.compute_orders();
-    crate::output::write_atomic(&out.join("sweep.csv"), table.to_csv().as_bytes())?;
+    crate::output::write_atomic(&out.join("sweep.csv"), table.to_csv()?.as_bytes())?;
     crate::plot::all(&table, out)?;
+    if stop() {
+        let done = table.rows.iter().filter(|r| r.fields[0] == "completed").count();
+        return Err(Error::SweepInterrupted { done, total: n, out: out.display().to_string() });
+    }
     Ok(table)
 }
 
 /// Whether `case.output_dir` already holds a finished run of this very case: summary.json with
-/// status "completed", the same case name, the same overrides (in any order) and the same
-/// asphodel version. Anything else (no summary, a failed or interrupted run, other keys) is rerun.
-pub fn completed_run(case: &Case) -> bool {
-    let Some(s) = read_summary(&case.output_dir) else { return false };
-    let Some(theirs) = s["overrides"].as_array() else { return false };
+/// status "completed", the same case name, the same overrides (in any order), the same asphodel
+/// version and — unless `any_commit` — the same build commit. Anything else (no summary, a
+/// failed or interrupted run, other keys, another build) is rerun.
+pub fn completed_run(case: &Case, any_commit: bool) -> bool {
+    same_run(case, any_commit).is_some_and(|s| s["status"] == "completed")
+}
+
+/// The snapshot to continue an interrupted run of this very case from (its summary says
+/// "interrupted"; same case, overrides and build as [`completed_run`] asks): its last snapshot.
+pub fn interrupted_run(case: &Case, any_commit: bool) -> Option<PathBuf> {
+    same_run(case, any_commit).filter(|s| s["status"] == "interrupted")?;
+    crate::output::last_snapshot(&case.output_dir)
+}
+
+/// The summary of the run in `case.output_dir`, if it is a run of `case` by this build.
+fn same_run(case: &Case, any_commit: bool) -> Option<serde_json::Value> {
+    let s = read_summary(&case.output_dir)?;
+    let theirs = s["overrides"].as_array()?;
     let mut theirs: Vec<&str> = theirs.iter().filter_map(|x| x.as_str()).collect();
     let mut ours: Vec<&str> = case.overrides.iter().map(String::as_str).collect();
     theirs.sort_unstable();
     ours.sort_unstable();
-    s["status"] == "completed"
-        && s["case"] == case.name.as_str()
+    let same = s["case"] == case.name.as_str()
         && s["version"] == env!("CARGO_PKG_VERSION")
-        && theirs == ours
+        && (any_commit || s["git_commit"] == crate::GIT_COMMIT)
+        && theirs == ours;
+    same.then_some(s)
+}
+
+/// The columns of a case kind, from a completed run's folder: for each body of a tank, C_D
+/// averaged over a window of [`crate::report::DEFAULT_CD_WINDOW`] around each whole second
+/// (`cd_<body>_t<k>`), its peak (`cd_<body>_peak`) and its mean over the last 60 % of the run
+/// (`cd_<body>_late`); for the jet, the time-averaged P(0)/ρU² (`p0_over_rho_u2`) and its error
+/// against Taylor's value (`p0_error_percent`).
+fn extra_fields(dir: &Path) -> Vec<(String, String)> {
+    let mut out = Vec::new();
+    let Some(s) = read_summary(dir) else { return out };
+    let num = |x: f64| format!("{x:.6e}");
+    if s.get("bodies").is_some() {
+        if let Ok(series) = crate::plot::read_cd(dir) {
+            for b in crate::report::cd_stats(&series, crate::report::DEFAULT_CD_WINDOW) {
+                for (t, _, m) in &b.windows {
+                    out.push((format!("cd_{}_t{t}", b.name), num(*m)));
+                }
+                if let Some((_, c)) = b.peak {
+                    out.push((format!("cd_{}_peak", b.name), num(c)));
+                }
+                out.push((format!("cd_{}_late", b.name), num(b.late.2)));
+            }
+        }
+    }
+    if let Some(p0) = s["plate"]["stagnation_p_over_rho_u2"].as_f64() {
+        let exact = crate::case::taylor_jet::pressure(0.0);
+        out.push(("p0_over_rho_u2".into(), num(p0)));
+        out.push(("p0_error_percent".into(), format!("{:.4}", 100.0 * (p0 - exact) / exact)));
+    }
+    out
 }
 
 fn read_summary(dir: &Path) -> Option<serde_json::Value> {

@@ -124,7 +124,8 @@ fn run_writes_snapshots_index_diagnostics_and_summary() {
     }
     let diag = std::fs::read_to_string(out.join("diagnostics.csv")).unwrap();
     let lines: Vec<&str> = diag.lines().collect();
-    assert_eq!(lines[0], asphodel::output::DIAGNOSTICS_HEADER);
+    use asphodel::output::CsvRow;
+    assert_eq!(lines[0], asphodel::output::DiagnosticsRow::HEADER.join(","));
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["status"], "completed");

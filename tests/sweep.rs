@@ -109,7 +109,8 @@ fn invalid_sweep_value_creates_nothing() {
 }
 
 /// A run that fails is a row with its status (and no error norms: they are not at t_end), not a
-/// crashed sweep; `--collect` runs nothing and tabulates the folders as they are.
+/// crashed sweep, and the sweep exits 1 once everything is written; `--collect` runs nothing and
+/// tabulates the folders as they are (exit 0).
 #[test]
 fn failed_rows_and_collect() {
     let dir = tempfile::tempdir().unwrap();
@@ -127,8 +128,14 @@ fn failed_rows_and_collect() {
             .output()
             .unwrap()
     };
+    // the failed run makes the sweep exit 1 (after the table is written), naming it
     let o = sweep("0.01,0.5", &[]);
-    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("1 of 2 runs of the sweep did not complete: guard.density_band=0.01 (failed (exit 3))"),
+        "{err}"
+    );
     let t = asphodel::sweep::Table::read(&out.join("sweep.csv")).unwrap();
     let row = |t: &asphodel::sweep::Table, v: &str| t.rows.iter().find(|r| r.varied[0] == v).unwrap().clone();
     let (bad, good) = (row(&t, "0.01"), row(&t, "0.5"));
@@ -205,4 +212,154 @@ fn tied_vary_refines_a_key_with_the_resolution() {
         assert!(err.contains(msg), "{err}");
         assert!(!out2.exists());
     }
+}
+
+/// Every dataset of a snapshot file, as raw bytes per name (for bitwise comparisons).
+fn snapshot_bytes(path: &std::path::Path) -> Vec<(String, Vec<u8>)> {
+    let f = hdf5::File::open(path).unwrap();
+    let mut names = f.member_names().unwrap();
+    names.sort();
+    names
+        .into_iter()
+        .map(|n| {
+            let d = f.dataset(&n).unwrap();
+            let bytes = match d.dtype().unwrap().size() {
+                1 => d.read_raw::<u8>().unwrap(),
+                4 => d.read_raw::<u32>().unwrap().iter().flat_map(|v| v.to_le_bytes()).collect(),
+                _ => d.read_raw::<u64>().unwrap().iter().flat_map(|v| v.to_le_bytes()).collect(),
+            };
+            (n, bytes)
+        })
+        .collect()
+}
+
+/// SIGINT in the middle of a sweep stops its run the way `run` does (exit 130, the run's status
+/// "interrupted", the rest "not run", sweep.csv written); `--resume` continues the interrupted run
+/// from its last snapshot and runs the rest; every run then equals, bit for bit, the same run of
+/// an uninterrupted sweep (final snapshot datasets, steps, error norms, conservation sums).
+#[test]
+fn interrupted_sweep_resumes_bitwise() {
+    let dir = tempfile::tempdir().unwrap();
+    let case = common::case_path("taylor_green.toml");
+    let args = |out: &std::path::Path| -> Vec<String> {
+        ["sweep", case.to_str().unwrap(), "--vary", "shifting.kind=explicit,iips-acs", "--threads", "1"]
+            .iter()
+            .map(|s| s.to_string())
+            .chain(
+                ["--set", "resolution.dx=0.025", "--set", "time.t_end=0.6", "--set", "output.dt=0.05"]
+                    .map(String::from),
+            )
+            .chain(["--out".to_string(), out.display().to_string()])
+            .collect()
+    };
+    let bin = env!("CARGO_BIN_EXE_asphodel");
+    let full = dir.path().join("full");
+    let o = Command::new(bin).args(args(&full)).output().unwrap();
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+
+    let cut = dir.path().join("cut");
+    let child = Command::new(bin).args(args(&cut)).stderr(std::process::Stdio::piped()).spawn().unwrap();
+    // wait until the first run has written its third snapshot, then interrupt
+    let first = cut.join("runs/shifting.kind=explicit/snapshots/snap_000002.h5");
+    let t0 = std::time::Instant::now();
+    while !first.exists() {
+        assert!(t0.elapsed().as_secs() < 120, "the first run never reached its third snapshot");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
+    let o = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(130), "{err}");
+    let t = asphodel::sweep::Table::read(&cut.join("sweep.csv")).unwrap();
+    let status =
+        |t: &asphodel::sweep::Table, k: &str| t.rows.iter().find(|r| r.varied[0] == k).unwrap().fields[0].clone();
+    assert_eq!(status(&t, "explicit"), "interrupted", "{err}");
+    assert_eq!(status(&t, "iips-acs"), "not run");
+
+    let o = Command::new(bin).args(args(&cut)).arg("--resume").output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(0), "{err}");
+    assert!(err.contains("continued from its last snapshot"), "{err}");
+    for kind in ["explicit", "iips-acs"] {
+        let (a, b) = (full.join(format!("runs/shifting.kind={kind}")), cut.join(format!("runs/shifting.kind={kind}")));
+        let sum = |d: &std::path::Path| -> serde_json::Value {
+            serde_json::from_str(&std::fs::read_to_string(d.join("summary.json")).unwrap()).unwrap()
+        };
+        let (sa, sb) = (sum(&a), sum(&b));
+        assert_eq!(sb["status"], "completed");
+        for k in ["steps", "errors", "conservation", "h_linf_grad_c"] {
+            assert_eq!(sa[k], sb[k], "{kind}: {k}");
+        }
+        let last = "snapshots/snap_000012.h5";
+        assert_eq!(snapshot_bytes(&a.join(last)), snapshot_bytes(&b.join(last)), "{kind}: final snapshot");
+    }
+    let resumed = asphodel::sweep::Table::read(&cut.join("sweep.csv")).unwrap();
+    assert!(resumed.rows.iter().all(|r| r.fields[0] == "completed"));
+}
+
+/// A tank sweep: sweep.csv has the C_D columns of its body (window means, peak, late mean), and
+/// the L2 figures, which have no data for a case without an exact solution, are not written.
+#[test]
+fn tank_sweep_has_cd_columns_and_no_empty_figures() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("sw");
+    let case = common::case_path("moving_box.toml");
+    let o = Command::new(env!("CARGO_BIN_EXE_asphodel"))
+        .args(["sweep", case.to_str().unwrap(), "--vary", "shifting.kind=explicit,none", "--threads", "1"])
+        .args(["--set", "resolution.dx=0.1", "--set", "time.t_end=1.2", "--set", "output.dt=0.6"])
+        .args(["--out", out.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(0), "{err}");
+    let t = asphodel::sweep::Table::read(&out.join("sweep.csv")).unwrap();
+    for c in ["cd_square_t1", "cd_square_peak", "cd_square_late"] {
+        assert!(t.col(c).is_some(), "no column {c} in {:?}", t.columns);
+    }
+    for r in &t.rows {
+        let runs = out.join("runs").join(format!("shifting.kind={}", r.varied[0]));
+        let series = asphodel::plot::read_cd(&runs).unwrap();
+        let peak = series[0].1.iter().map(|p| p.1).fold(f64::NEG_INFINITY, f64::max);
+        assert!((t.num(r, "cd_square_peak").unwrap() / peak - 1.0).abs() < 1e-6, "peak from forces.csv");
+        assert!(t.num(r, "cd_square_t1").unwrap().is_finite());
+    }
+    assert!(!out.join("l2_vs_dx.png").exists() && !out.join("l2_vs_wall_time.png").exists());
+    assert!(out.join("phases.png").exists());
+    assert!(err.contains("l2_vs_dx.png: not drawn"), "{err}");
+}
+
+/// `--print-commands` prints one `asphodel run` line per combination and runs nothing; a printed
+/// line run by the shell makes the same run as the sweep would (same folder, same overrides), and
+/// `--collect` then tabulates it.
+#[test]
+fn print_commands_runs_nothing_and_the_lines_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("sw");
+    let case = common::case_path("taylor_green.toml");
+    let base = |extra: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_asphodel"))
+            .args(["sweep", case.to_str().unwrap(), "--vary", "shifting.kind=explicit,iips-mls"])
+            .args(["--vary", "resolution.dx=0.05", "--set", "time.t_end=0.05", "--set", "output.dt=0.05"])
+            .args(["--out", out.to_str().unwrap()])
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let o = base(&["--print-commands"]);
+    assert_eq!(o.status.code(), Some(0));
+    let text = String::from_utf8_lossy(&o.stdout).to_string();
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines.len(), 2, "{text}");
+    assert!(!out.exists(), "--print-commands created the sweep folder");
+    assert!(lines.iter().all(|l| l.starts_with("asphodel run ") && l.contains("--set shifting.kind=")));
+    // run the first line as a shell would, with this build's binary
+    let line = lines[0].replacen("asphodel", env!("CARGO_BIN_EXE_asphodel"), 1);
+    let o = Command::new("sh").args(["-c", &format!("{line} --quiet")]).output().unwrap();
+    assert_eq!(o.status.code(), Some(0), "{line}: {}", String::from_utf8_lossy(&o.stderr));
+    let o = base(&["--collect"]);
+    assert_eq!(o.status.code(), Some(0));
+    let t = asphodel::sweep::Table::read(&out.join("sweep.csv")).unwrap();
+    let row = |k: &str| t.rows.iter().find(|r| r.varied[0] == k).unwrap().fields[0].clone();
+    assert_eq!(row("explicit"), "completed");
+    assert_eq!(row("iips-mls"), "not run");
 }

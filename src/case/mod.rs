@@ -4,6 +4,7 @@
 
 pub mod estimate;
 pub mod jet;
+pub mod resolved;
 pub mod schema;
 pub mod tank;
 pub mod taylor_green;
@@ -31,6 +32,9 @@ use taylor_green::TaylorGreen;
 
 /// The largest particle count a case may ask for (about 10 GB of state and neighbour lists).
 pub const MAX_PARTICLES: f64 = 5e7;
+
+/// Default of `shifting.trust_region` [Δ].
+pub const DEFAULT_TRUST_REGION: f64 = 0.25;
 
 /// A validated case: every value concrete and in range.
 #[derive(Clone, Debug)]
@@ -466,7 +470,7 @@ fn validate(
             if !(1..=100_000).contains(&max_inner) {
                 return Err(bad("shifting.max_inner", max_inner.to_string(), "must lie in [1, 100000]"));
             }
-            let trust = sh.trust_region.unwrap_or(0.25);
+            let trust = sh.trust_region.unwrap_or(DEFAULT_TRUST_REGION);
             if !(trust > 0.0 && trust <= 1.0) {
                 return Err(bad("shifting.trust_region", trust.to_string(), "must lie in (0, 1] (fraction of dx)"));
             }

@@ -71,38 +71,146 @@ pub fn xdmf(entries: &[XdmfEntry]) -> String {
     s
 }
 
-/// A CSV table written row by row (diagnostics.csv, iips.csv).
+/// The last snapshot of a run folder.
+pub fn last_snapshot(run: &Path) -> Option<PathBuf> {
+    let mut snaps: Vec<PathBuf> = std::fs::read_dir(run.join("snapshots"))
+        .map(|d| {
+            d.filter_map(|e| e.ok().map(|e| e.path())).filter(|f| f.extension().is_some_and(|x| x == "h5")).collect()
+        })
+        .unwrap_or_default();
+    snaps.sort();
+    snaps.pop()
+}
+
+/// A row of a CSV table asphodel writes: a serde struct whose fields, in order, are the columns
+/// `HEADER` names (a unit test per row type holds the two together). Integers are written as
+/// integers, floats in the shortest form that reads back to the same bits, text quoted where it
+/// needs to be (a body name may hold any character).
+pub trait CsvRow: serde::Serialize {
+    const HEADER: &'static [&'static str];
+}
+
+/// A CSV table written row by row (diagnostics.csv, iips.csv, forces.csv, stagnation.csv).
 pub struct CsvLog {
-    w: std::io::BufWriter<std::fs::File>,
+    w: csv::Writer<std::fs::File>,
     path: PathBuf,
 }
 
-pub const DIAGNOSTICS_HEADER: &str =
-    "t,dt,step,kinetic_energy,total_mass,momentum_x,momentum_y,h_linf_grad_c,max_density_deviation,l2_vx,l2_vx_rel,linf_vx";
+fn csv_error(path: &Path, e: csv::Error) -> Error {
+    match e.into_kind() {
+        csv::ErrorKind::Io(io) => Error::io(path, io),
+        other => Error::Input(format!("{}: {other:?}", path.display())),
+    }
+}
 
 impl CsvLog {
-    /// Creates the table with `header`; when continuing a run, `kept` (its header included) is
-    /// written instead.
-    pub fn create(path: &Path, header: &str, kept: Option<&str>) -> Result<Self> {
+    /// Creates the table with the header of `R`; when continuing a run, the `kept` records (the
+    /// earlier rows, see [`read_records`]) are written after it.
+    pub fn create<R: CsvRow>(path: &Path, kept: Option<&[csv::StringRecord]>) -> Result<Self> {
         let f = std::fs::File::create(path).map_err(|e| Error::io(path, e))?;
-        let mut d = Self { w: std::io::BufWriter::new(f), path: path.to_path_buf() };
-        match kept {
-            Some(k) => write!(d.w, "{k}"),
-            None => writeln!(d.w, "{header}"),
+        let w = csv::WriterBuilder::new().has_headers(false).from_writer(f);
+        let mut d = Self { w, path: path.to_path_buf() };
+        d.w.write_record(R::HEADER).map_err(|e| csv_error(path, e))?;
+        for r in kept.unwrap_or_default() {
+            d.w.write_record(r).map_err(|e| csv_error(path, e))?;
         }
-        .map_err(|e| Error::io(path, e))?;
         Ok(d)
     }
-    /// Appends one row of numbers (in the header's order; NaN where a value does not apply).
-    pub fn row(&mut self, values: &[f64]) -> Result<()> {
-        let line: Vec<String> = values.iter().map(|v| format!("{v:.10e}")).collect();
-        self.line(&line.join(","))
-    }
-    /// Appends one preformatted row.
-    pub fn line(&mut self, line: &str) -> Result<()> {
-        writeln!(self.w, "{line}").map_err(|e| Error::io(&self.path, e))
+    /// Appends one row.
+    pub fn row<R: CsvRow>(&mut self, row: &R) -> Result<()> {
+        self.w.serialize(row).map_err(|e| csv_error(&self.path, e))
     }
     pub fn flush(&mut self) -> Result<()> {
         self.w.flush().map_err(|e| Error::io(&self.path, e))
+    }
+}
+
+/// A whole table as text, header first (for files written at once, such as plate_pressure.csv).
+pub fn csv_text<R: CsvRow>(rows: &[R]) -> Result<String> {
+    let mut w = csv::WriterBuilder::new().has_headers(false).from_writer(Vec::new());
+    let err = |e: csv::Error| Error::Input(format!("CSV: {e}"));
+    w.write_record(R::HEADER).map_err(err)?;
+    for r in rows {
+        w.serialize(r).map_err(err)?;
+    }
+    let bytes = w.into_inner().map_err(|e| Error::Input(format!("CSV: {e}")))?;
+    Ok(String::from_utf8(bytes).expect("CSV of UTF-8 fields"))
+}
+
+/// The header and records of a CSV file with a header row.
+pub fn read_records(path: &Path) -> Result<(csv::StringRecord, Vec<csv::StringRecord>)> {
+    let mut r = csv::ReaderBuilder::new().from_path(path).map_err(|e| csv_error(path, e))?;
+    let header = r.headers().map_err(|e| csv_error(path, e))?.clone();
+    let rows = r.records().collect::<std::result::Result<Vec<_>, _>>().map_err(|e| csv_error(path, e))?;
+    Ok((header, rows))
+}
+
+/// The position of column `name` in `header`, or an error naming the file.
+pub fn column_of(path: &Path, header: &csv::StringRecord, name: &str) -> Result<usize> {
+    header.iter().position(|h| h == name).ok_or_else(|| Error::Input(format!("{}: no column `{name}`", path.display())))
+}
+
+/// One diagnostics.csv row (NaN where a value does not apply: the error norms of a case without
+/// an exact solution, dt of step 0).
+#[derive(serde::Serialize, serde::Deserialize, Clone, Copy, Debug, Default, PartialEq)]
+pub struct DiagnosticsRow {
+    pub t: f64,
+    pub dt: f64,
+    pub step: u64,
+    pub kinetic_energy: f64,
+    pub total_mass: f64,
+    pub momentum_x: f64,
+    pub momentum_y: f64,
+    pub h_linf_grad_c: f64,
+    pub max_density_deviation: f64,
+    pub l2_vx: f64,
+    pub l2_vx_rel: f64,
+    pub linf_vx: f64,
+}
+
+impl CsvRow for DiagnosticsRow {
+    const HEADER: &'static [&'static str] = &[
+        "t",
+        "dt",
+        "step",
+        "kinetic_energy",
+        "total_mass",
+        "momentum_x",
+        "momentum_y",
+        "h_linf_grad_c",
+        "max_density_deviation",
+        "l2_vx",
+        "l2_vx_rel",
+        "linf_vx",
+    ];
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+
+    /// The header a serde row writes is `R::HEADER`: the two cannot drift apart.
+    pub fn header_matches<R: CsvRow + Default>() {
+        let mut w = csv::WriterBuilder::new().has_headers(true).from_writer(Vec::new());
+        w.serialize(R::default()).unwrap();
+        let text = String::from_utf8(w.into_inner().unwrap()).unwrap();
+        assert_eq!(text.lines().next().unwrap(), R::HEADER.join(","));
+    }
+
+    #[test]
+    fn diagnostics_header() {
+        header_matches::<DiagnosticsRow>();
+    }
+
+    /// A row reads back bitwise (shortest round-trip floats), the step as an integer, NaN as NaN.
+    #[test]
+    fn rows_round_trip() {
+        let row = DiagnosticsRow { t: 0.1 + 0.2, step: 12, l2_vx: f64::NAN, ..Default::default() };
+        let text = csv_text(&[row]).unwrap();
+        assert!(text.lines().nth(1).unwrap().contains(",12,"), "{text}");
+        let back: DiagnosticsRow = csv::Reader::from_reader(text.as_bytes()).deserialize().next().unwrap().unwrap();
+        assert_eq!(back.t.to_bits(), row.t.to_bits());
+        assert_eq!(back.step, 12);
+        assert!(back.l2_vx.is_nan());
     }
 }

@@ -8,7 +8,7 @@
 //! pressure (method.md §10.2). The row count changes between the snapshots of a case with inflow
 //! and outflow; `id` follows a particle.
 //! Attributes: `time`, `step`, `output_index`, `dx`, `h`, `velocity_scale` (U), `pressure_scale`
-//! (ρ0U²), `case`, `version`,
+//! (ρ0U²), `case`, `version`, `git_commit`,
 //! and with open boundaries `open_flow` = [mass_in, mass_out, created, converted, removed,
 //! next_id, initial_mass, correction_mass_change] (what a restart needs to carry the balance on);
 //! `run_totals` (JSON: wall time, phase times and IIPS totals so far, the step of the last IIPS
@@ -156,6 +156,7 @@ fn write_inner(path: &Path, d: &SnapshotData) -> hdf5::Result<()> {
     f.new_attr::<f64>().create("h")?.write_scalar(&d.h)?;
     f.new_attr::<VarLenUnicode>().create("case")?.write_scalar(&s(d.case))?;
     f.new_attr::<VarLenUnicode>().create("version")?.write_scalar(&s(env!("CARGO_PKG_VERSION")))?;
+    f.new_attr::<VarLenUnicode>().create("git_commit")?.write_scalar(&s(crate::GIT_COMMIT))?;
     f.close()?;
     Ok(())
 }
