@@ -302,3 +302,38 @@ fn check_estimate_is_within_10_percent_of_a_short_run() {
         assert!((steps / k - 1.0).abs() < 0.10, "{file}: estimated {steps} steps, the run took {k}");
     }
 }
+
+/// A body name with a comma, quotes and a non-ASCII letter goes through forces.csv (quoted by the
+/// csv crate) and back through `plot::read_cd` unchanged; the step column is an integer.
+#[test]
+fn body_names_may_hold_any_character() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let name = r#"sq,uare "A" — ü"#;
+    let case = common::case_path("moving_box.toml").display().to_string();
+    let set_name = format!("setup.body.0.name={}", toml::Value::String(name.into()));
+    let o = asphodel(
+        &[
+            "run",
+            &case,
+            "-q",
+            "--set",
+            "resolution.dx=0.1",
+            "--set",
+            "time.t_end=0.05",
+            "--set",
+            &set_name,
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        dir.path(),
+    );
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let series = asphodel::plot::read_cd(&out).unwrap();
+    assert_eq!(series.len(), 1);
+    assert_eq!(series[0].0, name);
+    let mut r = csv::Reader::from_path(out.join("forces.csv")).unwrap();
+    let rec = r.records().next().unwrap().unwrap();
+    assert_eq!(&rec[0], "0", "step written as an integer");
+    assert_eq!(&rec[2], name);
+}

@@ -612,8 +612,8 @@ fn validate_tank(
     let mut bodies = Vec::new();
     for (k, b) in tk.body.iter().enumerate() {
         let key = |f: &str| format!("setup.body.{k}.{f}");
-        if b.name.trim().is_empty() || b.name.contains(',') {
-            return Err(bad(&key("name"), format!("{:?}", b.name), "must be non-empty, without commas"));
+        if b.name.trim().is_empty() {
+            return Err(bad(&key("name"), format!("{:?}", b.name), "must be non-empty"));
         }
         if tk.body[..k].iter().any(|o| o.name == b.name) {
             return Err(bad(&key("name"), format!("{:?}", b.name), "must differ from the other bodies' names"));
