@@ -3,9 +3,9 @@
 //! and tolerance. Prints outer/inner iterations, the final level and the largest displacement.
 //!
 //!     cargo run --release --example iips_solver_study
-use asphodel::case::SplitMix64;
 use asphodel::geometry::Domain;
 use asphodel::kernel::WendlandC2;
+use asphodel::rng::SplitMix64;
 use asphodel::shifting::iips::{Iips, IipsParams, KrylovSolver};
 use asphodel::Vec2;
 

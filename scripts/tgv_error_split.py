@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Where the Taylor–Green error of a snapshot comes from (README, Table 1 discussion).
+"""Where the Taylor–Green error of a snapshot comes from (docs/validation.md, Table 1 discussion).
 
 For each snapshot (an asphodel TGV run's snapshots/snap_NNNNNN.h5; L = U = 1, nu = 0.01):
 

@@ -73,7 +73,7 @@ pub enum Command {
         dir: PathBuf,
         /// Width of the windows of the C_D means of a run with bodies [s], centred on each whole
         /// second (the last one ends at the end of the run).
-        #[arg(long, default_value_t = crate::report::DEFAULT_CD_WINDOW)]
+        #[arg(long, default_value_t = crate::post::report::DEFAULT_CD_WINDOW)]
         cd_window: f64,
     },
 }
@@ -203,7 +203,7 @@ pub fn main_with(cli: Cli) -> i32 {
                 interrupt: Some(interrupt_flag()?),
             };
             let table = crate::sweep::sweep(&a.case.case, &a.case.set, &a.vary, &opts)?;
-            print!("{}", crate::report::report(&out, crate::report::DEFAULT_CD_WINDOW)?);
+            print!("{}", crate::post::report::report(&out, crate::post::report::DEFAULT_CD_WINDOW)?);
             log::info!("sweep written to {} (sweep.csv and the figures with data)", out.display());
             // a run that failed makes the sweep fail (after everything is written), so that a
             // script or a scheduler sees it; --collect only tabulates
@@ -229,7 +229,7 @@ pub fn main_with(cli: Cli) -> i32 {
             Ok(())
         })(),
         Command::Plot { paths, out, vmax, field } => plot(&paths, out.as_deref(), vmax, field),
-        Command::Report { dir, cd_window } => crate::report::report(&dir, cd_window).map(|s| print!("{s}")),
+        Command::Report { dir, cd_window } => crate::post::report::report(&dir, cd_window).map(|s| print!("{s}")),
         Command::Run(a) => (|| {
             at_least_one("--threads", a.threads.unwrap_or(1))?;
             let mut case = load(&a.case)?;
@@ -276,7 +276,7 @@ fn plot(
     vmax: Option<f64>,
     field: MapFieldArg,
 ) -> crate::error::Result<()> {
-    use crate::plot;
+    use crate::post::plot;
     if let Some(v) = vmax {
         if !(v.is_finite() && v > 0.0) {
             return Err(Error::InvalidValue {
@@ -301,7 +301,7 @@ fn plot(
             return Ok(());
         }
         if p.join("sweep.csv").is_file() {
-            let drawn = plot::all(&crate::sweep::Table::read(&p.join("sweep.csv"))?, p)?;
+            let drawn = plot::all(&crate::post::table::Table::read(&p.join("sweep.csv"))?, p)?;
             log::info!("wrote {} in {}", drawn.join(", "), p.display());
             return Ok(());
         }
@@ -347,7 +347,7 @@ fn run_label(p: &std::path::Path) -> String {
 /// reached the averaging window), the stagnation history (`stagnation.png`, or `STEM_stagnation.png`
 /// beside `--out STEM.png`), and for one run the p/(ρ0U²) map of its last snapshot.
 fn plot_jet(paths: &[PathBuf], out: Option<&std::path::Path>, vmax: Option<f64>) -> crate::error::Result<()> {
-    use crate::plot;
+    use crate::post::plot;
     let runs: Vec<(String, PathBuf)> = paths.iter().map(|p| (run_label(p), p.clone())).collect();
     let plate = match (out, paths) {
         (Some(o), _) => o.to_path_buf(),

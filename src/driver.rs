@@ -1,22 +1,22 @@
-//! The time loop: evaluate → diagnose/guard/output → time step → Runge–Kutta step. Nothing else.
+//! The time loop: build the simulation, then evaluate → (IIPS pass) → observe → guard →
+//! snapshot → time step → Runge–Kutta step. What observes a step is in
+//! [`crate::output::observers`], the IIPS pass in [`crate::shifting::pass`], restart in
+//! [`crate::output::restart`], the summary in [`crate::output::summary`].
 
 use crate::case::Case;
 use crate::error::{Error, Result};
 use crate::free_surface;
 use crate::kernel::WendlandC2;
 use crate::open_boundary::OpenBoundaries;
-use crate::output::{self, snapshot, CsvLog, CsvRow, DiagnosticsRow, XdmfEntry};
+use crate::output::observers::{self, ForceRow, Snapshots, StepInfo};
+use crate::output::{self, snapshot, summary};
 use crate::particles::{Fluid, Rates};
-use crate::plate::PlateProbe;
 use crate::semidiscretization::{BufferRows, SemiDiscretization};
-use crate::shifting::acs::{self, Acs, AcsLines};
-use crate::shifting::iips::{Iips, IipsReport};
-use crate::shifting::mls::{self, MlsReport};
+use crate::shifting::pass::ShiftingPass;
 use crate::shifting::Correction;
 use crate::time::{self, RkWorkspace};
 use crate::timing::{Phase, PhaseTimers};
 use crate::Vec2;
-use serde_json::json;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -35,40 +35,13 @@ pub struct Simulation {
     pub shifting: Option<ShiftingPass>,
     /// Inflow and outflow, for the jet.
     pub open: Option<OpenBoundaries>,
-    /// The jet's plate-pressure probes.
-    pub plate: Option<PlateProbe>,
     /// Wall time of the run before a restart, from the snapshot's `run_totals` [s].
     pub prior_wall_s: f64,
     /// Step of the last IIPS activation (a snapshot written at that step is already regularised).
-    last_activation_step: Option<u64>,
+    pub(crate) last_activation_step: Option<u64>,
     /// Set by a restart from a regularised snapshot: its step is not regularised again.
-    skip_regularise_at: Option<u64>,
+    pub(crate) skip_regularise_at: Option<u64>,
     ws: RkWorkspace,
-}
-
-/// What a snapshot carries of the run so far (attribute `run_totals`, JSON), so that the summary
-/// of a restarted run counts the whole run and its first step is not regularised twice.
-#[derive(Debug, Default, serde::Serialize, serde::Deserialize)]
-struct RunTotals {
-    wall_time_s: f64,
-    phases: std::collections::BTreeMap<String, f64>,
-    iips: Option<IipsTotals>,
-    last_activation_step: Option<u64>,
-}
-
-/// IIPS with its field update, run after a complete step when h·L∞(∇C) passes the threshold.
-pub struct ShiftingPass {
-    pub iips: Iips,
-    pub correction: Correction,
-    pub mls_form: mls::MlsForm,
-    /// IIPS + update rounds per activation (`shifting.max_rounds`).
-    pub max_rounds: usize,
-    acs: Acs,
-    /// Unknowns of the IIPS: the fluid rows outside the free-surface band, set at each trigger
-    /// test (all fluid particles in the periodic cases).
-    active: Vec<bool>,
-    remove_mean: bool,
-    pub totals: IipsTotals,
 }
 
 /// The force on one body (a row of forces.csv).
@@ -78,145 +51,6 @@ pub struct BodyForce {
     pub force: crate::walls::SetForce,
     pub cd: f64,
     pub cl: f64,
-}
-
-/// One IIPS activation, as logged in iips.csv.
-#[derive(Clone, Copy, Debug)]
-pub struct Activation {
-    pub step: u64,
-    pub t: f64,
-    pub report: IipsReport,
-    pub acs_substeps: usize,
-    pub mls: MlsReport,
-    pub t_update: f64,
-    /// IIPS + update rounds in this activation.
-    pub rounds: usize,
-    /// h·L∞(∇C) of the updated state (volumes from the ACS/MLS volume line).
-    pub after_update: f64,
-    /// Displacements shortened to keep fluid 0.5Δ off the walls (§8.6).
-    pub clipped: usize,
-    /// Fluid mass changed by the field update: the MLS reinterpolation does not conserve it, ACS
-    /// does except for its wall terms.
-    pub mass_change: f64,
-}
-
-/// Totals over the run (summary.json `iips`).
-#[derive(Clone, Copy, Debug, Default, serde::Serialize, serde::Deserialize)]
-pub struct IipsTotals {
-    pub activations: u64,
-    /// Activations whose last IIPS solve ended above the stop level.
-    pub unconverged: u64,
-    /// Activations that left h·L∞(∇C) above the threshold once the volumes were updated.
-    pub above_threshold_after_update: u64,
-    pub rounds: u64,
-    pub outer: u64,
-    pub inner: u64,
-    pub max_shift_over_dx: f64,
-    /// Largest h·L∞(∇C) left by an activation (after the field update).
-    pub worst_after: f64,
-    pub acs_substeps: u64,
-    pub mls_first_order: u64,
-    pub mls_shepard: u64,
-    /// Fluid mass changed by the field updates (see [`Activation::mass_change`]).
-    pub correction_mass_change: f64,
-}
-
-/// forces.csv: one row per body per step, the force of the fluid on the body [N/m] and
-/// C_D = −F·e/(½ρ0U²L), C_L = F·e⊥/(½ρ0U²L), e the body's direction of motion (+x for a fixed
-/// or tabulated body), so that the drag resisting the motion is positive.
-#[derive(serde::Serialize, Clone, Debug, Default)]
-pub struct ForceRow {
-    pub step: u64,
-    pub t: f64,
-    pub body: String,
-    pub fx: f64,
-    pub fy: f64,
-    pub fx_pressure: f64,
-    pub fy_pressure: f64,
-    pub fx_viscous: f64,
-    pub fy_viscous: f64,
-    pub cd: f64,
-    pub cl: f64,
-}
-
-impl CsvRow for ForceRow {
-    const HEADER: &'static [&'static str] =
-        &["step", "t", "body", "fx", "fy", "fx_pressure", "fy_pressure", "fx_viscous", "fy_viscous", "cd", "cl"];
-}
-
-/// One row of iips.csv: an activation (`converged` 1 when its last solve reached the stop level).
-#[derive(serde::Serialize, Clone, Copy, Debug, Default)]
-pub struct IipsRow {
-    pub step: u64,
-    pub t: f64,
-    pub before: f64,
-    pub after: f64,
-    pub after_update: f64,
-    pub rounds: usize,
-    pub outer: usize,
-    pub inner: usize,
-    pub max_shift_over_dx: f64,
-    pub converged: u8,
-    pub worst_inner_residual: f64,
-    pub polish_accepted: usize,
-    pub clipped: usize,
-    pub acs_substeps: usize,
-    pub mls_first_order: usize,
-    pub mls_shepard: usize,
-    pub t_assemble: f64,
-    pub t_solve: f64,
-    pub t_update: f64,
-}
-
-impl CsvRow for IipsRow {
-    const HEADER: &'static [&'static str] = &[
-        "step",
-        "t",
-        "before",
-        "after",
-        "after_update",
-        "rounds",
-        "outer",
-        "inner",
-        "max_shift_over_dx",
-        "converged",
-        "worst_inner_residual",
-        "polish_accepted",
-        "clipped",
-        "acs_substeps",
-        "mls_first_order",
-        "mls_shepard",
-        "t_assemble",
-        "t_solve",
-        "t_update",
-    ];
-}
-
-impl Activation {
-    pub fn csv_row(&self, dx: f64) -> IipsRow {
-        let r = &self.report;
-        IipsRow {
-            step: self.step,
-            t: self.t,
-            before: r.before,
-            after: r.after,
-            after_update: self.after_update,
-            rounds: self.rounds,
-            outer: r.outer,
-            inner: r.inner,
-            max_shift_over_dx: r.max_shift / dx,
-            converged: r.converged as u8,
-            worst_inner_residual: r.worst_inner_residual,
-            polish_accepted: r.polish_accepted as usize,
-            clipped: self.clipped,
-            acs_substeps: self.acs_substeps,
-            mls_first_order: self.mls.first_order,
-            mls_shepard: self.mls.shepard,
-            t_assemble: r.t_assemble,
-            t_solve: r.t_solve,
-            t_update: self.t_update,
-        }
-    }
 }
 
 /// Reduced quantities of the current state (one diagnostics row).
@@ -242,20 +76,10 @@ impl Simulation {
         rhs.free_surface = case.free_surface;
         rhs.buffer =
             open.as_ref().map(|ob| BufferRows { start: ob.n_free, velocity: ob.inlet.velocity, rho: ob.inlet.rho });
-        let plate = case.jet().map(|j| PlateProbe::new(j, case.file.fluid.rho0));
         let n = fluid.state.len();
         let nf = rhs.n_free(n);
-        let shifting = case.iips.map(|(params, correction)| ShiftingPass {
-            iips: Iips::new(params, kernel),
-            correction,
-            mls_form: case.mls_form,
-            max_rounds: case.iips_rounds,
-            acs: Acs::default(),
-            // walls are neighbours of the IIPS, never unknowns (§8.6)
-            active: (0..n).map(|i| i < nf).collect(),
-            remove_mean: rhs.domain.periodic == [true, true],
-            totals: IipsTotals::default(),
-        });
+        let periodic = rhs.domain.periodic == [true, true];
+        let shifting = case.iips.map(|iips| ShiftingPass::new(&case, iips, kernel, n, nf, periodic));
         Self {
             case,
             rhs,
@@ -266,7 +90,6 @@ impl Simulation {
             timers: PhaseTimers::default(),
             shifting,
             open,
-            plate,
             prior_wall_s: 0.0,
             last_activation_step: None,
             skip_regularise_at: None,
@@ -281,7 +104,7 @@ impl Simulation {
 
     /// Sets the row layout of a case with an inlet: fluid `0..n_free`, buffer `n_free..n_fluid`,
     /// walls after; the open boundaries, the buffer and the walls each keep one of these bounds.
-    fn set_layout(&mut self, n_free: usize, n_fluid: usize) {
+    pub(crate) fn set_layout(&mut self, n_free: usize, n_fluid: usize) {
         if let Some(ob) = &mut self.open {
             ob.n_free = n_free;
         }
@@ -340,192 +163,11 @@ impl Simulation {
         e
     }
 
-    /// Evaluates L(U) and, when IIPS is on and h·L∞(∇C) over its active particles exceeds the
-    /// threshold (§8.5), runs IIPS and its field update, then evaluates again. Returns the
-    /// activation, if any.
-    pub fn evaluate_and_regularise(&mut self) -> Option<Activation> {
-        self.evaluate();
-        if self.skip_regularise_at.take() == Some(self.step) {
-            return None;
-        }
-        let act = self.regularise()?;
-        self.last_activation_step = Some(self.step);
-        self.evaluate();
-        Some(act)
-    }
-
     /// The phase times of the solver and of its right-hand side together.
     pub fn phase_timers(&self) -> PhaseTimers {
         let mut timers = self.timers.clone();
         timers.merge(&self.rhs.timers);
         timers
-    }
-
-    /// The `run_totals` attribute of a snapshot written `segment_s` seconds into this run.
-    fn run_totals(&self, segment_s: f64) -> String {
-        let timers = self.phase_timers();
-        let totals = RunTotals {
-            wall_time_s: self.prior_wall_s + segment_s,
-            phases: Phase::ALL.iter().map(|p| (p.name().to_string(), timers.seconds(*p))).collect(),
-            iips: self.shifting.as_ref().map(|sp| sp.totals),
-            last_activation_step: self.last_activation_step,
-        };
-        serde_json::to_string(&totals).expect("run totals serialise")
-    }
-
-    /// IIPS + field update, repeated (up to `shifting.max_rounds`) while the ∇C of the updated
-    /// state — with the volumes the ACS/MLS volume line has just changed — is still above the
-    /// threshold.
-    fn regularise(&mut self) -> Option<Activation> {
-        let n = self.fluid.state.len();
-        let n_free = self.rhs.n_free(n);
-        let flags = &self.rhs.aux.surface;
-        let sp = self.shifting.as_mut()?;
-        // walls, the inlet buffer and the free-surface band are neighbours, never unknowns
-        sp.active.clear();
-        sp.active.extend((0..n).map(|i| i < n_free && free_surface::interior(flags, i)));
-        let sp = self.shifting.as_ref()?;
-        let threshold = sp.iips.params.threshold;
-        if sp.iips.h_linf(&self.rhs.aux.grad_c, &sp.active) <= threshold {
-            return None;
-        }
-        let rounds = sp.max_rounds;
-        let mut act: Option<Activation> = None;
-        for _ in 0..rounds {
-            let a = self.regularise_once();
-            act = Some(match act {
-                None => a,
-                Some(mut p) => {
-                    let (r, q) = (&mut p.report, &a.report);
-                    r.after = q.after;
-                    r.converged = q.converged;
-                    r.outer += q.outer;
-                    r.inner += q.inner;
-                    r.max_shift = r.max_shift.max(q.max_shift);
-                    r.worst_inner_residual = r.worst_inner_residual.max(q.worst_inner_residual);
-                    r.polish_accepted += q.polish_accepted;
-                    r.t_assemble += q.t_assemble;
-                    r.t_solve += q.t_solve;
-                    p.acs_substeps += a.acs_substeps;
-                    p.mls.first_order += a.mls.first_order;
-                    p.mls.shepard += a.mls.shepard;
-                    p.t_update += a.t_update;
-                    p.rounds += 1;
-                    p.clipped += a.clipped;
-                    p.mass_change += a.mass_change;
-                    p
-                }
-            });
-            // ∇C of the updated state (new positions and, after ACS/MLS, new volumes).
-            // prepare() times itself as neighbours and gradients; inside IIPS that time is IIPS's,
-            // so it is moved out of those phases rather than counted twice.
-            let (t, before) = (Instant::now(), self.rhs.timers.clone());
-            self.rhs.prepare(&self.fluid.state);
-            self.rhs.timers.take_since(&before, &[Phase::Neighbours, Phase::Gradients]);
-            self.timers.add_seconds(Phase::Iips, t.elapsed().as_secs_f64());
-            let sp = self.shifting.as_ref().unwrap();
-            let level = sp.iips.h_linf(&self.rhs.aux.grad_c, &sp.active);
-            act.as_mut().unwrap().after_update = level;
-            if level <= threshold {
-                break;
-            }
-        }
-        let act = act.unwrap();
-        let tot = &mut self.shifting.as_mut().unwrap().totals;
-        let report = act.report;
-        tot.activations += 1;
-        tot.unconverged += (!report.converged) as u64;
-        tot.above_threshold_after_update += (act.after_update > threshold) as u64;
-        tot.rounds += act.rounds as u64;
-        tot.outer += report.outer as u64;
-        tot.inner += report.inner as u64;
-        tot.max_shift_over_dx = tot.max_shift_over_dx.max(report.max_shift / self.case.dx);
-        tot.worst_after = tot.worst_after.max(act.after_update);
-        tot.acs_substeps += act.acs_substeps as u64;
-        tot.mls_first_order += act.mls.first_order as u64;
-        tot.mls_shepard += act.mls.shepard as u64;
-        tot.correction_mass_change += act.mass_change;
-        if let Some(ob) = &mut self.open {
-            ob.flow.correction_mass_change += act.mass_change;
-        }
-        Some(act)
-    }
-
-    /// One IIPS solve and its field update (§9). Uses `rhs.aux` of the current state (MLS).
-    fn regularise_once(&mut self) -> Activation {
-        let sp = self.shifting.as_mut().unwrap();
-        let t0 = Instant::now();
-        let dom = self.rhs.domain;
-        let st = &mut self.fluid.state;
-        let (mut shift, report) = sp.iips.solve(&st.x, &st.vol, &sp.active, &dom, sp.remove_mean);
-        let mut clipped = 0;
-        if let Some(w) = &self.rhs.walls {
-            // the rhs neighbour list is that of the current positions (evaluated before)
-            clipped = w.clip_shift(&st.x, &mut shift, self.rhs.neighbors(), &dom, self.case.dx);
-        }
-        let nf = self.rhs.n_fluid(st.len());
-        let t_iips = t0.elapsed().as_secs_f64();
-        self.timers.add_seconds(Phase::IipsAssemble, report.t_assemble);
-        self.timers.add_seconds(Phase::IipsSolve, report.t_solve);
-        self.timers.add_seconds(Phase::Iips, (t_iips - report.t_assemble - report.t_solve).max(0.0));
-        let tu = Instant::now();
-        let kernel = self.rhs.kernel;
-        let mut act = Activation {
-            step: self.step,
-            t: self.t,
-            report,
-            acs_substeps: 0,
-            mls: MlsReport::default(),
-            t_update: 0.0,
-            rounds: 1,
-            after_update: f64::NAN,
-            clipped,
-            mass_change: 0.0,
-        };
-        let n_free = self.rhs.n_free(st.len());
-        match sp.correction {
-            Correction::None => {
-                for (x, s) in st.x.iter_mut().zip(&shift) {
-                    *x = dom.wrap(*x + s);
-                }
-            }
-            Correction::Acs => {
-                let n = acs::substeps(&shift, self.case.cfl, self.case.dx);
-                let before: f64 = st.mass[..nf].iter().sum();
-                sp.acs.apply(st, nf, &shift, n, AcsLines::All, &dom, &kernel);
-                // pairs among fluid and buffer rows conserve mass; the wall terms (§9.1) do not
-                act.mass_change = st.mass[..nf].iter().sum::<f64>() - before;
-                act.acs_substeps = n;
-                if let Some(ob) = &mut self.open {
-                    // the pairwise ACS exchanges with the buffer are inflow (or its reverse)
-                    ob.restore(st, nf, true);
-                }
-            }
-            Correction::Mls => {
-                let aux = &self.rhs.aux;
-                let x_new: Vec<_> = st.x.iter().zip(&shift).map(|(x, s)| dom.wrap(x + s)).collect();
-                let cloud = mls::Cloud { x: &st.x, vol: &st.vol, rho: &aux.rho, vel: &aux.vel };
-                let (rho, vel, rep) =
-                    mls::remap(&cloud, &x_new, &sp.active, report.max_shift, sp.mls_form, &dom, &kernel);
-                let n = acs::substeps(&shift, self.case.cfl, self.case.dx);
-                sp.acs.apply(st, nf, &shift, n, AcsLines::VolumeOnly, &dom, &kernel);
-                let before: f64 = st.mass[..n_free].iter().sum();
-                for i in 0..nf {
-                    st.mass[i] = rho[i] * st.vol[i];
-                    st.mom[i] = vel[i] * st.mass[i];
-                }
-                act.mass_change = st.mass[..n_free].iter().sum::<f64>() - before;
-                if let Some(ob) = &mut self.open {
-                    // the buffer's volume line changed its mass, an exchange with nobody
-                    ob.restore(st, nf, false);
-                }
-                act.acs_substeps = n;
-                act.mls = rep;
-            }
-        }
-        act.t_update = tu.elapsed().as_secs_f64();
-        self.timers.add_seconds(if sp.correction == Correction::Mls { Phase::Mls } else { Phase::Acs }, act.t_update);
-        act
     }
 
     /// Force of the fluid on each body of the evaluated state, with (C_D, C_L) (see
@@ -714,6 +356,13 @@ impl Simulation {
         RowFields { vel, kind, surface }
     }
 
+    /// Writes the current state as the snapshot with output index `output_index` (with the
+    /// run's totals so far) to `path`.
+    pub fn write_snapshot(&self, path: &Path, output_index: u64, run_totals: &str) -> Result<()> {
+        let fields = self.row_fields();
+        snapshot::write(path, &self.snapshot_data(output_index, &fields, Some(run_totals)))
+    }
+
     fn snapshot_data<'a>(
         &'a self,
         output_index: u64,
@@ -765,89 +414,6 @@ pub struct RunOptions {
     pub interrupt: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
 }
 
-impl Simulation {
-    /// Loads the state of a snapshot written by this case (same particle count, Δ and h).
-    /// Returns the snapshot's output index.
-    pub fn restart_from(&mut self, path: &Path) -> Result<usize> {
-        let r = snapshot::read(path)?;
-        let c = &self.case;
-        let bad = |what: String| Error::Input(format!("--restart {}: {what}", path.display()));
-        // With inflow and outflow the row count changes: the snapshot's kinds give the layout
-        // (fluid, inlet buffer, walls), and its `open_flow` the counters.
-        let open_layout = match &self.open {
-            Some(_) => {
-                let n_walls = self.particles() - self.n_fluid();
-                let n_free = r.kind.iter().take_while(|&&k| k == 0).count();
-                let n_buf = r.kind[n_free..].iter().take_while(|&&k| k == snapshot::KIND_INLET).count();
-                let tail_ok = r.kind.len() == n_free + n_buf + n_walls
-                    && r.kind[n_free + n_buf..].iter().all(|&k| k != 0 && k != snapshot::KIND_INLET);
-                if !tail_ok {
-                    return Err(bad(format!(
-                        "its rows are not fluid, inlet buffer, then the case's {n_walls} wall particles"
-                    )));
-                }
-                let Some(flow) = &r.open_flow else {
-                    return Err(bad("has no open_flow attribute (written by a case without inflow)".into()));
-                };
-                Some((n_free, n_free + n_buf, flow.clone()))
-            }
-            None => None,
-        };
-        if open_layout.is_none() && r.position.len() != self.particles() {
-            return Err(bad(format!("has {} particles, the case has {}", r.position.len(), self.particles())));
-        }
-        if (r.dx / c.dx - 1.0).abs() > 1e-12 || (r.h / c.h - 1.0).abs() > 1e-12 {
-            return Err(bad(format!(
-                "was written with dx = {}, h = {}; the case has dx = {}, h = {}",
-                r.dx, r.h, c.dx, c.h
-            )));
-        }
-        if r.time > c.t_end {
-            return Err(bad(format!("is at t = {} s, past time.t_end = {}", r.time, c.t_end)));
-        }
-        let st = &mut self.fluid.state;
-        st.x = r.position;
-        st.vol = r.volume;
-        st.mass = r.mass;
-        st.mom = r.momentum;
-        self.fluid.id = r.id;
-        self.t = r.time;
-        self.step = r.step;
-        if let Some(text) = &r.run_totals {
-            let totals: RunTotals = serde_json::from_str(text)
-                .map_err(|e| bad(format!("its run_totals attribute is not readable: {e}")))?;
-            self.prior_wall_s = totals.wall_time_s;
-            for p in Phase::ALL {
-                self.timers.add_seconds(p, totals.phases.get(p.name()).copied().unwrap_or(0.0));
-            }
-            if let (Some(sp), Some(t)) = (&mut self.shifting, totals.iips) {
-                sp.totals = t;
-            }
-            self.last_activation_step = totals.last_activation_step;
-            self.skip_regularise_at = totals.last_activation_step.filter(|&s| s == r.step);
-        }
-        if let (Some((n_free, nf, flow)), Some(ob)) = (open_layout, &mut self.open) {
-            if !ob.from_snapshot(&flow) {
-                return Err(bad(format!("open_flow has {} entries, 8 expected", flow.len())));
-            }
-            self.set_layout(n_free, nf);
-        }
-        Ok(r.output_index as usize)
-    }
-}
-
-/// The rows of a log whose integer column `col` is below `step` (the rows a restarted run will
-/// write again are dropped); `None` when there is no log.
-fn truncate_log(path: &Path, col: &str, step: u64) -> Result<Option<Vec<csv::StringRecord>>> {
-    if !path.is_file() {
-        return Ok(None);
-    }
-    let (header, rows) = output::read_records(path)?;
-    let c = output::column_of(path, &header, col)?;
-    let keep = |r: &csv::StringRecord| r.get(c).and_then(|v| v.parse::<f64>().ok()).is_some_and(|s| (s as u64) < step);
-    Ok(Some(rows.into_iter().filter(keep).collect()))
-}
-
 /// What a finished run reports (also written as summary.json).
 pub struct RunReport {
     pub out_dir: PathBuf,
@@ -897,7 +463,8 @@ fn create_dir(p: &Path) -> Result<()> {
     std::fs::create_dir_all(p).map_err(|e| Error::Input(format!("output.dir: cannot create {}: {e}", p.display())))
 }
 
-/// Runs a validated case to t_end with full output under `case.output_dir`.
+/// Runs a validated case to t_end with full output under `case.output_dir`: build, then step
+/// and observe (see [`crate::output::observers`]) until t_end, an interrupt or a failure.
 pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
     let wall = Instant::now();
     let out_dir = case.output_dir.clone();
@@ -906,38 +473,13 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
     }
     let mut sim = Simulation::new(case);
     let particles_initial = sim.particles();
-    let snap_dir = out_dir.join("snapshots");
     let t_end = sim.case.t_end;
-    let out_dt = sim.case.output_dt;
-    // Output times k·output.dt, and t_end itself.
-    let out_time = |k: usize| ((k as f64) * out_dt).min(t_end);
     let eps = 1e-12 * t_end;
     // Restart: state, clock and output index from the snapshot; the logs keep their earlier rows.
-    let mut next_out = 0usize;
-    let mut xmf: Vec<XdmfEntry> = Vec::new();
-    let mut kept_diag = None;
-    let mut kept_iips = None;
-    let mut kept_forces = None;
-    let mut kept_stag = None;
-    if let Some(p) = &opts.restart {
-        let index = sim.restart_from(p)?;
-        // A snapshot written on SIGINT takes the index of the output time it had not reached yet;
-        // the restarted run writes that output at its time (replacing the file), so snapshot k
-        // stays the state at k·output.dt however often the run was interrupted.
-        next_out = if sim.t >= out_time(index) - eps { index + 1 } else { index };
-        for k in 0..next_out {
-            let name = format!("snap_{k:06}.h5");
-            if let Ok(r) = snapshot::read(&snap_dir.join(&name)) {
-                xmf.push(XdmfEntry { file: format!("snapshots/{name}"), time: r.time, n: r.position.len() });
-            }
-        }
-        kept_diag = truncate_log(&out_dir.join("diagnostics.csv"), "step", sim.step)?;
-        // an activation at the snapshot's step came before the snapshot: keep its row
-        kept_iips = truncate_log(&out_dir.join("iips.csv"), "step", sim.step + 1)?;
-        kept_forces = truncate_log(&out_dir.join("forces.csv"), "step", sim.step)?;
-        kept_stag = truncate_log(&out_dir.join("stagnation.csv"), "step", sim.step)?;
-    }
-    let first_step = sim.step;
+    let restart_index = match &opts.restart {
+        Some(p) => Some(sim.restart_from(p)?),
+        None => None,
+    };
     let header = describe(&mut sim);
     if !opts.quiet {
         log::info!("{header}");
@@ -946,78 +488,33 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
         }
     }
     let resolved = crate::case::resolved::resolved_toml(&sim.case)?;
-    create_dir(&snap_dir)?;
+    let mut snapshots = Snapshots::new(&sim, &out_dir, restart_index);
+    create_dir(&snapshots.dir())?;
     output::write_atomic(&out_dir.join("case.resolved.toml"), resolved.as_bytes())?;
-    let mut diag = CsvLog::create::<DiagnosticsRow>(&out_dir.join("diagnostics.csv"), kept_diag.as_deref())?;
-    let mut iips_log = match sim.shifting {
-        Some(_) => Some(CsvLog::create::<IipsRow>(&out_dir.join("iips.csv"), kept_iips.as_deref())?),
-        None => None,
-    };
+    let mut observers = observers::observers(&sim, &out_dir, restart_index.map(|_| sim.step), opts.quiet)?;
 
-    let has_bodies = sim.rhs.walls.as_ref().is_some_and(|w| w.sets.len() > 1);
-    let mut forces_log = match has_bodies {
-        true => Some(CsvLog::create::<ForceRow>(&out_dir.join("forces.csv"), kept_forces.as_deref())?),
-        false => None,
-    };
-
-    let mut stag_log = match sim.plate {
-        Some(_) => {
-            Some(CsvLog::create::<crate::plate::StagnationRow>(&out_dir.join("stagnation.csv"), kept_stag.as_deref())?)
-        }
-        None => None,
-    };
-    if opts.restart.is_some() && sim.plate.is_some() {
-        // the time average restarts with the run (its partial sums are not in the snapshot)
-        log::info!("note: plate_pressure.csv averages only the part of the window after the restart");
-    }
-
-    let progress = progress_bar(opts.quiet, t_end);
-    crate::logging::set_progress(progress.clone());
     let mut last_dt = 0.0;
     let mut failure: Option<Error> = None;
     let mut min_dt: Option<f64> = None;
-
     loop {
         if let Some(act) = sim.evaluate_and_regularise() {
-            let r = &act.report;
-            if !r.converged {
-                log::warn!(
-                    "IIPS at step {} (t = {:.6} s) stopped after {} outer iterations at h·L∞(∇C) = {:.3e}, above the stop level {:.3e}",
-                    act.step, act.t, r.outer, r.after, sim.shifting.as_ref().map(|s| s.iips.params.stop).unwrap_or(0.0)
-                );
-            }
-            if let Some(log) = &mut iips_log {
-                log.row(&act.csv_row(sim.case.dx))?;
+            for o in observers.iter_mut() {
+                o.activation(&sim, &act)?;
             }
         }
         let td = Instant::now();
-        if let Some(pp) = &mut sim.plate {
-            let (st, aux) = (&sim.fluid.state, &sim.rhs.aux);
-            let n_free = sim.rhs.n_free(st.len());
-            let v = pp.sample(&st.x, &aux.p, &st.vol, n_free, &sim.rhs.kernel);
-            if let Some(log) = &mut stag_log {
-                let t = sim.t;
-                let row = crate::plate::StagnationRow {
-                    step: sim.step,
-                    t,
-                    t_u_over_l: pp.t_over_tl(t),
-                    p_over_rho_u2: v[pp.stagnation_index()],
-                };
-                log.row(&row)?;
-            }
-            pp.accumulate(sim.t, last_dt, &v);
+        let reduced = sim.reduce();
+        let bad = sim.check();
+        let done = sim.t >= t_end - eps;
+        let interrupted = opts.interrupt.as_ref().is_some_and(|f| f.load(std::sync::atomic::Ordering::Relaxed));
+        let info = StepInfo { dt: last_dt, last: done || interrupted || bad.is_some(), reduced: &reduced };
+        for o in observers.iter_mut() {
+            o.state(&sim, &info)?;
         }
-        if let Some(log) = &mut forces_log {
-            for row in sim.force_rows() {
-                log.row(&row)?;
-            }
-        }
-        let red = sim.reduce();
-        if let Some((i, q, v, why)) = sim.check() {
+        if let Some((i, q, v, why)) = bad {
             let path = out_dir.join("failed_state.h5");
-            let fields = sim.row_fields();
             let totals = sim.run_totals(wall.elapsed().as_secs_f64());
-            let written = snapshot::write(&path, &sim.snapshot_data(next_out as u64, &fields, Some(&totals))).is_ok();
+            let written = sim.write_snapshot(&path, snapshots.next_index(), &totals).is_ok();
             failure = Some(Error::Numerical {
                 step: sim.step,
                 time: sim.t,
@@ -1027,32 +524,19 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
                 why,
                 snapshot: if written { format!("; failing state in {}", path.display()) } else { String::new() },
             });
-            diag_row(&mut diag, &sim, last_dt, &red)?;
             break;
         }
-        let done = sim.t >= t_end - eps;
-        let interrupted = opts.interrupt.as_ref().is_some_and(|f| f.load(std::sync::atomic::Ordering::Relaxed));
-        if sim.step % sim.case.diagnostics_every == 0 || done || interrupted {
-            diag_row(&mut diag, &sim, last_dt, &red)?;
-        }
         sim.timers.stop(Phase::Diagnostics, td);
-        if sim.t >= out_time(next_out) - eps || interrupted {
+        if snapshots.due(sim.t) || interrupted {
             let to = Instant::now();
-            let name = format!("snap_{next_out:06}.h5");
-            let fields = sim.row_fields();
-            let totals = sim.run_totals(wall.elapsed().as_secs_f64());
-            snapshot::write(&snap_dir.join(&name), &sim.snapshot_data(next_out as u64, &fields, Some(&totals)))?;
-            xmf.push(XdmfEntry { file: format!("snapshots/{name}"), time: sim.t, n: sim.particles() });
-            output::write_atomic(&out_dir.join("snapshots.xmf"), output::xdmf(&xmf).as_bytes())?;
-            diag.flush()?;
-            next_out += 1;
+            let path = snapshots.write(&sim, &sim.run_totals(wall.elapsed().as_secs_f64()))?;
+            for o in observers.iter_mut() {
+                o.flush()?;
+            }
             sim.timers.stop(Phase::Output, to);
             if interrupted {
-                failure = Some(Error::Interrupted {
-                    step: sim.step,
-                    time: sim.t,
-                    snapshot: snap_dir.join(&name).display().to_string(),
-                });
+                failure =
+                    Some(Error::Interrupted { step: sim.step, time: sim.t, snapshot: path.display().to_string() });
                 break;
             }
         }
@@ -1073,174 +557,31 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
             });
             break;
         }
-        let dt = stable.min(out_time(next_out) - sim.t).min(t_end - sim.t);
+        let dt = stable.min(snapshots.next_time() - sim.t).min(t_end - sim.t);
         sim.advance(dt);
         last_dt = dt;
-        if let Some(pb) = &progress {
-            pb.set_position(((sim.t / t_end) * 1000.0) as u64);
-            let sps = (sim.step - first_step) as f64 / wall.elapsed().as_secs_f64();
-            pb.set_message(format!("t = {:.4} s, step {}, {sps:.1} steps/s", sim.t, sim.step));
-        }
     }
-    if let Some(pb) = progress {
-        pb.finish_and_clear();
-        crate::logging::set_progress(None);
-    }
-    diag.flush()?;
-    if let Some(log) = &mut iips_log {
-        log.flush()?;
-    }
-    if let Some(log) = &mut forces_log {
-        log.flush()?;
-    }
-    if let Some(log) = &mut stag_log {
-        log.flush()?;
-    }
-    if let Some(rows) = sim.plate.as_ref().and_then(|p| p.rows()) {
-        output::write_atomic(&out_dir.join("plate_pressure.csv"), output::csv_text(&rows)?.as_bytes())?;
-    }
-
-    let red = sim.reduce();
-    let timers = sim.phase_timers();
-    let wall_s = sim.prior_wall_s + wall.elapsed().as_secs_f64();
-    let phases: serde_json::Map<String, serde_json::Value> =
-        Phase::ALL.iter().map(|p| (p.name().to_string(), json!(timers.seconds(*p)))).collect();
     let status = match &failure {
         None => "completed",
         Some(Error::Interrupted { .. }) => "interrupted",
         Some(_) => "failed",
     };
-    let mut summary = json!({
-        "status": status,
-        "case": sim.case.name,
-        "case_file": sim.case.source.display().to_string(),
-        "overrides": sim.case.overrides,
-        "schema_version": crate::SCHEMA_VERSION,
-        "version": env!("CARGO_PKG_VERSION"),
-        "git_commit": crate::GIT_COMMIT,
-        "particles": sim.particles(),
-        "particles_initial": particles_initial,
-        "fluid_particles": sim.n_free(),
-        "inlet_particles": sim.n_fluid() - sim.n_free(),
-        "wall_particles": sim.particles() - sim.n_fluid(),
-        "steps": sim.step,
-        "t": sim.t,
-        "t_end": t_end,
-        "dx": sim.case.dx,
-        "h": sim.case.h,
-        "c0": sim.case.file.fluid.c0,
-        "threads": rayon::current_num_threads(),
-        "wall_time_s": wall_s,
-        "particle_steps_per_s": (sim.particles() as f64) * (sim.step as f64) / wall_s,
-        "phases": phases,
-        "effects": sim.effects(),
-        "conservation": {
-            "mass": red.mass,
-            "momentum": red.momentum,
-            "kinetic_energy": red.kinetic_energy,
-        },
-        "h_linf_grad_c": red.h_linf_grad_c,
-        "max_density_deviation": red.max_density_deviation,
-        "max_speed": red.max_speed,
-        "snapshots": xmf.len(),
-        "restart": opts.restart.as_ref().map(|p| p.display().to_string()),
-        "wall_time_before_restart_s": sim.prior_wall_s,
-    });
-    if let Some(e) = red.errors {
-        summary["errors"] = serde_json::to_value(e).unwrap();
-    }
-    let bodies: Vec<serde_json::Value> = sim
-        .body_forces()
-        .iter()
-        .map(|b| json!({"name": b.name, "cd": b.cd, "cl": b.cl, "fx": b.force.total()[0], "fy": b.force.total()[1]}))
-        .collect();
-    if !bodies.is_empty() {
-        summary["bodies"] = json!(bodies);
-    }
-    if let Some(sp) = &sim.shifting {
-        let t = &sp.totals;
-        let mut v = serde_json::to_value(t).unwrap();
-        let a = t.activations.max(1) as f64;
-        v["mean_outer"] = json!(t.outer as f64 / a);
-        v["mean_inner"] = json!(t.inner as f64 / a);
-        v["t_assemble"] = json!(timers.seconds(Phase::IipsAssemble));
-        v["t_solve"] = json!(timers.seconds(Phase::IipsSolve));
-        v["t_update"] = json!(timers.seconds(Phase::Acs) + timers.seconds(Phase::Mls));
-        let iips_time: f64 = [Phase::Iips, Phase::IipsAssemble, Phase::IipsSolve, Phase::Acs, Phase::Mls]
-            .iter()
-            .map(|&p| timers.seconds(p))
-            .sum();
-        v["share_of_wall_time"] = json!(iips_time / wall_s);
-        summary["iips"] = v;
-    }
-    if let Some(ob) = &sim.open {
-        let mut v = serde_json::to_value(ob.flow).unwrap();
-        v["mass"] = json!(red.mass);
-        v["balance_error"] = json!(ob.flow.balance_error(red.mass));
-        summary["open_boundaries"] = v;
-    }
-    if let Some(pp) = &sim.plate {
-        if let Some(mean) = pp.mean() {
-            summary["plate"] = json!({
-                "stagnation_p_over_rho_u2": mean[pp.stagnation_index()],
-                "x_over_h": pp.x_over_h,
-                "p_over_rho_u2": mean,
-            });
-        }
-    }
-    if let Some(f) = &failure {
-        summary["failure"] = json!(f.to_string());
+    let wall_s = sim.prior_wall_s + wall.elapsed().as_secs_f64();
+    let run = summary::RunFacts {
+        status,
+        wall_s,
+        particles_initial,
+        snapshots: snapshots.count(),
+        restart: opts.restart.as_deref(),
+        failure: failure.as_ref().map(|f| f.to_string()),
+    };
+    let mut summary = summary::summary(&sim, &run);
+    for o in observers.iter_mut() {
+        o.finish(&sim, &mut summary)?;
     }
     output::write_atomic(&out_dir.join("summary.json"), serde_json::to_string_pretty(&summary).unwrap().as_bytes())?;
     match failure {
         Some(f) => Err(f),
         None => Ok(RunReport { out_dir, summary }),
     }
-}
-
-fn diag_row(diag: &mut CsvLog, sim: &Simulation, dt: f64, r: &Reduced) -> Result<()> {
-    let e = r.errors.unwrap_or(crate::case::taylor_green::ErrorNorms {
-        l2_vx: f64::NAN,
-        l2_vx_rel: f64::NAN,
-        linf_vx: f64::NAN,
-    });
-    diag.row(&DiagnosticsRow {
-        t: sim.t,
-        dt,
-        step: sim.step,
-        kinetic_energy: r.kinetic_energy,
-        total_mass: r.mass,
-        momentum_x: r.momentum[0],
-        momentum_y: r.momentum[1],
-        h_linf_grad_c: r.h_linf_grad_c,
-        max_density_deviation: r.max_density_deviation,
-        l2_vx: e.l2_vx,
-        l2_vx_rel: e.l2_vx_rel,
-        linf_vx: e.linf_vx,
-    })
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    #[test]
-    fn log_headers() {
-        crate::output::tests::header_matches::<ForceRow>();
-        crate::output::tests::header_matches::<IipsRow>();
-        crate::output::tests::header_matches::<crate::plate::StagnationRow>();
-        crate::output::tests::header_matches::<crate::plate::PlateRow>();
-    }
-}
-
-fn progress_bar(quiet: bool, _t_end: f64) -> Option<indicatif::ProgressBar> {
-    use std::io::IsTerminal;
-    if quiet || !std::io::stderr().is_terminal() {
-        return None;
-    }
-    let pb = indicatif::ProgressBar::new(1000);
-    pb.set_style(
-        indicatif::ProgressStyle::with_template("{bar:40} {percent:>3}% {msg} (eta {eta})")
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-    );
-    Some(pb)
 }

@@ -2,26 +2,33 @@
 //!
 //! A weakly-compressible SPH-ALE solver (Vila 1999): Riemann fluxes between particle pairs,
 //! MUSCL reconstruction, explicit Runge–Kutta, after Rastelli, Vacondio & Marongiu (CMAME 2023).
-//! The numerical method is specified in `shared/method.md`; equation tags (S-n) refer to it.
+//! The numerical method is described in `docs/method.md`; equation tags (S-n) refer to it.
 //!
 //! Data flows one way: **case → particles → neighbours → right-hand side → time step →
 //! shifting → output**.
 //!
 //! | module | stage |
 //! |---|---|
-//! | [`case`] | TOML schema, overrides, validation, particle setups, analytic fields |
-//! | [`particles`] | struct-of-arrays state (x, ω, m, q) |
-//! | [`neighbors`] | cell list → CSR neighbour list and unordered pairs |
-//! | [`kernel`], [`eos`] | Wendland C2, Tait |
+//! | [`case`] | TOML schema, overrides, validation, cost estimate, resolved case, particle setups |
+//! | [`particles`], [`geometry`] | struct-of-arrays state (x, ω, m, q); the box |
+//! | [`neighbors`] | cell list → Verlet list (CSR) with a skin |
+//! | [`kernel`], [`eos`], [`pairs`] | Wendland C2, Tait, pair geometry |
 //! | [`riemann`] | acoustic (limited / full) and exact Tait solvers |
 //! | [`reconstruction`] | renormalised gradients, limiters |
 //! | [`physics`] | viscosity; body forces |
 //! | [`walls`], [`motion`] | dummy-particle walls and bodies, prescribed motion laws |
+//! | [`open_boundary`], [`free_surface`] | inlet buffer and outlet; free-surface detection |
 //! | [`semidiscretization`] | the right-hand side L(U) |
 //! | [`time`] | Runge–Kutta schemes, CFL step |
-//! | [`shifting`] | transport-velocity laws |
-//! | [`output`] | HDF5 + XDMF, diagnostics, summary |
+//! | [`shifting`] | transport-velocity laws, IIPS, ACS, MLS II, the per-step pass |
 //! | [`driver`] | the time loop |
+//! | [`output`] | HDF5 + XDMF, CSV rows, observers, restart, summary |
+//! | [`plate`] | the jet's plate-pressure probes |
+//! | [`sweep`] | many runs of one case |
+//! | [`post`] | the sweep table, figures, reports (from files) |
+//! | [`cli`], [`logging`], [`timing`], [`error`] | command line, messages, phase timers, errors |
+//!
+//! docs/architecture.md says what each module owns and may not touch.
 
 pub mod case;
 pub mod cli;
@@ -40,10 +47,10 @@ pub mod pairs;
 pub mod particles;
 pub mod physics;
 pub mod plate;
-pub mod plot;
+pub mod post;
 pub mod reconstruction;
-pub mod report;
 pub mod riemann;
+pub mod rng;
 pub mod semidiscretization;
 pub mod shifting;
 pub mod sweep;

@@ -1,10 +1,10 @@
 //! Struct-of-arrays particle state (method.md §2.1).
 //!
-//! The integrated state of a fluid particle is (x, ω, m, q); ρ = m/ω, v = q/m and p = p(ρ) are
-//! derived. Later particle sets (walls, bodies, inlet buffers) arrive as their own sets beside
-//! [`Fluid`].
+//! The integrated state of a particle is (x, ω, m, q); ρ = m/ω, v = q/m and p = p(ρ) are
+//! derived, with the other per-particle fields of an evaluation, in [`Aux`]. One state holds
+//! every row: the fluid, then the inlet buffer, then the walls and bodies.
 
-use crate::Vec2;
+use crate::{Mat2, Vec2};
 
 /// The integrated state U = (x, ω, m, q) advanced by the Runge–Kutta schemes.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -85,4 +85,25 @@ impl Rates {
 pub struct Fluid {
     pub state: State,
     pub id: Vec<u64>,
+}
+
+/// Per-particle quantities derived during an evaluation; valid for the state last evaluated.
+#[derive(Clone, Debug, Default)]
+pub struct Aux {
+    pub rho: Vec<f64>,
+    pub vel: Vec<Vec2>,
+    pub p: Vec<f64>,
+    pub c: Vec<f64>,
+    /// ∇C_i = Σ_j ω_j ∇W_ij (eq. 6).
+    pub grad_c: Vec<Vec2>,
+    pub grad_rho: Vec<Vec2>,
+    /// ∇v_i, entry (a, b) = ∂v_a/∂x_b.
+    pub grad_v: Vec<Mat2>,
+    pub v0: Vec<Vec2>,
+    /// Free-surface flags ([`crate::free_surface`]), when detection is on.
+    pub surface: Vec<u8>,
+    /// C_i = Σ_j ω_j W_ij (with j = i), when free-surface detection is on.
+    pub kernel_sum: Vec<f64>,
+    /// c_i of `viscosity.second_moment_correction` (1 on wall rows); empty when it is off.
+    pub visc_scale: Vec<f64>,
 }

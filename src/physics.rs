@@ -64,8 +64,8 @@ impl Viscosity for Morris1997 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::case::SplitMix64;
     use crate::kernel::{Kernel, WendlandC2};
+    use crate::rng::SplitMix64;
 
     /// On a 20 %-jittered lattice (h/Δ = 2), the corrected Morris sum c_i Σ_j ω_j F_ij (φ_i − φ_j)
     /// of φ = |x − x_i|²/2 (whose Laplacian is 2 and whose gradient vanishes at x_i) is 2 to

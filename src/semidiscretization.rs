@@ -19,7 +19,7 @@ use crate::geometry::Domain;
 use crate::kernel::{Kernel, WendlandC2};
 use crate::neighbors::{NeighborList, VerletList};
 use crate::pairs::PairGeometry;
-use crate::particles::{Rates, State};
+use crate::particles::{Aux, Rates, State};
 use crate::physics::{Inviscid, Morris1997, Viscosity};
 use crate::reconstruction::{renormalisation_inverse, FirstOrder, Limiter, Minmod, Unlimited, VanLeer};
 use crate::riemann::acoustic::{AcousticFull, AcousticLimited};
@@ -88,27 +88,6 @@ impl Scheme {
         }
         e
     }
-}
-
-/// Per-particle quantities derived during an evaluation; valid for the state last evaluated.
-#[derive(Clone, Debug, Default)]
-pub struct Aux {
-    pub rho: Vec<f64>,
-    pub vel: Vec<Vec2>,
-    pub p: Vec<f64>,
-    pub c: Vec<f64>,
-    /// ∇C_i = Σ_j ω_j ∇W_ij (eq. 6).
-    pub grad_c: Vec<Vec2>,
-    pub grad_rho: Vec<Vec2>,
-    /// ∇v_i, entry (a, b) = ∂v_a/∂x_b.
-    pub grad_v: Vec<Mat2>,
-    pub v0: Vec<Vec2>,
-    /// Free-surface flags ([`crate::free_surface`]), when detection is on.
-    pub surface: Vec<u8>,
-    /// C_i = Σ_j ω_j W_ij (with j = i), when free-surface detection is on.
-    pub kernel_sum: Vec<f64>,
-    /// c_i of `viscosity.second_moment_correction` (1 on wall rows); empty when it is off.
-    pub visc_scale: Vec<f64>,
 }
 
 /// The inlet-buffer rows `start..n_fluid` and the inflow state they carry (§10.3).

@@ -1,7 +1,7 @@
 //! Explicit Runge–Kutta schemes on U = (x, ω, m, q) and the CFL time step (method.md §6).
 
-use crate::particles::{Rates, State};
-use crate::semidiscretization::{Aux, SemiDiscretization};
+use crate::particles::{Aux, Rates, State};
+use crate::semidiscretization::SemiDiscretization;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Integrator {

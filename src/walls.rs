@@ -23,8 +23,8 @@ use crate::kernel::{Kernel, WendlandC2};
 use crate::motion::Motion;
 use crate::neighbors::NeighborList;
 use crate::pairs::PairGeometry;
+use crate::particles::Aux;
 use crate::physics::Viscosity;
-use crate::semidiscretization::Aux;
 use crate::Vec2;
 use rayon::prelude::*;
 

@@ -264,7 +264,7 @@ fn more_memory_than_the_machine_has_is_refused() {
 }
 
 /// `check`'s estimate against what a short run does: particles (at t = 0) and steps within 10 %
-/// for Taylor–Green, the moving square and the jet (the estimate takes the speed of sound as the
+/// for Taylor–Green, the moving square, the jet and the half-filled hydrostatic tank (the estimate takes the speed of sound as the
 /// signal speed; the runs' local sound speed and |v − v0| move dt by a few per cent).
 #[test]
 fn check_estimate_is_within_10_percent_of_a_short_run() {
@@ -272,6 +272,7 @@ fn check_estimate_is_within_10_percent_of_a_short_run() {
         ("taylor_green.toml", vec!["resolution.dx=0.025", "time.t_end=0.2"]),
         ("moving_box.toml", vec!["resolution.dx=0.1", "time.t_end=0.3", "shifting.kind=\"explicit\""]),
         ("impinging_jet.toml", vec!["resolution.dx=0.2", "time.t_end=0.02", "shifting.kind=\"explicit\""]),
+        ("hydrostatic.toml", vec!["time.t_end=0.05"]),
     ] {
         let dir = tempfile::tempdir().unwrap();
         let case = common::case_path(file).display().to_string();
@@ -329,7 +330,7 @@ fn body_names_may_hold_any_character() {
         dir.path(),
     );
     assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
-    let series = asphodel::plot::read_cd(&out).unwrap();
+    let series = asphodel::post::plot::read_cd(&out).unwrap();
     assert_eq!(series.len(), 1);
     assert_eq!(series[0].0, name);
     let mut r = csv::Reader::from_path(out.join("forces.csv")).unwrap();

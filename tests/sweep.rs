@@ -21,7 +21,7 @@ fn small_sweep_table_figures_and_report() {
     };
     let o = sweep("explicit,iips-acs", &["--jobs", "2"]);
     assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
-    let t = asphodel::sweep::Table::read(&out.join("sweep.csv")).unwrap();
+    let t = asphodel::post::table::Table::read(&out.join("sweep.csv")).unwrap();
     assert_eq!(t.keys, vec!["resolution.dx", "shifting.kind"]);
     assert_eq!(t.rows.len(), 4);
     let combos: Vec<(String, String)> = t.rows.iter().map(|r| (r.varied[0].clone(), r.varied[1].clone())).collect();
@@ -29,7 +29,7 @@ fn small_sweep_table_figures_and_report() {
         assert!(combos.contains(&(c.0.to_string(), c.1.to_string())), "missing {c:?}");
     }
     for r in &t.rows {
-        assert_eq!(r.fields.len(), asphodel::sweep::fixed_columns().len());
+        assert_eq!(r.fields.len(), asphodel::post::table::fixed_columns().len());
         assert_eq!(r.fields[0], "completed");
         assert!(t.num(r, "l2_vx").unwrap() > 0.0 && t.num(r, "wall_time_s").unwrap() > 0.0);
         let kind = &r.varied[1];
@@ -43,7 +43,7 @@ fn small_sweep_table_figures_and_report() {
             assert!(t.num(r, "order").is_none());
         }
     }
-    for f in asphodel::plot::FIGURES {
+    for f in asphodel::post::plot::FIGURES {
         let m = std::fs::metadata(out.join(f)).unwrap();
         assert!(m.len() > 1000, "{f} is {} bytes", m.len());
     }
@@ -70,7 +70,7 @@ fn small_sweep_table_figures_and_report() {
     assert_eq!(o.status.code(), Some(0), "{err}");
     assert_eq!(err.matches("kept from an earlier sweep").count(), 4, "{err}");
     assert_eq!(mtime(&kept_dir), before);
-    let t2 = asphodel::sweep::Table::read(&out.join("sweep.csv")).unwrap();
+    let t2 = asphodel::post::table::Table::read(&out.join("sweep.csv")).unwrap();
     assert_eq!(t2.rows.len(), 6);
     for r in &t.rows {
         let q = t2.rows.iter().find(|q| q.varied == r.varied).unwrap();
@@ -136,8 +136,8 @@ fn failed_rows_and_collect() {
         err.contains("1 of 2 runs of the sweep did not complete: guard.density_band=0.01 (failed (exit 3))"),
         "{err}"
     );
-    let t = asphodel::sweep::Table::read(&out.join("sweep.csv")).unwrap();
-    let row = |t: &asphodel::sweep::Table, v: &str| t.rows.iter().find(|r| r.varied[0] == v).unwrap().clone();
+    let t = asphodel::post::table::Table::read(&out.join("sweep.csv")).unwrap();
+    let row = |t: &asphodel::post::table::Table, v: &str| t.rows.iter().find(|r| r.varied[0] == v).unwrap().clone();
     let (bad, good) = (row(&t, "0.01"), row(&t, "0.5"));
     assert_eq!(bad.fields[0], "failed (exit 3)");
     assert!(t.num(&bad, "l2_vx").is_none() && t.num(&bad, "steps").unwrap() > 0.0);
@@ -147,7 +147,7 @@ fn failed_rows_and_collect() {
     let o = sweep("0.01,0.5,0.9", &["--collect"]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(0), "{err}");
-    let t2 = asphodel::sweep::Table::read(&out.join("sweep.csv")).unwrap();
+    let t2 = asphodel::post::table::Table::read(&out.join("sweep.csv")).unwrap();
     assert_eq!(t2.rows.len(), 3);
     assert_eq!(row(&t2, "0.5").fields, good.fields);
     assert_eq!(row(&t2, "0.01").fields[0], "failed");
@@ -178,7 +178,7 @@ fn tied_vary_refines_a_key_with_the_resolution() {
     let o =
         sweep(&out, &["resolution.dx:shifting.threshold=0.05:0.004,0.025:0.002", "shifting.kind=iips-acs,iips-mls"]);
     assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
-    let t = asphodel::sweep::Table::read(&out.join("sweep.csv")).unwrap();
+    let t = asphodel::post::table::Table::read(&out.join("sweep.csv")).unwrap();
     assert_eq!(t.keys, vec!["resolution.dx", "shifting.threshold", "shifting.kind"]);
     // 2 tuples × 2 kinds, not the 2 × 2 × 2 of a cartesian product
     assert_eq!(t.rows.len(), 4);
@@ -270,9 +270,9 @@ fn interrupted_sweep_resumes_bitwise() {
     let o = child.wait_with_output().unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(130), "{err}");
-    let t = asphodel::sweep::Table::read(&cut.join("sweep.csv")).unwrap();
+    let t = asphodel::post::table::Table::read(&cut.join("sweep.csv")).unwrap();
     let status =
-        |t: &asphodel::sweep::Table, k: &str| t.rows.iter().find(|r| r.varied[0] == k).unwrap().fields[0].clone();
+        |t: &asphodel::post::table::Table, k: &str| t.rows.iter().find(|r| r.varied[0] == k).unwrap().fields[0].clone();
     assert_eq!(status(&t, "explicit"), "interrupted", "{err}");
     assert_eq!(status(&t, "iips-acs"), "not run");
 
@@ -293,7 +293,7 @@ fn interrupted_sweep_resumes_bitwise() {
         let last = "snapshots/snap_000012.h5";
         assert_eq!(snapshot_bytes(&a.join(last)), snapshot_bytes(&b.join(last)), "{kind}: final snapshot");
     }
-    let resumed = asphodel::sweep::Table::read(&cut.join("sweep.csv")).unwrap();
+    let resumed = asphodel::post::table::Table::read(&cut.join("sweep.csv")).unwrap();
     assert!(resumed.rows.iter().all(|r| r.fields[0] == "completed"));
 }
 
@@ -312,13 +312,13 @@ fn tank_sweep_has_cd_columns_and_no_empty_figures() {
         .unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(0), "{err}");
-    let t = asphodel::sweep::Table::read(&out.join("sweep.csv")).unwrap();
+    let t = asphodel::post::table::Table::read(&out.join("sweep.csv")).unwrap();
     for c in ["cd_square_t1", "cd_square_peak", "cd_square_late"] {
         assert!(t.col(c).is_some(), "no column {c} in {:?}", t.columns);
     }
     for r in &t.rows {
         let runs = out.join("runs").join(format!("shifting.kind={}", r.varied[0]));
-        let series = asphodel::plot::read_cd(&runs).unwrap();
+        let series = asphodel::post::plot::read_cd(&runs).unwrap();
         let peak = series[0].1.iter().map(|p| p.1).fold(f64::NEG_INFINITY, f64::max);
         assert!((t.num(r, "cd_square_peak").unwrap() / peak - 1.0).abs() < 1e-6, "peak from forces.csv");
         assert!(t.num(r, "cd_square_t1").unwrap().is_finite());
@@ -358,7 +358,7 @@ fn print_commands_runs_nothing_and_the_lines_run() {
     assert_eq!(o.status.code(), Some(0), "{line}: {}", String::from_utf8_lossy(&o.stderr));
     let o = base(&["--collect"]);
     assert_eq!(o.status.code(), Some(0));
-    let t = asphodel::sweep::Table::read(&out.join("sweep.csv")).unwrap();
+    let t = asphodel::post::table::Table::read(&out.join("sweep.csv")).unwrap();
     let row = |k: &str| t.rows.iter().find(|r| r.varied[0] == k).unwrap().fields[0].clone();
     assert_eq!(row("explicit"), "completed");
     assert_eq!(row("iips-mls"), "not run");

@@ -116,7 +116,7 @@ fn iips_acs() {
     // Measured θ = 1.76 (0.01409 → 0.00416), 1.45 on to Δ = 0.0125 (0.00152) and 0.59 on to
     // 0.00625 (0.00101): short of the order 2 that issue 3 asks for. The error is a too slow
     // decay (amplitude +0.59 % at 0.0125, +0.43 % at 0.00625), the Morris viscous sum on the
-    // particles IIPS leaves, whose second moment nothing controls (README, Taylor–Green). This
+    // particles IIPS leaves, whose second moment nothing controls (docs/validation.md, Taylor–Green). This
     // bound guards the measured order against regressions; it is not the target.
     let th = order(a.l2, b.l2);
     eprintln!("iips-acs order 0.05→0.025: {th:.2}");
@@ -147,13 +147,13 @@ fn iips_mls() {
     assert!(th >= 2.0, "iips-mls value-form order {th}");
 }
 
-/// The setting README recommends for the schemes with a field update at fine Δ: c0 = 20 (method.md
+/// The setting docs/validation.md recommends for the schemes with a field update at fine Δ: c0 = 20 (method.md
 /// §11.1's rule, since the c0 = 10 compressibility error at 0.00625 is above 1.4e-4) and the
 /// second-moment Morris correction. Measured here: iips-acs 0.01519 → 0.00417 (θ 1.86), iips-mls
 /// 0.00720 → 0.00215 (θ 1.74); `asphodel run`, whose steps also stop on the output times, gives
 /// 0.01500 → 0.00408 and 0.00728 → 0.00215, and at the finest pair 0.00122 → 0.000256 (θ 2.26)
 /// and 0.000574 → 0.000251 (θ 1.19); with `shifting.threshold = 0.0005` at 0.00625, 0.000215
-/// (θ 2.51) and 0.000102 (θ 2.50), README and docs/sweep_tgv_th.csv. The paper bounds each run;
+/// (θ 2.51) and 0.000102 (θ 2.50), docs/validation.md and docs/sweep_tgv_th.csv. The paper bounds each run;
 /// the order bound 1.7 sits under both measured coarse orders and guards them against regressions
 /// (the runs are deterministic and thread-count independent, so a change of the scheme, not noise,
 /// is what would move them).

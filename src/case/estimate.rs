@@ -49,7 +49,8 @@ pub fn estimate(case: &Case) -> Estimate {
     let (dx, h) = (case.dx, case.h);
     let particles = match &case.setup {
         Setup::TaylorGreen { field, .. } => (field.length / dx).round().powi(2),
-        Setup::Tank(t) => t.count(dx),
+        // the lattice of the tank and its walls, less the empty part above the fill height
+        Setup::Tank(t) => t.count(dx) - (t.size[0] / dx).round() * ((t.size[1] - t.fill_height) / dx).round(),
         Setup::Jet(j) => j.count(dx),
     };
     let peak_particles = match &case.setup {

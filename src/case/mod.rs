@@ -4,18 +4,19 @@
 
 pub mod estimate;
 pub mod jet;
+mod overrides;
 pub mod resolved;
 pub mod schema;
 pub mod tank;
 pub mod taylor_green;
 pub mod taylor_jet;
+mod validate_setup;
 
 use crate::error::{Error, Result};
 use crate::free_surface::FreeSurface;
 use crate::geometry::Domain;
-use crate::motion::{Motion, VelocityTable};
 use crate::open_boundary::OpenBoundaries;
-use crate::particles::{Fluid, State};
+use crate::particles::Fluid;
 use crate::physics::Morris1997;
 use crate::semidiscretization::{LimiterKind, RiemannKind, Scheme};
 use crate::shifting::iips::{IipsParams, KrylovSolver};
@@ -25,10 +26,12 @@ use crate::time::Integrator;
 use crate::walls::Walls;
 use crate::Vec2;
 use jet::Jet;
+use overrides::{apply_override, parse_error};
 use schema::*;
 use std::path::{Path, PathBuf};
-use tank::{BodySpec, Tank};
+use tank::Tank;
 use taylor_green::TaylorGreen;
+use validate_setup::{particle_cap, validate_jet, validate_tank};
 
 /// The largest particle count a case may ask for (about 10 GB of state and neighbour lists).
 pub const MAX_PARTICLES: f64 = 5e7;
@@ -158,28 +161,7 @@ impl Case {
                 (f, Some(w), Some(ob))
             }
             &Setup::TaylorGreen { field, perturbation, seed } => {
-                let n = (field.length / self.dx).round() as usize;
-                let mut rng = SplitMix64(seed);
-                let mut st = State::default();
-                let dom = self.domain();
-                for j in 0..n {
-                    for i in 0..n {
-                        let mut x = Vec2::new((i as f64 + 0.5) * self.dx, (j as f64 + 0.5) * self.dx);
-                        if perturbation > 0.0 {
-                            x += Vec2::new(rng.uniform_pm1(), rng.uniform_pm1()) * (perturbation * self.dx);
-                            x = dom.wrap(x);
-                        }
-                        let (v, p) = field.field(x, 0.0);
-                        let rho = eos.density(p);
-                        let vol = self.dx * self.dx;
-                        st.x.push(x);
-                        st.vol.push(vol);
-                        st.mass.push(rho * vol);
-                        st.mom.push(v * (rho * vol));
-                    }
-                }
-                let id = (0..st.len() as u64).collect();
-                (Fluid { state: st, id }, None, None)
+                (field.particles(self.dx, perturbation, seed, eos, &self.domain()), None, None)
             }
         }
     }
@@ -188,112 +170,6 @@ impl Case {
         let f = &self.file.fluid;
         crate::eos::Tait::new(f.rho0, f.c0, f.gamma, f.p0)
     }
-}
-
-/// A small deterministic generator for lattice perturbations (SplitMix64).
-pub struct SplitMix64(pub u64);
-impl SplitMix64 {
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E3779B97F4A7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58476D1CE4E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D049BB133111EB);
-        z ^ (z >> 31)
-    }
-    /// Uniform in [−1, 1).
-    pub fn uniform_pm1(&mut self) -> f64 {
-        2.0 * ((self.next_u64() >> 11) as f64 / (1u64 << 53) as f64) - 1.0
-    }
-}
-
-fn parse_error(origin: &str, msg: &str) -> Error {
-    let mut m = format!("{origin}: {}", msg.trim_end());
-    if let Some(hint) = did_you_mean(msg) {
-        m.push_str(&format!("\n  did you mean `{hint}`?"));
-    }
-    Error::Input(m)
-}
-
-/// From serde's "unknown field `x`, expected one of `a`, `b`", the nearest expected name.
-fn did_you_mean(msg: &str) -> Option<String> {
-    let rest = msg.split("unknown field `").nth(1)?;
-    let (unknown, rest) = rest.split_once('`')?;
-    let expected: Vec<&str> = rest.split('`').skip(1).step_by(2).collect();
-    expected
-        .into_iter()
-        .map(|e| (strsim::jaro_winkler(unknown, e), e))
-        .filter(|(s, _)| *s > 0.7)
-        .max_by(|a, b| a.0.total_cmp(&b.0))
-        .map(|(_, e)| e.to_string())
-}
-
-/// Applies one `key.path=value` to the table; returns the key path.
-fn apply_override(table: &mut toml::Table, o: &str) -> Result<String> {
-    let (key, raw) = o
-        .split_once('=')
-        .ok_or_else(|| Error::Input(format!("--set {o}: expected key.path=value, e.g. --set resolution.dx=0.025")))?;
-    let key = key.trim();
-    let raw = raw.trim();
-    if key.is_empty() || key.split('.').any(|p| p.is_empty()) {
-        return Err(Error::Input(format!("--set {o}: the key path `{key}` is malformed")));
-    }
-    // The value in TOML syntax; a bare word (no quotes) is taken as a string.
-    let value = match toml::from_str::<toml::Table>(&format!("v = {raw}")) {
-        Ok(mut t) => t.remove("v").unwrap(),
-        Err(_) => toml::Value::String(raw.to_string()),
-    };
-    let parts: Vec<&str> = key.split('.').collect();
-    // Walk tables by name and arrays of tables by index (`setup.body.0.motion.kind=fixed`).
-    let mut root = toml::Value::Table(std::mem::take(table));
-    let walked = set_path(&mut root, &parts, value, o);
-    if let toml::Value::Table(t) = root {
-        *table = t;
-    }
-    walked?;
-    Ok(key.to_string())
-}
-
-fn set_path(root: &mut toml::Value, parts: &[&str], value: toml::Value, o: &str) -> Result<()> {
-    let mut cur = root;
-    for (k, part) in parts.iter().enumerate() {
-        let path = || parts[..=k].join(".");
-        let last = k + 1 == parts.len();
-        cur = match cur {
-            toml::Value::Table(t) => {
-                if last {
-                    t.insert(part.to_string(), value);
-                    break;
-                }
-                t.entry(part.to_string()).or_insert_with(|| toml::Value::Table(toml::Table::new()))
-            }
-            toml::Value::Array(a) => {
-                let idx: usize = part.parse().map_err(|_| {
-                    Error::Input(format!(
-                        "--set {o}: `{}` is a list; name an element by its index, e.g. `{}.0`",
-                        parts[..k].join("."),
-                        parts[..k].join(".")
-                    ))
-                })?;
-                let len = a.len();
-                let el = a.get_mut(idx).ok_or_else(|| {
-                    Error::Input(format!(
-                        "--set {o}: `{}` has {len} element(s); index {idx} is out of range",
-                        parts[..k].join(".")
-                    ))
-                })?;
-                if last {
-                    *el = value;
-                    break;
-                }
-                el
-            }
-            _ => return Err(Error::Input(format!("--set {o}: `{}` is a value, not a section", parts[..k].join(".")))),
-        };
-        if !(cur.is_table() || cur.is_array()) {
-            return Err(Error::Input(format!("--set {o}: `{}` is a value, not a section", path())));
-        }
-    }
-    Ok(())
 }
 
 fn validate(
@@ -566,206 +442,4 @@ fn validate(
         return Err(bad(key, value, &why));
     }
     Ok(case)
-}
-
-/// Validates the tank section: sizes, fill height, wall layers, bodies inside the tank, motion
-/// laws (a table file is read here, relative to the case file's folder).
-fn validate_tank(
-    tk: &TankSetup,
-    dx: f64,
-    h: f64,
-    case_path: &Path,
-    bad: &dyn Fn(&str, String, &str) -> Error,
-) -> Result<Tank> {
-    let [w, ht] = tk.size;
-    if !(w.is_finite() && ht.is_finite() && w > 0.0 && ht > 0.0) {
-        return Err(bad("setup.size", format!("{:?}", tk.size), "must be two finite numbers > 0 [m]"));
-    }
-    if w < 2.0 * h || ht < 2.0 * h {
-        return Err(bad(
-            "setup.size",
-            format!("{:?}", tk.size),
-            &format!("each side must be at least one kernel support 2h = {}", 2.0 * h),
-        ));
-    }
-    let fill = tk.fill_height.unwrap_or(ht);
-    if !(fill > 0.0 && fill <= ht) {
-        return Err(bad("setup.fill_height", fill.to_string(), &format!("must lie in (0, setup.size[1] = {ht}]")));
-    }
-    let min_layers = (2.0 * h / dx - 1e-9).ceil() as u64;
-    let layers = tk.wall_layers.unwrap_or(min_layers);
-    if layers < min_layers || layers > 20 {
-        return Err(bad(
-            "setup.wall_layers",
-            layers.to_string(),
-            &format!("must lie in [⌈2h/dx⌉ = {min_layers}, 20] (fewer layers truncate the fluid's kernel support)"),
-        ));
-    }
-    let velocity = tk.velocity;
-    if !(velocity.is_finite() && velocity > 0.0) {
-        return Err(bad("setup.velocity", velocity.to_string(), "must be a finite number > 0 [m/s]"));
-    }
-    let mut walled = [false; 4];
-    for s in &tk.walls {
-        walled[*s as usize] = true;
-    }
-    let mut bodies = Vec::new();
-    for (k, b) in tk.body.iter().enumerate() {
-        let key = |f: &str| format!("setup.body.{k}.{f}");
-        if b.name.trim().is_empty() {
-            return Err(bad(&key("name"), format!("{:?}", b.name), "must be non-empty"));
-        }
-        if tk.body[..k].iter().any(|o| o.name == b.name) {
-            return Err(bad(&key("name"), format!("{:?}", b.name), "must differ from the other bodies' names"));
-        }
-        let c = Vec2::new(b.center[0], b.center[1]);
-        let half = Vec2::new(b.size[0], b.size[1]) * 0.5;
-        if !(half[0] > 0.0 && half[1] > 0.0 && half.iter().all(|v| v.is_finite())) {
-            return Err(bad(&key("size"), format!("{:?}", b.size), "must be two finite numbers > 0 [m]"));
-        }
-        if !(c.iter().all(|v| v.is_finite())
-            && c[0] - half[0] > 0.0
-            && c[0] + half[0] < w
-            && c[1] - half[1] > 0.0
-            && c[1] + half[1] < ht)
-        {
-            return Err(bad(
-                &key("center"),
-                format!("{:?}", b.center),
-                &format!("the body must lie inside the tank [0, {w}]×[0, {ht}]"),
-            ));
-        }
-        let motion = match &b.motion {
-            MotionSection::Fixed => Motion::Fixed,
-            MotionSection::Constant { velocity } => {
-                if !velocity.iter().all(|v| v.is_finite()) {
-                    return Err(bad(
-                        &key("motion.velocity"),
-                        format!("{velocity:?}"),
-                        "must be two finite numbers [m/s]",
-                    ));
-                }
-                Motion::Constant(Vec2::new(velocity[0], velocity[1]))
-            }
-            MotionSection::Spheric6 { direction } => {
-                let d = Vec2::new(direction[0], direction[1]);
-                if !(d.norm() > 0.0 && d.norm().is_finite()) {
-                    return Err(bad(&key("motion.direction"), format!("{direction:?}"), "must be a non-zero vector"));
-                }
-                Motion::Spheric6 { dir: d / d.norm(), u: velocity }
-            }
-            MotionSection::Table { file } => {
-                let p = case_path.parent().unwrap_or(Path::new(".")).join(file);
-                let t = VelocityTable::read(&p).map_err(|e| bad(&key("motion.file"), file.clone(), &e))?;
-                Motion::Table(t)
-            }
-        };
-        let l_ref = b.reference_length.unwrap_or(b.size[1]);
-        if !(l_ref.is_finite() && l_ref > 0.0) {
-            return Err(bad(&key("reference_length"), l_ref.to_string(), "must be a finite number > 0 [m]"));
-        }
-        bodies.push(BodySpec { name: b.name.clone(), center: c, half, motion, l_ref });
-    }
-    let tank = Tank { size: Vec2::new(w, ht), fill_height: fill, walled, layers: layers as usize, velocity, bodies };
-    let n = tank.count(dx);
-    particle_cap(n, dx, bad)?;
-    Ok(tank)
-}
-
-/// Refuses a resolution that gives more than [`MAX_PARTICLES`] particles.
-fn particle_cap(n: f64, dx: f64, bad: &dyn Fn(&str, String, &str) -> Error) -> Result<()> {
-    if n > MAX_PARTICLES {
-        return Err(bad(
-            "resolution.dx",
-            dx.to_string(),
-            &format!("gives {n:.3e} particles; at most {MAX_PARTICLES:.0e} are allowed"),
-        ));
-    }
-    Ok(())
-}
-
-/// Validates the jet section (method.md §11.3): lengths multiples of Δ, the defaults in units of
-/// H, the outflow inside the plate (beyond its end fluid would fall past the walls).
-fn validate_jet(js: &JetSetup, dx: f64, h: f64, bad: &dyn Fn(&str, String, &str) -> Error) -> Result<Jet> {
-    let lattice = |key: &str, v: f64| -> Result<f64> {
-        let k = v / dx;
-        if !(v.is_finite() && v > 0.0) {
-            return Err(bad(key, v.to_string(), "must be a finite number > 0 [m]"));
-        }
-        if (k - k.round()).abs() > 1e-9 * k.max(1.0) {
-            return Err(bad(
-                key,
-                v.to_string(),
-                &format!("must be a whole multiple of resolution.dx = {dx} (ratio {k})"),
-            ));
-        }
-        Ok(v)
-    };
-    let hw = lattice("setup.half_width", js.half_width)?;
-    let u = js.velocity;
-    if !(u.is_finite() && u > 0.0) {
-        return Err(bad("setup.velocity", u.to_string(), "must be a finite number > 0 [m/s]"));
-    }
-    let inlet_height = lattice("setup.inlet_height", js.inlet_height.unwrap_or(5.0 * hw))?;
-    if inlet_height < 2.0 * h {
-        return Err(bad("setup.inlet_height", inlet_height.to_string(), &format!("must be at least 2h = {}", 2.0 * h)));
-    }
-    let plate = lattice("setup.plate_half_length", js.plate_half_length.unwrap_or(10.0 * hw))?;
-    if plate < hw {
-        return Err(bad(
-            "setup.plate_half_length",
-            plate.to_string(),
-            &format!("must be at least setup.half_width = {hw}"),
-        ));
-    }
-    let x_out = js.outflow_x.unwrap_or(plate);
-    if !(x_out > hw && x_out <= plate) {
-        return Err(bad(
-            "setup.outflow_x",
-            x_out.to_string(),
-            &format!("must lie in (setup.half_width, setup.plate_half_length] = ({hw}, {plate}] [m]"),
-        ));
-    }
-    let min_layers = (2.0 * h / dx - 1e-9).ceil() as u64;
-    let layers = js.wall_layers.unwrap_or(min_layers);
-    if layers < min_layers || layers > 20 {
-        return Err(bad("setup.wall_layers", layers.to_string(), &format!("must lie in [⌈2h/dx⌉ = {min_layers}, 20]")));
-    }
-    let buffer = js.buffer_layers.unwrap_or(min_layers + 1);
-    if buffer < min_layers + 1 || buffer > 20 {
-        return Err(bad(
-            "setup.buffer_layers",
-            buffer.to_string(),
-            &format!(
-                "must lie in [⌈2h/dx⌉ + 1 = {}, 20] (the buffer must cover the support of the fluid below it)",
-                min_layers + 1
-            ),
-        ));
-    }
-    let l_ref = js.reference_length.unwrap_or(5.0 * hw);
-    if !(l_ref.is_finite() && l_ref > 0.0) {
-        return Err(bad("setup.reference_length", l_ref.to_string(), "must be a finite number > 0 [m]"));
-    }
-    let [w0, w1] = js.average_window;
-    if !(w0.is_finite() && w1.is_finite() && 0.0 <= w0 && w0 < w1) {
-        return Err(bad(
-            "setup.average_window",
-            format!("{:?}", js.average_window),
-            "must be [t0, t1] in tU/L with 0 ≤ t0 < t1",
-        ));
-    }
-    let jet = Jet {
-        half_width: hw,
-        velocity: u,
-        inlet_height,
-        plate_half_length: plate,
-        outflow_x: x_out,
-        wall_layers: layers as usize,
-        buffer_layers: buffer as usize,
-        l_ref,
-        window: [w0, w1],
-    };
-    let n = jet.count(dx);
-    particle_cap(n, dx, bad)?;
-    Ok(jet)
 }

@@ -287,7 +287,7 @@ pub struct ViscositySection {
     #[serde(default = "eta2")]
     pub eta2_over_h2: f64,
     /// Scale each fluid pair of the Morris term by (c_i + c_j)/2, c_i = 2/tr M_i, M_i the second
-    /// moment −½ Σ_j ω_j F_ij x_ij⊗x_ij that the Morris sum needs to be the identity (README,
+    /// moment −½ Σ_j ω_j F_ij x_ij⊗x_ij that the Morris sum needs to be the identity (docs/validation.md,
     /// Taylor–Green); default false (the plain Morris form of method.md §5).
     #[serde(default)]
     pub second_moment_correction: bool,

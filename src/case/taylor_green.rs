@@ -1,6 +1,9 @@
 //! The bi-periodic Taylor–Green vortex (method.md §11.1, (S-16) with the paper's signs corrected).
 //! The same field serves as the initial condition and as the exact solution for the error norms.
 
+use crate::geometry::Domain;
+use crate::particles::{Fluid, State};
+use crate::rng::SplitMix64;
 use crate::Vec2;
 use std::f64::consts::PI;
 
@@ -17,6 +20,33 @@ pub struct TaylorGreen {
 }
 
 impl TaylorGreen {
+    /// The initial particles (method.md §2.2): a lattice of spacing Δ over the box, each point
+    /// jittered uniformly by ±perturbation·Δ per axis (SplitMix64 from `seed`), ω = Δ², ρ from the
+    /// exact pressure through the EOS, m = ρω, q = m v. Ids are row indices.
+    pub fn particles(&self, dx: f64, perturbation: f64, seed: u64, eos: &crate::eos::Tait, dom: &Domain) -> Fluid {
+        let n = (self.length / dx).round() as usize;
+        let mut rng = SplitMix64(seed);
+        let mut st = State::default();
+        for j in 0..n {
+            for i in 0..n {
+                let mut x = Vec2::new((i as f64 + 0.5) * dx, (j as f64 + 0.5) * dx);
+                if perturbation > 0.0 {
+                    x += Vec2::new(rng.uniform_pm1(), rng.uniform_pm1()) * (perturbation * dx);
+                    x = dom.wrap(x);
+                }
+                let (v, p) = self.field(x, 0.0);
+                let rho = eos.density(p);
+                let vol = dx * dx;
+                st.x.push(x);
+                st.vol.push(vol);
+                st.mass.push(rho * vol);
+                st.mom.push(v * (rho * vol));
+            }
+        }
+        let id = (0..st.len() as u64).collect();
+        Fluid { state: st, id }
+    }
+
     /// Velocity and pressure at x, t (S-16):
     /// u = −U e^{−8π²νt/L²} cos(2πx/L) sin(2πy/L), v = +U e^{…} sin(2πx/L) cos(2πy/L),
     /// p = −(ρ0U²/4) e^{−16π²νt/L²} [cos(4πx/L) + cos(4πy/L)].

@@ -152,8 +152,8 @@ impl Acs {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::case::SplitMix64;
     use crate::kernel::Kernel;
+    use crate::rng::SplitMix64;
 
     fn lattice(n: usize, dx: f64, jitter: f64, periodic: bool, seed: u64) -> (State, Domain) {
         let dom = Domain { lo: Vec2::zeros(), hi: Vec2::new(n as f64 * dx, n as f64 * dx), periodic: [periodic; 2] };

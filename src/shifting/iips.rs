@@ -550,7 +550,7 @@ fn spd_inverse(a: &Mat2) -> Option<Mat2> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::case::SplitMix64;
+    use crate::rng::SplitMix64;
 
     fn cloud(n: usize, jitter: f64, seed: u64) -> (Vec<Vec2>, Vec<f64>, Domain, f64) {
         let dx = 1.0 / n as f64;

@@ -169,7 +169,7 @@ pub fn remap(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::case::SplitMix64;
+    use crate::rng::SplitMix64;
 
     /// Exact on quadratic fields to 1e-10 (the basis spans them; round-off of the 6×6 solve).
     #[test]

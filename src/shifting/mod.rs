@@ -4,11 +4,13 @@
 //! * [`iips`]: implicit iterative particle shifting, a per-step pass triggered by L∞(∇C).
 //! * [`acs`], [`mls`]: the consistent updates of the fields after an IIPS displacement.
 //! * [`krylov`]: MINRES and a Tikhonov-damped CG for the IIPS Newton loop.
+//! * [`pass`]: the IIPS pass of a time step: trigger, rounds of IIPS + field update, its log and totals.
 
 pub mod acs;
 pub mod iips;
 pub mod krylov;
 pub mod mls;
+pub mod pass;
 pub mod transport;
 
 pub use transport::Transport;

@@ -1,7 +1,7 @@
 //! `asphodel report DIR`: a readable table of a finished run (summary.json) or sweep (sweep.csv).
 
 use crate::error::{Error, Result};
-use crate::sweep::Table;
+use crate::post::table::Table;
 use crate::timing::Phase;
 use std::fmt::Write;
 use std::path::Path;
@@ -20,7 +20,7 @@ pub fn report(dir: &Path, cd_window: f64) -> Result<String> {
             .map_err(|e| Error::Input(format!("{}: {e}", p.display())))?;
         let mut text = run_report(&s);
         if dir.join("forces.csv").exists() {
-            text.push_str(&body_history(&crate::plot::read_cd(dir)?, cd_window));
+            text.push_str(&body_history(&crate::post::plot::read_cd(dir)?, cd_window));
         }
         Ok(text)
     } else {
@@ -141,7 +141,7 @@ pub struct CdStats {
 /// longer than 10 s), instantaneous and the mean over a window of width `window` centred on t (the
 /// last `window` of the run where it would reach beyond the end), the peak, and the mean over the
 /// last 60 % of the run (2–5 s of a 5 s run).
-pub fn cd_stats(series: &[crate::plot::Series], window: f64) -> Vec<CdStats> {
+pub fn cd_stats(series: &[crate::post::plot::Series], window: f64) -> Vec<CdStats> {
     let mut out = Vec::new();
     for (name, h) in series {
         let Some(&(t_last, _)) = h.last() else { continue };
@@ -171,7 +171,7 @@ pub fn cd_stats(series: &[crate::plot::Series], window: f64) -> Vec<CdStats> {
 }
 
 /// [`cd_stats`] as text.
-fn body_history(series: &[crate::plot::Series], window: f64) -> String {
+fn body_history(series: &[crate::post::plot::Series], window: f64) -> String {
     let mut o = String::new();
     for b in cd_stats(series, window) {
         let _ = writeln!(o, "body {}: C_D (instantaneous, mean over a window of {window} s centred on t)", b.name);

@@ -2,7 +2,7 @@
 //! against wall time (the accuracy-cost front), and the per-phase time of every run, stacked.
 
 use crate::error::{Error, Result};
-use crate::sweep::Table;
+use crate::post::table::Table;
 use crate::timing::Phase;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
@@ -131,7 +131,7 @@ fn phases(path: &Path, t: &Table) -> Result<()> {
     // Each bar is labelled by its varied values: the non-resolution ones under the bar, the
     // resolution over it (with the wall time); the empty slots on the right hold the legend.
     let ix = t.keys.iter().position(|k| k == "resolution.dx");
-    let part = |r: &crate::sweep::Row, want_dx: bool| -> String {
+    let part = |r: &crate::post::table::Row, want_dx: bool| -> String {
         let v: Vec<&str> =
             r.varied.iter().enumerate().filter(|(i, _)| (Some(*i) == ix) == want_dx).map(|(_, v)| v.as_str()).collect();
         v.join(" ")

@@ -1,0 +1,341 @@
+//! The IIPS pass of a time step (method.md §8–§9): after a complete step, when h·L∞(∇C) over the
+//! active particles passes the threshold, IIPS moves the particles and ACS or MLS II updates the
+//! fields, in rounds while the updated ∇C is still above the threshold. What it did is an
+//! [`Activation`] (a row of iips.csv) and the run's [`IipsTotals`] (summary.json `iips`).
+
+use crate::driver::Simulation;
+use crate::free_surface;
+use crate::output::CsvRow;
+use crate::shifting::acs::{self, Acs, AcsLines};
+use crate::shifting::iips::{Iips, IipsReport};
+use crate::shifting::mls::{self, MlsReport};
+use crate::shifting::Correction;
+use crate::timing::Phase;
+use std::time::Instant;
+
+/// IIPS with its field update, run after a complete step when h·L∞(∇C) passes the threshold.
+pub struct ShiftingPass {
+    pub iips: Iips,
+    pub correction: Correction,
+    pub mls_form: mls::MlsForm,
+    /// IIPS + update rounds per activation (`shifting.max_rounds`).
+    pub max_rounds: usize,
+    pub(crate) acs: Acs,
+    /// Unknowns of the IIPS: the fluid rows outside the free-surface band, set at each trigger
+    /// test (all fluid particles in the periodic cases).
+    pub(crate) active: Vec<bool>,
+    pub(crate) remove_mean: bool,
+    pub totals: IipsTotals,
+}
+
+impl ShiftingPass {
+    /// The pass of `case`'s IIPS kind over `n` rows of which the first `n_free` are free fluid
+    /// (walls are neighbours of the IIPS, never unknowns, §8.6); the mean displacement is removed
+    /// in a bi-periodic box.
+    pub fn new(
+        case: &crate::case::Case,
+        (params, correction): (crate::shifting::iips::IipsParams, Correction),
+        kernel: crate::kernel::WendlandC2,
+        n: usize,
+        n_free: usize,
+        periodic: bool,
+    ) -> Self {
+        ShiftingPass {
+            iips: Iips::new(params, kernel),
+            correction,
+            mls_form: case.mls_form,
+            max_rounds: case.iips_rounds,
+            acs: Acs::default(),
+            active: (0..n).map(|i| i < n_free).collect(),
+            remove_mean: periodic,
+            totals: IipsTotals::default(),
+        }
+    }
+}
+
+/// One IIPS activation, as logged in iips.csv.
+#[derive(Clone, Copy, Debug)]
+pub struct Activation {
+    pub step: u64,
+    pub t: f64,
+    pub report: IipsReport,
+    pub acs_substeps: usize,
+    pub mls: MlsReport,
+    pub t_update: f64,
+    /// IIPS + update rounds in this activation.
+    pub rounds: usize,
+    /// h·L∞(∇C) of the updated state (volumes from the ACS/MLS volume line).
+    pub after_update: f64,
+    /// Displacements shortened to keep fluid 0.5Δ off the walls (§8.6).
+    pub clipped: usize,
+    /// Fluid mass changed by the field update: the MLS reinterpolation does not conserve it, ACS
+    /// does except for its wall terms.
+    pub mass_change: f64,
+}
+
+/// Totals over the run (summary.json `iips`).
+#[derive(Clone, Copy, Debug, Default, serde::Serialize, serde::Deserialize)]
+pub struct IipsTotals {
+    pub activations: u64,
+    /// Activations whose last IIPS solve ended above the stop level.
+    pub unconverged: u64,
+    /// Activations that left h·L∞(∇C) above the threshold once the volumes were updated.
+    pub above_threshold_after_update: u64,
+    pub rounds: u64,
+    pub outer: u64,
+    pub inner: u64,
+    pub max_shift_over_dx: f64,
+    /// Largest h·L∞(∇C) left by an activation (after the field update).
+    pub worst_after: f64,
+    pub acs_substeps: u64,
+    pub mls_first_order: u64,
+    pub mls_shepard: u64,
+    /// Fluid mass changed by the field updates (see [`Activation::mass_change`]).
+    pub correction_mass_change: f64,
+}
+
+/// One row of iips.csv: an activation (`converged` 1 when its last solve reached the stop level).
+#[derive(serde::Serialize, Clone, Copy, Debug, Default)]
+pub struct IipsRow {
+    pub step: u64,
+    pub t: f64,
+    pub before: f64,
+    pub after: f64,
+    pub after_update: f64,
+    pub rounds: usize,
+    pub outer: usize,
+    pub inner: usize,
+    pub max_shift_over_dx: f64,
+    pub converged: u8,
+    pub worst_inner_residual: f64,
+    pub polish_accepted: usize,
+    pub clipped: usize,
+    pub acs_substeps: usize,
+    pub mls_first_order: usize,
+    pub mls_shepard: usize,
+    pub t_assemble: f64,
+    pub t_solve: f64,
+    pub t_update: f64,
+}
+
+impl CsvRow for IipsRow {
+    const HEADER: &'static [&'static str] = &[
+        "step",
+        "t",
+        "before",
+        "after",
+        "after_update",
+        "rounds",
+        "outer",
+        "inner",
+        "max_shift_over_dx",
+        "converged",
+        "worst_inner_residual",
+        "polish_accepted",
+        "clipped",
+        "acs_substeps",
+        "mls_first_order",
+        "mls_shepard",
+        "t_assemble",
+        "t_solve",
+        "t_update",
+    ];
+}
+
+impl Activation {
+    pub fn csv_row(&self, dx: f64) -> IipsRow {
+        let r = &self.report;
+        IipsRow {
+            step: self.step,
+            t: self.t,
+            before: r.before,
+            after: r.after,
+            after_update: self.after_update,
+            rounds: self.rounds,
+            outer: r.outer,
+            inner: r.inner,
+            max_shift_over_dx: r.max_shift / dx,
+            converged: r.converged as u8,
+            worst_inner_residual: r.worst_inner_residual,
+            polish_accepted: r.polish_accepted as usize,
+            clipped: self.clipped,
+            acs_substeps: self.acs_substeps,
+            mls_first_order: self.mls.first_order,
+            mls_shepard: self.mls.shepard,
+            t_assemble: r.t_assemble,
+            t_solve: r.t_solve,
+            t_update: self.t_update,
+        }
+    }
+}
+
+impl Simulation {
+    /// Evaluates L(U) and, when IIPS is on and h·L∞(∇C) over its active particles exceeds the
+    /// threshold (§8.5), runs IIPS and its field update, then evaluates again. Returns the
+    /// activation, if any.
+    pub fn evaluate_and_regularise(&mut self) -> Option<Activation> {
+        self.evaluate();
+        if self.skip_regularise_at.take() == Some(self.step) {
+            return None;
+        }
+        let act = self.regularise()?;
+        self.last_activation_step = Some(self.step);
+        self.evaluate();
+        Some(act)
+    }
+
+    /// IIPS + field update, repeated (up to `shifting.max_rounds`) while the ∇C of the updated
+    /// state — with the volumes the ACS/MLS volume line has just changed — is still above the
+    /// threshold.
+    fn regularise(&mut self) -> Option<Activation> {
+        let n = self.fluid.state.len();
+        let n_free = self.rhs.n_free(n);
+        let flags = &self.rhs.aux.surface;
+        let sp = self.shifting.as_mut()?;
+        // walls, the inlet buffer and the free-surface band are neighbours, never unknowns
+        sp.active.clear();
+        sp.active.extend((0..n).map(|i| i < n_free && free_surface::interior(flags, i)));
+        let sp = self.shifting.as_ref()?;
+        let threshold = sp.iips.params.threshold;
+        if sp.iips.h_linf(&self.rhs.aux.grad_c, &sp.active) <= threshold {
+            return None;
+        }
+        let rounds = sp.max_rounds;
+        let mut act: Option<Activation> = None;
+        for _ in 0..rounds {
+            let a = self.regularise_once();
+            act = Some(match act {
+                None => a,
+                Some(mut p) => {
+                    let (r, q) = (&mut p.report, &a.report);
+                    r.after = q.after;
+                    r.converged = q.converged;
+                    r.outer += q.outer;
+                    r.inner += q.inner;
+                    r.max_shift = r.max_shift.max(q.max_shift);
+                    r.worst_inner_residual = r.worst_inner_residual.max(q.worst_inner_residual);
+                    r.polish_accepted += q.polish_accepted;
+                    r.t_assemble += q.t_assemble;
+                    r.t_solve += q.t_solve;
+                    p.acs_substeps += a.acs_substeps;
+                    p.mls.first_order += a.mls.first_order;
+                    p.mls.shepard += a.mls.shepard;
+                    p.t_update += a.t_update;
+                    p.rounds += 1;
+                    p.clipped += a.clipped;
+                    p.mass_change += a.mass_change;
+                    p
+                }
+            });
+            // ∇C of the updated state (new positions and, after ACS/MLS, new volumes).
+            // prepare() times itself as neighbours and gradients; inside IIPS that time is IIPS's,
+            // so it is moved out of those phases rather than counted twice.
+            let (t, before) = (Instant::now(), self.rhs.timers.clone());
+            self.rhs.prepare(&self.fluid.state);
+            self.rhs.timers.take_since(&before, &[Phase::Neighbours, Phase::Gradients]);
+            self.timers.add_seconds(Phase::Iips, t.elapsed().as_secs_f64());
+            let sp = self.shifting.as_ref().unwrap();
+            let level = sp.iips.h_linf(&self.rhs.aux.grad_c, &sp.active);
+            act.as_mut().unwrap().after_update = level;
+            if level <= threshold {
+                break;
+            }
+        }
+        let act = act.unwrap();
+        let tot = &mut self.shifting.as_mut().unwrap().totals;
+        let report = act.report;
+        tot.activations += 1;
+        tot.unconverged += (!report.converged) as u64;
+        tot.above_threshold_after_update += (act.after_update > threshold) as u64;
+        tot.rounds += act.rounds as u64;
+        tot.outer += report.outer as u64;
+        tot.inner += report.inner as u64;
+        tot.max_shift_over_dx = tot.max_shift_over_dx.max(report.max_shift / self.case.dx);
+        tot.worst_after = tot.worst_after.max(act.after_update);
+        tot.acs_substeps += act.acs_substeps as u64;
+        tot.mls_first_order += act.mls.first_order as u64;
+        tot.mls_shepard += act.mls.shepard as u64;
+        tot.correction_mass_change += act.mass_change;
+        if let Some(ob) = &mut self.open {
+            ob.flow.correction_mass_change += act.mass_change;
+        }
+        Some(act)
+    }
+
+    /// One IIPS solve and its field update (§9). Uses `rhs.aux` of the current state (MLS).
+    fn regularise_once(&mut self) -> Activation {
+        let sp = self.shifting.as_mut().unwrap();
+        let t0 = Instant::now();
+        let dom = self.rhs.domain;
+        let st = &mut self.fluid.state;
+        let (mut shift, report) = sp.iips.solve(&st.x, &st.vol, &sp.active, &dom, sp.remove_mean);
+        let mut clipped = 0;
+        if let Some(w) = &self.rhs.walls {
+            // the rhs neighbour list is that of the current positions (evaluated before)
+            clipped = w.clip_shift(&st.x, &mut shift, self.rhs.neighbors(), &dom, self.case.dx);
+        }
+        let nf = self.rhs.n_fluid(st.len());
+        let t_iips = t0.elapsed().as_secs_f64();
+        self.timers.add_seconds(Phase::IipsAssemble, report.t_assemble);
+        self.timers.add_seconds(Phase::IipsSolve, report.t_solve);
+        self.timers.add_seconds(Phase::Iips, (t_iips - report.t_assemble - report.t_solve).max(0.0));
+        let tu = Instant::now();
+        let kernel = self.rhs.kernel;
+        let mut act = Activation {
+            step: self.step,
+            t: self.t,
+            report,
+            acs_substeps: 0,
+            mls: MlsReport::default(),
+            t_update: 0.0,
+            rounds: 1,
+            after_update: f64::NAN,
+            clipped,
+            mass_change: 0.0,
+        };
+        let n_free = self.rhs.n_free(st.len());
+        match sp.correction {
+            Correction::None => {
+                for (x, s) in st.x.iter_mut().zip(&shift) {
+                    *x = dom.wrap(*x + s);
+                }
+            }
+            Correction::Acs => {
+                let n = acs::substeps(&shift, self.case.cfl, self.case.dx);
+                let before: f64 = st.mass[..nf].iter().sum();
+                sp.acs.apply(st, nf, &shift, n, AcsLines::All, &dom, &kernel);
+                // pairs among fluid and buffer rows conserve mass; the wall terms (§9.1) do not
+                act.mass_change = st.mass[..nf].iter().sum::<f64>() - before;
+                act.acs_substeps = n;
+                if let Some(ob) = &mut self.open {
+                    // the pairwise ACS exchanges with the buffer are inflow (or its reverse)
+                    ob.restore(st, nf, true);
+                }
+            }
+            Correction::Mls => {
+                let aux = &self.rhs.aux;
+                let x_new: Vec<_> = st.x.iter().zip(&shift).map(|(x, s)| dom.wrap(x + s)).collect();
+                let cloud = mls::Cloud { x: &st.x, vol: &st.vol, rho: &aux.rho, vel: &aux.vel };
+                let (rho, vel, rep) =
+                    mls::remap(&cloud, &x_new, &sp.active, report.max_shift, sp.mls_form, &dom, &kernel);
+                let n = acs::substeps(&shift, self.case.cfl, self.case.dx);
+                sp.acs.apply(st, nf, &shift, n, AcsLines::VolumeOnly, &dom, &kernel);
+                let before: f64 = st.mass[..n_free].iter().sum();
+                for i in 0..nf {
+                    st.mass[i] = rho[i] * st.vol[i];
+                    st.mom[i] = vel[i] * st.mass[i];
+                }
+                act.mass_change = st.mass[..n_free].iter().sum::<f64>() - before;
+                if let Some(ob) = &mut self.open {
+                    // the buffer's volume line changed its mass, an exchange with nobody
+                    ob.restore(st, nf, false);
+                }
+                act.acs_substeps = n;
+                act.mls = rep;
+            }
+        }
+        act.t_update = tu.elapsed().as_secs_f64();
+        self.timers.add_seconds(if sp.correction == Correction::Mls { Phase::Mls } else { Phase::Acs }, act.t_update);
+        act
+    }
+}
