@@ -24,7 +24,7 @@
 //! 1.17Δ on smooth disorder; BiCGSTAB did not converge on random 20 %; LSMR converges but needs
 //! 4–10× MINRES's inner iterations (two mat-vecs each).
 
-use super::krylov::{minres, tikhonov_cg, MinresWorkspace};
+use super::krylov::{faer_solve, minres, tikhonov_cg, FaerMethod, MinresWorkspace};
 use crate::geometry::Domain;
 use crate::kernel::{Kernel, WendlandC2};
 use crate::neighbors::VerletList;
@@ -85,11 +85,11 @@ pub struct IipsReport {
 /// IIPS with its workspace.
 pub struct Iips {
     pub params: IipsParams,
-    kernel: WendlandC2,
-    verlet: VerletList,
+    pub(super) kernel: WendlandC2,
+    pub(super) verlet: VerletList,
     geo: PairGeometry,
-    g: Vec<Vec2>,
-    y: Vec<Vec2>,
+    pub(super) g: Vec<Vec2>,
+    pub(super) y: Vec<Vec2>,
     hess: Vec<[f64; 3]>,
     rhs: Vec<f64>,
     sol: Vec<f64>,
@@ -134,11 +134,11 @@ impl Iips {
         self.kernel.h() * g.iter().zip(active).filter(|(_, &a)| a).map(|(v, _)| v.norm()).fold(0.0, f64::max)
     }
 
-    fn l2(g: &[Vec2], active: &[bool]) -> f64 {
+    pub(super) fn l2(g: &[Vec2], active: &[bool]) -> f64 {
         g.iter().zip(active).filter(|(_, &a)| a).map(|(v, _)| v.norm_squared()).sum::<f64>().sqrt()
     }
 
-    fn update_grad_c(&mut self, domain: &Domain, vol: &[f64]) {
+    pub(super) fn update_grad_c(&mut self, domain: &Domain, vol: &[f64]) {
         self.verlet.update(&self.y, domain, self.kernel.support());
         self.geo.compute(&self.verlet.list, &self.y, domain, &self.kernel);
         self.geo.grad_c(&self.verlet.list, vol, &mut self.g);
@@ -314,11 +314,7 @@ impl Iips {
     }
 
     /// Solves S sol = rhs; returns (iterations, true relative residual).
-    // faer's solver parameters are non-exhaustive: they are built from their default
-    #[allow(clippy::field_reassign_with_default)]
     fn inner_solve(&mut self, s: &SparseColMat<u32, f64>) -> (usize, f64) {
-        use faer::dyn_stack::{MemBuffer, MemStack};
-        use faer::{MatMut, MatRef, Par};
         let p = self.params;
         let sref = s.as_ref();
         let apply = |x: &[f64], out: &mut [f64]| symmetric_matvec(s, x, out);
@@ -354,162 +350,14 @@ impl Iips {
                 (info.iterations, info.rel_residual)
             }
             KrylovSolver::Cg | KrylovSolver::Bicgstab | KrylovSolver::Lsmr => {
-                let par = Par::Seq;
-                let b = MatRef::from_column_major_slice(&self.rhs, n, 1);
-                let out = MatMut::from_column_major_slice_mut(&mut self.sol, n, 1);
-                let precond = faer::matrix_free::IdentityPrecond { dim: n };
-                let its = match p.solver {
-                    KrylovSolver::Cg => {
-                        let mut params = faer::matrix_free::conjugate_gradient::CgParams::<f64>::default();
-                        params.rel_tolerance = p.rtol;
-                        params.max_iters = p.max_inner;
-                        let mut mem = MemBuffer::new(
-                            faer::matrix_free::conjugate_gradient::conjugate_gradient_scratch(precond, sref, 1, par),
-                        );
-                        match faer::matrix_free::conjugate_gradient::conjugate_gradient(
-                            out,
-                            precond,
-                            sref,
-                            b,
-                            params,
-                            |_| {},
-                            par,
-                            MemStack::new(&mut mem),
-                        ) {
-                            Ok(i) => i.iter_count,
-                            Err(_) => p.max_inner,
-                        }
-                    }
-                    KrylovSolver::Bicgstab => {
-                        let mut params = faer::matrix_free::bicgstab::BicgParams::<f64>::default();
-                        params.rel_tolerance = p.rtol;
-                        params.max_iters = p.max_inner;
-                        let mut mem = MemBuffer::new(faer::matrix_free::bicgstab::bicgstab_scratch(
-                            precond, precond, sref, 1, par,
-                        ));
-                        match faer::matrix_free::bicgstab::bicgstab(
-                            out,
-                            precond,
-                            precond,
-                            sref,
-                            b,
-                            params,
-                            |_| {},
-                            par,
-                            MemStack::new(&mut mem),
-                        ) {
-                            Ok(i) => i.iter_count,
-                            Err(_) => p.max_inner,
-                        }
-                    }
-                    _ => {
-                        let mut params = faer::matrix_free::lsmr::LsmrParams::<f64>::default();
-                        params.rel_tolerance = p.rtol;
-                        params.max_iters = p.max_inner;
-                        // faer 0.24.4's lsmr_scratch under-reports its workspace (it panicked with a 9 kB
-                        // shortfall on 1152 unknowns): add room for 4 vectors.
-                        let req = faer::matrix_free::lsmr::lsmr_scratch(precond, sref, 1, par)
-                            .and(faer::dyn_stack::StackReq::new::<f64>(4 * n));
-                        let mut mem = MemBuffer::new(req);
-                        match faer::matrix_free::lsmr::lsmr(
-                            out,
-                            precond,
-                            sref,
-                            b,
-                            params,
-                            |_| {},
-                            par,
-                            MemStack::new(&mut mem),
-                        ) {
-                            Ok(i) => i.iter_count,
-                            Err(_) => p.max_inner,
-                        }
-                    }
+                let method = match p.solver {
+                    KrylovSolver::Cg => FaerMethod::Cg,
+                    KrylovSolver::Bicgstab => FaerMethod::Bicgstab,
+                    _ => FaerMethod::Lsmr,
                 };
-                if self.sol.iter().any(|v| !v.is_finite()) {
-                    self.sol.iter_mut().for_each(|v| *v = 0.0);
-                }
+                let its = faer_solve(method, sref, &self.rhs, &mut self.sol, p.rtol, p.max_inner);
                 (its, true_residual(&self.sol, &self.rhs))
             }
-        }
-    }
-
-    /// Guarded local polish (§9.1b): up to 3 Gauss–Seidel sweeps of the exact 2×2 Newton step
-    /// δ_i = −A_ii⁻¹ ∇C_i (neighbours fixed, |δ_i| ≤ 0.1Δ) over the particles still above the stop
-    /// level, each move accepted only if neither |∇C_i| nor the largest |∇C_j| of its neighbours
-    /// grows (∇C updated incrementally). The polished positions are kept only if both L∞ and L2
-    /// of ∇C fell (recomputed exactly). Returns whether they were kept.
-    fn polish(&mut self, vol: &[f64], active: &[bool], domain: &Domain, cur: &mut f64) -> bool {
-        let p = self.params;
-        let h = self.kernel.h();
-        let y0 = self.y.clone();
-        let linf0 = *cur;
-        let l20 = Self::l2(&self.g, active);
-        let k = self.kernel;
-        let cap = 0.1 * p.dx;
-        for _sweep in 0..3 {
-            let nl = &self.verlet.list;
-            let mut g = self.g.clone();
-            let band: Vec<usize> = (0..nl.len()).filter(|&i| active[i] && h * g[i].norm() >= p.stop).collect();
-            if band.is_empty() {
-                break;
-            }
-            for &i in &band {
-                // A_ii = Σ_j ω_j H_ij at the current positions.
-                let mut a = Mat2::zeros();
-                for e in nl.row(i) {
-                    let j = nl.col[e] as usize;
-                    let xij = domain.min_image(self.y[i] - self.y[j]);
-                    a += k.hessian(xij, xij.norm()) * vol[j];
-                }
-                let Some(ainv) = spd_inverse(&a) else {
-                    continue;
-                };
-                let mut delta = -(ainv * g[i]);
-                let dn = delta.norm();
-                if dn > cap {
-                    delta *= cap / dn;
-                }
-                // New ∇C_i and neighbours' ∇C_j with i moved.
-                let xi_new = self.y[i] + delta;
-                let mut gi_new = Vec2::zeros();
-                let mut worst_old: f64 = 0.0;
-                let mut worst_new: f64 = 0.0;
-                let mut dj: Vec<(usize, Vec2)> = Vec::new();
-                for e in nl.row(i) {
-                    let j = nl.col[e] as usize;
-                    let xo = domain.min_image(self.y[i] - self.y[j]);
-                    let xn = domain.min_image(xi_new - self.y[j]);
-                    let go = k.grad(xo, xo.norm());
-                    let gn = k.grad(xn, xn.norm());
-                    gi_new += gn * vol[j];
-                    // ∇C_j contains ω_i ∇W(x_j − x_i) = −ω_i ∇W(x_i − x_j)
-                    let change = (go - gn) * vol[i];
-                    if active[j] {
-                        worst_old = worst_old.max(g[j].norm());
-                        worst_new = worst_new.max((g[j] + change).norm());
-                    }
-                    dj.push((j, change));
-                }
-                if gi_new.norm() < g[i].norm() && worst_new <= worst_old.max(g[i].norm()) {
-                    self.y[i] = domain.wrap(xi_new);
-                    g[i] = gi_new;
-                    for (j, c) in dj {
-                        g[j] += c;
-                    }
-                }
-            }
-            self.update_grad_c(domain, vol);
-        }
-        let linf = self.h_linf(&self.g, active);
-        let l2 = Self::l2(&self.g, active);
-        if linf < linf0 && l2 <= l20 {
-            *cur = linf;
-            true
-        } else {
-            self.y = y0;
-            self.update_grad_c(domain, vol);
-            false
         }
     }
 
@@ -535,16 +383,6 @@ pub fn symmetric_matvec(s: &SparseColMat<u32, f64>, x: &[f64], out: &mut [f64]) 
             *o = row_idx[a..b].iter().zip(&val[a..b]).map(|(&j, v)| v * x[j as usize]).sum();
         }
     });
-}
-
-/// Inverse of a symmetric 2×2 matrix if it is positive definite.
-fn spd_inverse(a: &Mat2) -> Option<Mat2> {
-    let det = a.determinant();
-    if a[(0, 0)] > 0.0 && det > 0.0 {
-        Some(Mat2::new(a[(1, 1)], -a[(0, 1)], -a[(1, 0)], a[(0, 0)]) / det)
-    } else {
-        None
-    }
 }
 
 #[cfg(test)]

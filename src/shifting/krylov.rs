@@ -1,4 +1,5 @@
-//! Krylov solvers of the IIPS Newton loop.
+//! Krylov solvers of the IIPS Newton loop: MINRES (the default), a Tikhonov-damped CG, and faer's
+//! CG, BiCGSTAB and LSMR behind [`faer_solve`].
 //!
 //! MINRES (Paige & Saunders 1975) for symmetric, possibly indefinite and singular-but-consistent
 //! systems, from a zero initial guess.
@@ -158,6 +159,68 @@ pub fn tikhonov_cg(
     let bn = dot(b, b).sqrt();
     let res: f64 = t.iter().zip(b).map(|(s, bi)| (bi - s) * (bi - s)).sum::<f64>().sqrt();
     MinresInfo { iterations: it, rel_residual: if bn > 0.0 { res / bn } else { 0.0 }, converged }
+}
+
+/// faer's matrix-free Krylov methods, for comparison with MINRES (`shifting.solver`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FaerMethod {
+    /// Conjugate gradients (S is indefinite: not safe).
+    Cg,
+    Bicgstab,
+    /// LSMR (least squares; two mat-vecs per iteration).
+    Lsmr,
+}
+
+/// Solves S y = b with faer's `method` from y = 0 (no preconditioner), to relative tolerance
+/// `rtol` in at most `max_iter` iterations; returns the iterations (`max_iter` when faer reports
+/// failure). A non-finite result is replaced by zero. (faer's parameter structs are
+/// non-exhaustive: they are built from their defaults.)
+pub fn faer_solve(
+    method: FaerMethod,
+    s: faer::sparse::SparseColMatRef<'_, u32, f64>,
+    b: &[f64],
+    y: &mut [f64],
+    rtol: f64,
+    max_iter: usize,
+) -> usize {
+    use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
+    use faer::matrix_free::{bicgstab, conjugate_gradient as cg, lsmr, IdentityPrecond};
+    use faer::{MatMut, MatRef, Par};
+    let (n, par) = (b.len(), Par::Seq);
+    y.iter_mut().for_each(|v| *v = 0.0);
+    let rhs = MatRef::from_column_major_slice(b, n, 1);
+    let out = MatMut::from_column_major_slice_mut(y, n, 1);
+    let pc = IdentityPrecond { dim: n };
+    let iters = match method {
+        FaerMethod::Cg => {
+            let mut params = cg::CgParams::<f64>::default();
+            (params.rel_tolerance, params.max_iters) = (rtol, max_iter);
+            let mut mem = MemBuffer::new(cg::conjugate_gradient_scratch(pc, s, 1, par));
+            cg::conjugate_gradient(out, pc, s, rhs, params, |_| {}, par, MemStack::new(&mut mem))
+                .map(|i| i.iter_count)
+                .ok()
+        }
+        FaerMethod::Bicgstab => {
+            let mut params = bicgstab::BicgParams::<f64>::default();
+            (params.rel_tolerance, params.max_iters) = (rtol, max_iter);
+            let mut mem = MemBuffer::new(bicgstab::bicgstab_scratch(pc, pc, s, 1, par));
+            bicgstab::bicgstab(out, pc, pc, s, rhs, params, |_| {}, par, MemStack::new(&mut mem))
+                .map(|i| i.iter_count)
+                .ok()
+        }
+        FaerMethod::Lsmr => {
+            let mut params = lsmr::LsmrParams::<f64>::default();
+            (params.rel_tolerance, params.max_iters) = (rtol, max_iter);
+            // faer 0.24.4's lsmr_scratch under-reports its workspace (it panicked with a 9 kB
+            // shortfall on 1152 unknowns): add room for 4 vectors.
+            let mut mem = MemBuffer::new(lsmr::lsmr_scratch(pc, s, 1, par).and(StackReq::new::<f64>(4 * n)));
+            lsmr::lsmr(out, pc, s, rhs, params, |_| {}, par, MemStack::new(&mut mem)).map(|i| i.iter_count).ok()
+        }
+    };
+    if y.iter().any(|v| !v.is_finite()) {
+        y.iter_mut().for_each(|v| *v = 0.0);
+    }
+    iters.unwrap_or(max_iter)
 }
 
 #[cfg(test)]

@@ -11,6 +11,7 @@ pub mod iips;
 pub mod krylov;
 pub mod mls;
 pub mod pass;
+mod polish;
 pub mod transport;
 
 pub use transport::Transport;
