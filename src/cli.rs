@@ -207,18 +207,7 @@ pub fn main_with(cli: Cli) -> i32 {
             log::info!("sweep written to {} (sweep.csv and the figures with data)", out.display());
             // a run that failed makes the sweep fail (after everything is written), so that a
             // script or a scheduler sees it; --collect only tabulates
-            let failed: Vec<String> = table
-                .rows
-                .iter()
-                .filter(|r| r.fields[0].starts_with("failed") || r.fields[0].starts_with("error"))
-                .map(|r| {
-                    format!(
-                        "{} ({})",
-                        table.keys.iter().zip(&r.varied).map(|(k, v)| format!("{k}={v}")).collect::<Vec<_>>().join(" "),
-                        r.fields[0]
-                    )
-                })
-                .collect();
+            let failed = crate::sweep::failed_runs(&table);
             if !failed.is_empty() && !a.collect {
                 return Err(Error::SweepFailed {
                     failed: failed.len(),

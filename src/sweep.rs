@@ -69,7 +69,7 @@ pub enum Existing {
     /// Run every combination again (the default).
     #[default]
     Rerun,
-    /// `--resume`: keep the completed runs (see [`completed_run`]), continue the interrupted ones
+    /// `--resume`: keep the completed runs of this very case (see `same_run`), continue the interrupted ones
     /// from their last snapshot, run the others.
     Keep,
     /// `--collect`: run nothing; build the table and the figures from the folders as they are
@@ -184,9 +184,14 @@ pub fn sweep(case_path: &Path, base: &[String], varies: &[Vary], opts: &SweepOpt
                     let Some((k, case)) = queue.lock().unwrap().pop() else { break };
                     let lab = label(&keys, &values[k]);
                     let dir = case.output_dir.clone();
-                    let kept = existing != Existing::Rerun && completed_run(&case, opts.any_commit);
-                    let restart = match existing {
-                        Existing::Keep if !kept => interrupted_run(&case, opts.any_commit),
+                    // the summary of an earlier run of this very case in its folder, read once
+                    let earlier = match existing {
+                        Existing::Rerun => None,
+                        _ => same_run(&case, opts.any_commit),
+                    };
+                    let kept = earlier.as_ref().is_some_and(|s| s["status"] == "completed");
+                    let restart = match (&earlier, existing) {
+                        (Some(s), Existing::Keep) if s["status"] == "interrupted" => crate::output::last_snapshot(&dir),
                         _ => None,
                     };
                     let status = if kept {
@@ -208,9 +213,13 @@ pub fn sweep(case_path: &Path, base: &[String], varies: &[Vary], opts: &SweepOpt
                             Err(e) => status_of_error(&dir, &e),
                         }
                     };
-                    let fields = row_fields(&dir, status);
-                    let extra =
-                        if fields[column("status").unwrap()] == "completed" { extra_fields(&dir) } else { vec![] };
+                    // nothing of a run that is not this combination's
+                    let summary = if status.starts_with("not run") { None } else { read_summary(&dir) };
+                    let extra = match &summary {
+                        Some(s) if status == "completed" => extra_fields(&dir, s),
+                        _ => vec![],
+                    };
+                    let fields = row_fields(summary.as_ref(), status);
                     let mut d = done.lock().unwrap();
                     *d += 1;
                     log::info!(
@@ -236,7 +245,7 @@ pub fn sweep(case_path: &Path, base: &[String], varies: &[Vary], opts: &SweepOpt
     // the combinations an interrupt left unstarted
     for k in 0..n {
         if !res.iter().any(|r| r.0 == k) {
-            res.push((k, row_fields(&out.join("runs").join(label(&keys, &values[k])), "not run".into()), vec![]));
+            res.push((k, row_fields(None, "not run".into()), vec![]));
         }
     }
     res.sort_by_key(|r| r.0);
@@ -268,22 +277,11 @@ pub fn sweep(case_path: &Path, base: &[String], varies: &[Vary], opts: &SweepOpt
     Ok(table)
 }
 
-/// Whether `case.output_dir` already holds a finished run of this very case: summary.json with
-/// status "completed", the same case name, the same overrides (in any order), the same asphodel
-/// version and — unless `any_commit` — the same build commit. Anything else (no summary, a
-/// failed or interrupted run, other keys, another build) is rerun.
-pub fn completed_run(case: &Case, any_commit: bool) -> bool {
-    same_run(case, any_commit).is_some_and(|s| s["status"] == "completed")
-}
-
-/// The snapshot to continue an interrupted run of this very case from (its summary says
-/// "interrupted"; same case, overrides and build as [`completed_run`] asks): its last snapshot.
-pub fn interrupted_run(case: &Case, any_commit: bool) -> Option<PathBuf> {
-    same_run(case, any_commit).filter(|s| s["status"] == "interrupted")?;
-    crate::output::last_snapshot(&case.output_dir)
-}
-
-/// The summary of the run in `case.output_dir`, if it is a run of `case` by this build.
+/// The summary of the run in `case.output_dir` if it is a run of this very case: the same case
+/// name, the same overrides (in any order), the same asphodel version and — unless `any_commit` —
+/// the same build commit. `--resume` keeps it when its status is "completed" and continues it
+/// from its last snapshot when "interrupted"; anything else (no summary, a failed run, other
+/// keys, another build) is rerun.
 fn same_run(case: &Case, any_commit: bool) -> Option<serde_json::Value> {
     let s = read_summary(&case.output_dir)?;
     let theirs = s["overrides"].as_array()?;
@@ -303,9 +301,8 @@ fn same_run(case: &Case, any_commit: bool) -> Option<serde_json::Value> {
 /// (`cd_<body>_t<k>`), its peak (`cd_<body>_peak`) and its mean over the last 60 % of the run
 /// (`cd_<body>_late`); for the jet, the time-averaged P(0)/ρU² (`p0_over_rho_u2`) and its error
 /// against Taylor's value (`p0_error_percent`).
-fn extra_fields(dir: &Path) -> Vec<(String, String)> {
+fn extra_fields(dir: &Path, s: &serde_json::Value) -> Vec<(String, String)> {
     let mut out = Vec::new();
-    let Some(s) = read_summary(dir) else { return out };
     let num = |x: f64| format!("{x:.6e}");
     if s.get("bodies").is_some() {
         if let Ok(series) = crate::post::plot::read_cd(dir) {
@@ -333,7 +330,7 @@ fn read_summary(dir: &Path) -> Option<serde_json::Value> {
 }
 
 /// The status column of a run that returned an error: "failed" when the solver stopped it (its
-/// summary says so), "error" when it could not run.
+/// summary says so), "error" when it could not run (see [`failed_runs`]).
 fn status_of_error(dir: &Path, e: &Error) -> String {
     match read_summary(dir) {
         Some(s) if s["status"] == "failed" => format!("failed (exit {})", e.exit_code()),
@@ -341,13 +338,12 @@ fn status_of_error(dir: &Path, e: &Error) -> String {
     }
 }
 
-/// The fixed columns of one run, from its summary.json. The error norms only of a completed run
-/// (a failed or interrupted run's are not at t_end: they would enter the orders and the figures);
-/// nothing of a run that is not this combination's.
-fn row_fields(dir: &Path, status: String) -> Vec<String> {
+/// The fixed columns of one run, from its summary.json (none: the status alone). The error norms
+/// only of a completed run (a failed or interrupted run's are not at t_end: they would enter the
+/// orders and the figures).
+fn row_fields(summary: Option<&serde_json::Value>, status: String) -> Vec<String> {
     let mut f = vec![String::new(); fixed_columns().len()];
     let at = |name: &str| column(name).expect("a sweep.csv column");
-    let summary = read_summary(dir).filter(|_| !status.starts_with("not run"));
     let completed = status == "completed";
     f[at("status")] = status;
     let Some(s) = summary else { return f };
@@ -371,6 +367,21 @@ fn row_fields(dir: &Path, status: String) -> Vec<String> {
         f[at(&format!("phase_{}", p.name()))] = num(&s["phases"][p.name()]);
     }
     f
+}
+
+/// The runs of a sweep table that failed or could not run (statuses of [`status_of_error`]), as
+/// `key=value … (status)`.
+pub fn failed_runs(table: &Table) -> Vec<String> {
+    let status = column("status").expect("a sweep.csv column");
+    table
+        .rows
+        .iter()
+        .filter(|r| r.fields[status].starts_with("failed") || r.fields[status].starts_with("error"))
+        .map(|r| {
+            let values: Vec<String> = table.keys.iter().zip(&r.varied).map(|(k, v)| format!("{k}={v}")).collect();
+            format!("{} ({})", values.join(" "), r.fields[status])
+        })
+        .collect()
 }
 
 /// Default sweep folder: out/sweep_<case name>.

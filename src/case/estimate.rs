@@ -12,9 +12,6 @@ pub const MAX_SNAPSHOTS: f64 = 1e5;
 /// Most disk a case's output may take [MB] (1 TB).
 pub const MAX_DISK_MB: f64 = 1e6;
 
-/// Bytes of one row of a snapshot file (see [`crate::output::snapshot`]): position, velocity, momentum, grad_c (2 × 8 each), density,
-/// pressure, volume, mass, v_over_u (8 each), id (8), connectivity (4), kind and surface (1 each).
-const SNAPSHOT_BYTES_PER_ROW: f64 = 4.0 * 16.0 + 5.0 * 8.0 + 8.0 + 4.0 + 2.0;
 /// Memory of one particle [B]: the state and its Runge–Kutta copies, the auxiliary fields and
 /// gradients (≈ 800 B), and ≈ 40 B per neighbour for the neighbour lists and pair data. Measured
 /// on Taylor–Green (h/Δ = 2, ≈ 60 neighbours in the Verlet list): 3.4 kB per particle between
@@ -37,6 +34,8 @@ pub struct Estimate {
     /// The initial stable time step, min(cfl·h/c0, h²/(8ν)) [s] (method.md (S-10) with the speed
     /// of sound as the signal speed and no acceleration bound).
     pub dt: f64,
+    /// Whether the viscous limit h²/(8ν) sets `dt`.
+    pub viscous_dt: bool,
     /// Steps: t_end/dt, plus one per output time (a step is shortened to land on each).
     pub steps: f64,
     pub snapshots: f64,
@@ -65,7 +64,8 @@ pub fn estimate(case: &Case) -> Estimate {
     };
     let f = &case.file.fluid;
     let dt_acoustic = case.cfl * h / f.c0;
-    let dt = if f.nu > 0.0 { dt_acoustic.min(0.125 * h * h / f.nu) } else { dt_acoustic };
+    let dt_viscous = if f.nu > 0.0 { 0.125 * h * h / f.nu } else { f64::INFINITY };
+    let (dt, viscous_dt) = (dt_acoustic.min(dt_viscous), dt_viscous < dt_acoustic);
     let snapshots = snapshot_count(case.t_end, case.output_dt);
     let steps = (case.t_end / dt).ceil() + snapshots - 1.0;
     let neighbours = std::f64::consts::PI * (2.0 * h / dx + 0.5).powi(2);
@@ -79,8 +79,8 @@ pub fn estimate(case: &Case) -> Estimate {
     let stagnation = if matches!(case.setup, Setup::Jet(_)) { 1.0 } else { 0.0 };
     // CSV rows: diagnostics (≈ 200 B), forces (≈ 200 B per body), stagnation (≈ 50 B)
     let logs = steps * (200.0 / case.diagnostics_every as f64 + 200.0 * bodies + 50.0 * stagnation);
-    let disk_mb = (snapshots * peak_particles * SNAPSHOT_BYTES_PER_ROW + logs) / 1e6;
-    Estimate { particles, peak_particles, dt, steps, snapshots, memory_mb, disk_mb }
+    let disk_mb = (snapshots * peak_particles * crate::output::snapshot::bytes_per_row() as f64 + logs) / 1e6;
+    Estimate { particles, peak_particles, dt, viscous_dt, steps, snapshots, memory_mb, disk_mb }
 }
 
 /// Output times k·output.dt < t_end, and t_end itself (as the driver writes them).
@@ -120,10 +120,9 @@ pub fn refusal(case: &Case, e: &Estimate) -> Option<(&'static str, String, Strin
             "gives ≈ {:.3e} time steps (dt ≈ {:.3e} s over time.t_end = {} s); at most {MAX_STEPS:.0e} are allowed",
             e.steps, e.dt, case.t_end
         );
-        let viscous = f.nu > 0.0 && 0.125 * case.h * case.h / f.nu < case.cfl * case.h / f.c0;
         return Some(if case.cfl < 0.01 {
             ("time.cfl", num(case.cfl), why)
-        } else if viscous {
+        } else if e.viscous_dt {
             ("fluid.nu", num(f.nu), format!("{why} (the viscous limit h²/(8ν) sets dt)"))
         } else {
             ("time.t_end", num(case.t_end), why)

@@ -30,6 +30,10 @@ pub enum Elem {
 }
 
 impl Elem {
+    /// Bytes of one element.
+    pub fn bytes(self) -> usize {
+        self.xdmf().1 as usize
+    }
     /// XDMF NumberType and Precision of this HDF5 type.
     pub fn xdmf(self) -> (&'static str, u8) {
         match self {
@@ -56,6 +60,8 @@ const fn ds(name: &'static str, vector: bool, ty: Elem) -> Dataset {
 /// Rows 0..N−1, the Polyvertex connectivity of the XDMF index.
 pub const CONNECTIVITY: Dataset = ds("connectivity", false, Elem::U32);
 pub const POSITION: Dataset = ds("position", true, Elem::F64);
+/// q = m v as integrated (a restart reads it back; not an XDMF attribute).
+pub const MOMENTUM: Dataset = ds("momentum", true, Elem::F64);
 /// The node fields written as XDMF attributes (every per-row dataset but `position`,
 /// `momentum` and `connectivity`).
 pub const ATTRIBUTES: &[Dataset] = &[
@@ -70,6 +76,15 @@ pub const ATTRIBUTES: &[Dataset] = &[
     ds(KIND_FIELD, false, Elem::U8),
     ds(SURFACE_FIELD, false, Elem::U8),
 ];
+
+/// Bytes of one row of a snapshot: every per-row dataset.
+pub fn bytes_per_row() -> usize {
+    [CONNECTIVITY, POSITION, MOMENTUM]
+        .iter()
+        .chain(ATTRIBUTES)
+        .map(|d| d.ty.bytes() * if d.vector { 2 } else { 1 })
+        .sum()
+}
 
 /// Integer node fields (u8).
 pub const KIND_FIELD: &str = "kind";
