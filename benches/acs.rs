@@ -13,11 +13,11 @@ fn bench(c: &mut Criterion) {
         let st = s.fluid.state.clone();
         let (shift, _) = common::iips_shift(&s);
         let n = acs::substeps(&shift, s.case.cfl, s.case.dx);
-        let mut a = Acs::default();
+        let (mut a, mut search) = (Acs::default(), asphodel::neighbors::NeighborSearch::default());
         g.bench_function(format!("pass_{n}_substeps"), |b| {
             b.iter(|| {
                 let mut state = st.clone();
-                a.apply(&mut state, s.n_fluid(), &shift, n, AcsLines::All, &dom, &s.rhs.kernel)
+                a.apply(&mut search, &mut state, s.n_fluid(), &shift, n, AcsLines::All, &dom, &s.rhs.kernel)
             })
         });
         g.finish();

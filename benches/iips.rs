@@ -1,5 +1,6 @@
 //! One IIPS activation (assembly + inner solves, the whole Newton loop) from the 20 % perturbed
 //! TGV lattice, with the case's IIPS settings.
+use asphodel::neighbors::NeighborSearch;
 use asphodel::shifting::iips::Iips;
 use criterion::{criterion_group, criterion_main, Criterion};
 mod common;
@@ -13,8 +14,8 @@ fn iips(c: &mut Criterion) {
         let dom = s.rhs.domain;
         let st = s.fluid.state.clone();
         let active = vec![true; st.len()];
-        let mut it = Iips::new(params, s.rhs.kernel);
-        g.bench_function("activation", |b| b.iter(|| it.solve(&st.x, &st.vol, &active, &dom, true)));
+        let (mut it, mut search) = (Iips::new(params, s.rhs.kernel), NeighborSearch::default());
+        g.bench_function("activation", |b| b.iter(|| it.solve(&mut search, &st.x, &st.vol, &active, &dom, true)));
         g.finish();
     }
 }

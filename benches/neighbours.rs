@@ -1,5 +1,5 @@
 //! One cell-list rebuild of the neighbour list (and one Verlet filter) on the TGV layout.
-use asphodel::neighbors::{NeighborList, VerletList};
+use asphodel::neighbors::{NeighborList, NeighborSearch};
 use criterion::{criterion_group, criterion_main, Criterion};
 mod common;
 
@@ -13,9 +13,9 @@ fn neighbours(c: &mut Criterion) {
         let r = 2.0 * s.case.h;
         let mut nl = NeighborList::default();
         g.bench_function("cell_list_build", |b| b.iter(|| nl.build(&x, &dom, r)));
-        let mut vl = VerletList::default();
-        vl.update(&x, &dom, r);
-        g.bench_function("verlet_filter", |b| b.iter(|| vl.update(&x, &dom, r)));
+        let mut search = NeighborSearch::default();
+        search.update(&x, &dom, r, &mut nl);
+        g.bench_function("verlet_filter", |b| b.iter(|| search.update(&x, &dom, r, &mut nl)));
         g.finish();
     }
 }

@@ -84,7 +84,14 @@ fn main() {
                 damping: 0.1,
             };
             let mut it = Iips::new(params, WendlandC2::new(hdx * dx));
-            let (_, rep) = it.solve(&x, &vol, &vec![true; x.len()], &dom, true);
+            let (_, rep) = it.solve(
+                &mut asphodel::neighbors::NeighborSearch::default(),
+                &x,
+                &vol,
+                &vec![true; x.len()],
+                &dom,
+                true,
+            );
             println!(
                 "| {label} | {hdx} | {solver:?} | {rtol} | {polish} | {} | {} | {:.2e} | {:.2} | {} |",
                 rep.outer,

@@ -10,8 +10,9 @@ use crate::kernel::WendlandC2;
 use crate::open_boundary::OpenBoundaries;
 use crate::output::observers::{self, ForceRow, Snapshots, StepInfo};
 use crate::output::{self, snapshot, summary};
+use crate::particles::RowLayout;
 use crate::particles::{Fluid, Rates};
-use crate::semidiscretization::{BufferRows, SemiDiscretization};
+use crate::semidiscretization::{InflowState, SemiDiscretization};
 use crate::shifting::pass::ShiftingPass;
 use crate::shifting::Correction;
 use crate::time::{self, RkWorkspace};
@@ -69,17 +70,15 @@ pub struct Reduced {
 impl Simulation {
     pub fn new(case: Case) -> Self {
         let eos = case.eos();
-        let (fluid, walls, open) = case.particles(&eos);
+        let crate::case::Particles { fluid, layout, walls, open } = case.particles(&eos);
         let kernel = WendlandC2::new(case.h);
         let mut rhs = SemiDiscretization::new(kernel, eos, case.domain(), case.scheme, case.dx);
+        rhs.layout = layout;
         rhs.walls = walls;
         rhs.free_surface = case.free_surface;
-        rhs.buffer =
-            open.as_ref().map(|ob| BufferRows { start: ob.n_free, velocity: ob.inlet.velocity, rho: ob.inlet.rho });
-        let n = fluid.state.len();
-        let nf = rhs.n_free(n);
+        rhs.inflow = open.as_ref().map(|ob| InflowState { velocity: ob.inlet.velocity, rho: ob.inlet.rho });
         let periodic = rhs.domain.periodic == [true, true];
-        let shifting = case.iips.map(|iips| ShiftingPass::new(&case, iips, kernel, n, nf, periodic));
+        let shifting = case.iips.map(|iips| ShiftingPass::new(&case, iips, kernel, &layout, periodic));
         Self {
             case,
             rhs,
@@ -97,28 +96,19 @@ impl Simulation {
         }
     }
 
-    /// Number of fluid and inlet-buffer rows (`0..n_fluid` of the state; walls follow).
-    pub fn n_fluid(&self) -> usize {
-        self.rhs.n_fluid(self.fluid.state.len())
+    /// Which rows are fluid, inlet buffer and walls (the right-hand side holds the one copy).
+    pub fn layout(&self) -> RowLayout {
+        self.rhs.layout
     }
 
-    /// Sets the row layout of a case with an inlet: fluid `0..n_free`, buffer `n_free..n_fluid`,
-    /// walls after; the open boundaries, the buffer and the walls each keep one of these bounds.
-    pub(crate) fn set_layout(&mut self, n_free: usize, n_fluid: usize) {
-        if let Some(ob) = &mut self.open {
-            ob.n_free = n_free;
-        }
-        if let Some(b) = &mut self.rhs.buffer {
-            b.start = n_free;
-        }
-        if let Some(w) = &mut self.rhs.walls {
-            w.n_fluid = n_fluid;
-        }
+    /// Number of fluid and inlet-buffer rows (`0..n_fluid` of the state; walls follow).
+    pub fn n_fluid(&self) -> usize {
+        self.rhs.layout.n_fluid
     }
 
     /// Number of integrated fluid particles (rows `0..n_free`; the inlet buffer follows).
     pub fn n_free(&self) -> usize {
-        self.rhs.n_free(self.fluid.state.len())
+        self.rhs.layout.n_free
     }
 
     /// Active effects: the right-hand side's and the per-step passes'.
@@ -243,23 +233,18 @@ impl Simulation {
         }
         if let Some(w) = &self.rhs.walls {
             // exactly where the motion laws put them (the stages integrated them to O(dt⁴))
-            w.place(self.t + dt, &mut self.fluid.state.x);
+            w.place(self.t + dt, &mut self.fluid.state.x[self.rhs.layout.walls()]);
         }
         if let Some(ob) = &mut self.open {
-            let nf = self.rhs.n_fluid(self.fluid.state.len());
-            ob.restore(&mut self.fluid.state, nf, true);
-            if let Some(r) = ob.update(&mut self.fluid, nf) {
-                let n_free = ob.n_free;
-                self.set_layout(n_free, r.n_fluid);
-                // the neighbour lists are indexed by row: carry the rhs list through a removal
-                // (nearly every step once particles leave), rebuild after a creation
+            ob.restore(&mut self.fluid.state, &self.rhs.layout, true);
+            if let Some(r) = ob.update(&mut self.fluid, &self.rhs.layout) {
+                self.rhs.layout = r.layout;
+                // the neighbour candidates are indexed by row: carried through a removal (nearly
+                // every step once particles leave), rebuilt after a creation; every stage's
+                // list is filtered from them, so this is the one place a re-layout touches
                 match &r.old_of_new {
-                    Some(map) => self.rhs.verlet.relabel(map),
-                    None => self.rhs.verlet.invalidate(),
-                }
-                if let Some(sp) = &mut self.shifting {
-                    sp.iips.invalidate_neighbours();
-                    sp.acs.invalidate_neighbours();
+                    Some(map) => self.rhs.search.relabel(map),
+                    None => self.rhs.search.invalidate(),
                 }
             }
         }
@@ -314,7 +299,9 @@ impl Simulation {
         let aux = &self.rhs.aux;
         let rho0 = self.case.file.fluid.rho0;
         let band = self.case.density_band;
-        if let Some((i, what)) = self.rhs.walls.as_ref().and_then(|w| w.violation(&s.x, self.t)) {
+        if let Some((i, what)) =
+            self.rhs.walls.as_ref().and_then(|w| w.violation(&s.x[..self.rhs.layout.n_fluid], self.t))
+        {
             return Some((i, "position", s.x[i][0], format!("{what} at ({}, {})", s.x[i][0], s.x[i][1])));
         }
         for i in 0..self.n_free() {
@@ -344,13 +331,14 @@ impl Simulation {
         let n = self.fluid.state.len();
         let mut vel = self.rhs.aux.vel.clone();
         let mut kind = vec![0u8; n];
+        let layout = self.rhs.layout;
         if let Some(w) = &self.rhs.walls {
-            for k in 0..w.len() {
-                vel[w.n_fluid + k] = self.rhs.aux.v0[w.n_fluid + k];
-                kind[w.n_fluid + k] = (1 + w.set_of[k]).min(snapshot::KIND_INLET as u16 - 1) as u8;
+            for (k, row) in layout.walls().enumerate() {
+                vel[row] = self.rhs.aux.v0[row];
+                kind[row] = (1 + w.set_of[k]).min(snapshot::KIND_INLET as u16 - 1) as u8;
             }
         }
-        kind[self.n_free()..self.n_fluid()].fill(snapshot::KIND_INLET);
+        kind[layout.buffer()].fill(snapshot::KIND_INLET);
         let mut surface = self.rhs.aux.surface.clone();
         surface.resize(n, 0);
         RowFields { vel, kind, surface }

@@ -11,9 +11,13 @@
 //! The build is O(N) for a bounded neighbour count; rows are built in parallel and sorted, so
 //! the result does not depend on the number of threads.
 //!
-//! [`VerletList`] keeps a candidate list of radius R + skin from a cell-list build and filters it
-//! at each call; the cell list is rebuilt only when some particle has moved more than skin/2
-//! since, so the result is always exactly the list of a fresh build.
+//! [`NeighborSearch`] is the one neighbour service of a simulation: it keeps a candidate list of
+//! radius R + skin from a cell-list build and filters from it the exact list each caller asks
+//! for (the right-hand side's, IIPS's, ACS's and MLS's, each for its own positions and into its
+//! own reused buffer). The cell list is rebuilt only when some particle has moved further than
+//! half the margin since, so every list is exactly the list of a fresh build. A re-layout of the
+//! rows goes through [`NeighborSearch::relabel`] or [`NeighborSearch::invalidate`], once, for
+//! every stage. With warm buffers a filter allocates nothing (tests/allocations.rs).
 
 use crate::geometry::Domain;
 use crate::Vec2;
@@ -27,6 +31,8 @@ pub struct NeighborList {
     pub pairs: Vec<[u32; 2]>,
     /// Per particle: number of row entries with j < i (entries with j > i follow them).
     lower: Vec<u32>,
+    /// Per particle: index of its first pair (i, j > i) (scratch of the pair numbering).
+    pair_start: Vec<usize>,
     cells: CellGrid,
 }
 
@@ -38,7 +44,30 @@ struct CellGrid {
     start: Vec<usize>,
     items: Vec<u32>,
     cell_of: Vec<u32>,
+    /// Scratch of the counting sort.
+    fill: Vec<usize>,
     periodic: [bool; 2],
+}
+
+/// Runs `f(i, row)` for every row i in `rows` of the CSR layout `ptr` over `data` (which starts
+/// at row `rows.start`), in parallel by halving, without allocating.
+fn for_each_row_mut<T: Send>(
+    data: &mut [T],
+    ptr: &[usize],
+    rows: std::ops::Range<usize>,
+    f: &(impl Fn(usize, &mut [T]) + Sync),
+) {
+    const GRAIN: usize = 512;
+    if rows.len() <= GRAIN {
+        let base = ptr[rows.start];
+        for i in rows {
+            f(i, &mut data[ptr[i] - base..ptr[i + 1] - base]);
+        }
+    } else {
+        let mid = rows.start + rows.len() / 2;
+        let (a, b) = data.split_at_mut(ptr[mid] - ptr[rows.start]);
+        rayon::join(|| for_each_row_mut(a, ptr, rows.start..mid, f), || for_each_row_mut(b, ptr, mid..rows.end, f));
+    }
 }
 
 impl NeighborList {
@@ -83,64 +112,51 @@ impl NeighborList {
     where
         C: Fn(usize, &mut dyn FnMut(usize)) + Sync,
     {
-        // Pass 1: count neighbours per particle.
-        let counts: Vec<usize> = (0..n)
-            .into_par_iter()
-            .map(|i| {
-                let mut c = 0;
-                candidates(i, &mut |j| {
-                    if j != i && domain.min_image(x[i] - x[j]).norm_squared() < radius * radius {
-                        c += 1;
-                    }
-                });
-                c
-            })
-            .collect();
+        // Pass 1: count neighbours per particle (into row_ptr[i + 1]), then the prefix sum.
+        let r2 = radius * radius;
+        let within = |i: usize, j: usize| j != i && domain.min_image(x[i] - x[j]).norm_squared() < r2;
         self.row_ptr.clear();
-        self.row_ptr.reserve(n + 1);
-        self.row_ptr.push(0);
-        let mut acc = 0;
-        for c in &counts {
-            acc += c;
-            self.row_ptr.push(acc);
+        self.row_ptr.resize(n + 1, 0);
+        self.row_ptr[1..].par_iter_mut().enumerate().for_each(|(i, c)| {
+            candidates(i, &mut |j| *c += within(i, j) as usize);
+        });
+        for i in 0..n {
+            self.row_ptr[i + 1] += self.row_ptr[i];
         }
+        let acc = self.row_ptr[n];
         self.col.clear();
         self.col.resize(acc, 0);
 
-        // Pass 2: fill and sort each row.
-        let mut rows: Vec<&mut [u32]> = Vec::with_capacity(n);
-        let mut rest: &mut [u32] = &mut self.col;
-        for c in &counts {
-            let (a, b) = rest.split_at_mut(*c);
-            rows.push(a);
-            rest = b;
-        }
-        self.lower.clear();
-        self.lower.resize(n, 0);
-        rows.into_par_iter().zip(self.lower.par_iter_mut()).enumerate().for_each(|(i, (row, low))| {
+        // Pass 2: fill and sort each row; count its entries j < i.
+        for_each_row_mut(&mut self.col, &self.row_ptr, 0..n, &|i, row: &mut [u32]| {
             let mut k = 0;
             candidates(i, &mut |j| {
-                if j != i && domain.min_image(x[i] - x[j]).norm_squared() < radius * radius {
+                if within(i, j) {
                     row[k] = j as u32;
                     k += 1;
                 }
             });
             row.sort_unstable();
-            *low = row.partition_point(|&j| (j as usize) < i) as u32;
+        });
+        self.lower.clear();
+        self.lower.resize(n, 0);
+        let (row_ptr, col) = (&self.row_ptr, &self.col);
+        self.lower.par_iter_mut().enumerate().for_each(|(i, low)| {
+            *low = col[row_ptr[i]..row_ptr[i + 1]].partition_point(|&j| (j as usize) < i) as u32;
         });
 
         // Pair numbering: pairs (i, j > i) in row order.
-        let mut pair_start = Vec::with_capacity(n + 1);
+        self.pair_start.clear();
         let mut np = 0usize;
         for i in 0..n {
-            pair_start.push(np);
+            self.pair_start.push(np);
             np += self.row_ptr[i + 1] - self.row_ptr[i] - self.lower[i] as usize;
         }
         self.pairs.clear();
         self.pairs.resize(np, [0, 0]);
         self.pair_of.clear();
         self.pair_of.resize(acc, 0);
-        let (row_ptr, col, lower) = (&self.row_ptr, &self.col, &self.lower);
+        let (row_ptr, col, lower, pair_start) = (&self.row_ptr, &self.col, &self.lower, &self.pair_start);
         for i in 0..n {
             let r = row_ptr[i]..row_ptr[i + 1];
             let lo = lower[i] as usize;
@@ -148,14 +164,7 @@ impl NeighborList {
                 self.pairs[pair_start[i] + k] = [i as u32, col[e]];
             }
         }
-        let mut rows_p: Vec<&mut [u32]> = Vec::with_capacity(n);
-        let mut rest: &mut [u32] = &mut self.pair_of;
-        for i in 0..n {
-            let (a, b) = rest.split_at_mut(row_ptr[i + 1] - row_ptr[i]);
-            rows_p.push(a);
-            rest = b;
-        }
-        rows_p.into_par_iter().enumerate().for_each(|(i, out)| {
+        for_each_row_mut(&mut self.pair_of, row_ptr, 0..n, &|i, out: &mut [u32]| {
             let lo = lower[i] as usize;
             for (k, o) in out.iter_mut().enumerate() {
                 let j = col[row_ptr[i] + k] as usize;
@@ -209,10 +218,11 @@ impl NeighborList {
         }
         g.items.clear();
         g.items.resize(x.len(), 0);
-        let mut fill = g.start.clone();
+        g.fill.clear();
+        g.fill.extend_from_slice(&g.start);
         for (i, &c) in g.cell_of.iter().enumerate() {
-            g.items[fill[c as usize]] = i as u32;
-            fill[c as usize] += 1;
+            g.items[g.fill[c as usize]] = i as u32;
+            g.fill[c as usize] += 1;
         }
         g.periodic = domain.periodic;
     }
@@ -264,39 +274,45 @@ impl CellGrid {
     }
 }
 
-/// A neighbour list with a Verlet skin: exact at every call, cell list rebuilt only when needed.
+/// The neighbour service: a candidate list with a Verlet skin, shared by every stage, from which
+/// each call filters the exact list of its positions and radius. The cell list is rebuilt only
+/// when the candidates cannot be trusted for a call (see [`NeighborSearch::update`]).
 #[derive(Default, Clone, Debug)]
-pub struct VerletList {
-    /// The exact list for the positions of the last [`VerletList::update`].
-    pub list: NeighborList,
+pub struct NeighborSearch {
     candidates: NeighborList,
+    /// Positions of the last cell-list build.
     x_ref: Vec<Vec2>,
+    /// Radius of the candidate list.
     radius: f64,
-    skin: f64,
     /// Number of cell-list rebuilds so far.
     pub rebuilds: u64,
+    scratch: RelabelScratch,
 }
 
-impl VerletList {
-    /// Skin as a fraction of the cut-off radius.
+impl NeighborSearch {
+    /// Skin as a fraction of the cut-off radius of the call that rebuilds.
     pub const SKIN: f64 = 0.15;
 
-    pub fn update(&mut self, x: &[Vec2], domain: &Domain, radius: f64) {
-        let skin = Self::SKIN * radius;
+    /// Writes into `out` the exact list of the positions `x` for the cut-off `radius`. The
+    /// candidates (radius R_c, built at x_ref) hold every pair closer than `radius` while no
+    /// particle has moved further than (R_c − radius)/2 from x_ref; otherwise they are rebuilt
+    /// first, at `x` with R_c = (1 + SKIN)·radius.
+    pub fn update(&mut self, x: &[Vec2], domain: &Domain, radius: f64, out: &mut NeighborList) {
+        let margin = 0.5 * (self.radius - radius);
         let stale = self.x_ref.len() != x.len()
-            || self.radius != radius
+            || margin < 0.0
             || x.par_iter()
                 .zip(self.x_ref.par_iter())
-                .any(|(a, b)| domain.min_image(a - b).norm_squared() > 0.25 * self.skin * self.skin);
+                .any(|(a, b)| domain.min_image(a - b).norm_squared() > margin * margin);
         if stale {
-            self.candidates.build(x, domain, radius + skin);
+            let rc = radius * (1.0 + Self::SKIN);
+            self.candidates.build(x, domain, rc);
             self.x_ref.clear();
             self.x_ref.extend_from_slice(x);
-            self.radius = radius;
-            self.skin = skin;
+            self.radius = rc;
             self.rebuilds += 1;
         }
-        self.list.filter_from(&self.candidates, x, domain, radius);
+        out.filter_from(&self.candidates, x, domain, radius);
     }
 
     /// Forgets the candidate list: the next update rebuilds it. For a change of the rows that
@@ -313,22 +329,37 @@ impl VerletList {
         if n_old == 0 || self.candidates.len() != n_old {
             return;
         }
-        let mut new_of_old = vec![u32::MAX; n_old];
+        let s = &mut self.scratch;
+        s.new_of_old.clear();
+        s.new_of_old.resize(n_old, u32::MAX);
         for (i, &o) in old_of_new.iter().enumerate() {
-            new_of_old[o] = i as u32;
+            s.new_of_old[o] = i as u32;
         }
         let c = &self.candidates;
-        let mut row_ptr = Vec::with_capacity(old_of_new.len() + 1);
-        let mut col = Vec::with_capacity(c.col.len());
-        row_ptr.push(0);
+        s.row_ptr.clear();
+        s.col.clear();
+        s.row_ptr.push(0);
         for &o in old_of_new {
-            col.extend(c.col[c.row(o)].iter().map(|&j| new_of_old[j as usize]).filter(|&j| j != u32::MAX));
-            row_ptr.push(col.len());
+            s.col.extend(c.col[c.row(o)].iter().map(|&j| s.new_of_old[j as usize]).filter(|&j| j != u32::MAX));
+            s.row_ptr.push(s.col.len());
         }
-        // only rows and columns are read from a candidate list (`filter_from`)
-        self.candidates = NeighborList { row_ptr, col, ..Default::default() };
-        self.x_ref = old_of_new.iter().map(|&o| self.x_ref[o]).collect();
+        s.x.clear();
+        s.x.extend(old_of_new.iter().map(|&o| self.x_ref[o]));
+        // only rows and columns are read from a candidate list (`filter_from`); the swap keeps
+        // every buffer for the next build
+        std::mem::swap(&mut self.candidates.row_ptr, &mut s.row_ptr);
+        std::mem::swap(&mut self.candidates.col, &mut s.col);
+        std::mem::swap(&mut self.x_ref, &mut s.x);
     }
+}
+
+/// Buffers of [`NeighborSearch::relabel`], kept between calls.
+#[derive(Default, Clone, Debug)]
+struct RelabelScratch {
+    new_of_old: Vec<u32>,
+    row_ptr: Vec<usize>,
+    col: Vec<u32>,
+    x: Vec<Vec2>,
 }
 
 #[cfg(test)]
@@ -359,22 +390,22 @@ mod tests {
         let mut seed = 7u64;
         let x: Vec<Vec2> = (0..400).map(|_| Vec2::new(lcg(&mut seed), lcg(&mut seed))).collect();
         let r = 0.12;
-        let mut v = VerletList::default();
-        v.update(&x, &d, r);
+        let (mut v, mut list) = (NeighborSearch::default(), NeighborList::default());
+        v.update(&x, &d, r, &mut list);
         // drop every 7th row, move the last 20 rows to the front
         let mut order: Vec<usize> = (0..x.len()).filter(|i| i % 7 != 3).collect();
         order.rotate_right(20);
         let y: Vec<Vec2> = order.iter().map(|&o| x[o] + Vec2::new(0.001, -0.002)).collect();
         let before = v.rebuilds;
         v.relabel(&order);
-        v.update(&y, &d, r);
+        v.update(&y, &d, r, &mut list);
         assert_eq!(v.rebuilds, before, "relabel forced a rebuild");
         let b = brute(&y, &d, r);
         for i in 0..y.len() {
-            assert_eq!(&v.list.col[v.list.row(i)], &b[i][..], "row {i}");
+            assert_eq!(&list.col[list.row(i)], &b[i][..], "row {i}");
         }
         v.invalidate();
-        v.update(&y, &d, r);
+        v.update(&y, &d, r, &mut list);
         assert_eq!(v.rebuilds, before + 1);
     }
 
@@ -450,25 +481,53 @@ mod tests {
         assert!(nl.col[nl.row(0)].contains(&63));
     }
 
-    /// The Verlet list equals a fresh build after every move, with and without rebuilds.
+    fn assert_same(a: &NeighborList, b: &NeighborList) {
+        assert_eq!(a.row_ptr, b.row_ptr);
+        assert_eq!(a.col, b.col);
+        assert_eq!(a.pair_of, b.pair_of);
+        assert_eq!(a.pairs, b.pairs);
+    }
+
+    /// The service's list equals a fresh build after every move, with and without rebuilds.
     #[test]
-    fn verlet_equals_fresh_build() {
+    fn search_equals_fresh_build() {
         let d = Domain { lo: Vec2::new(0.0, 0.0), hi: Vec2::new(1.0, 1.0), periodic: [true, true] };
         let mut s = 3;
         let mut x: Vec<Vec2> = (0..400).map(|_| Vec2::new(lcg(&mut s), lcg(&mut s))).collect();
         let v: Vec<Vec2> = (0..400).map(|_| Vec2::new(lcg(&mut s) - 0.5, lcg(&mut s) - 0.5)).collect();
-        let mut vl = VerletList::default();
+        let (mut search, mut list) = (NeighborSearch::default(), NeighborList::default());
         for _ in 0..30 {
-            vl.update(&x, &d, 0.2);
+            search.update(&x, &d, 0.2, &mut list);
             let mut fresh = NeighborList::default();
             fresh.build(&x, &d, 0.2);
-            assert_eq!(vl.list.col, fresh.col);
-            assert_eq!(vl.list.pair_of, fresh.pair_of);
-            assert_eq!(vl.list.pairs, fresh.pairs);
+            assert_same(&list, &fresh);
             for (p, w) in x.iter_mut().zip(&v) {
                 *p = d.wrap(*p + w * 0.01);
             }
         }
-        assert!(vl.rebuilds > 1 && vl.rebuilds < 30, "rebuilds {}", vl.rebuilds);
+        assert!(search.rebuilds > 1 && search.rebuilds < 30, "rebuilds {}", search.rebuilds);
+    }
+
+    /// Callers sharing the service with their own positions and radii (the right-hand side at
+    /// x, IIPS at shifted positions y, MLS at a larger radius) each get a fresh build's list,
+    /// in any order of calls.
+    #[test]
+    fn shared_by_callers_with_other_positions_and_radii() {
+        let d = Domain { lo: Vec2::new(0.0, 0.0), hi: Vec2::new(1.0, 1.0), periodic: [true, false] };
+        let mut s = 11;
+        let x: Vec<Vec2> = (0..500).map(|_| Vec2::new(lcg(&mut s), lcg(&mut s))).collect();
+        let y: Vec<Vec2> =
+            x.iter().map(|p| d.wrap(p + Vec2::new(lcg(&mut s) - 0.5, lcg(&mut s) - 0.5) * 0.008)).collect();
+        let mut search = NeighborSearch::default();
+        let (mut a, mut b, mut c) = (NeighborList::default(), NeighborList::default(), NeighborList::default());
+        for (pos, r, out) in [(&x, 0.1, &mut a), (&y, 0.1, &mut b), (&x, 0.125, &mut c)] {
+            search.update(pos, &d, r, out);
+            let mut fresh = NeighborList::default();
+            fresh.build(pos, &d, r);
+            assert_same(out, &fresh);
+        }
+        // y is within 0.0057 of x, less than (0.115 − 0.1)/2: IIPS's call reused the candidates;
+        // MLS's larger radius rebuilt them
+        assert_eq!(search.rebuilds, 2);
     }
 }

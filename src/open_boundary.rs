@@ -19,7 +19,7 @@
 //! buffer row at the top when the last one has moved down by Δ, and removes fluid beyond
 //! |x| = `x_out` or below `y_out`. New particles take fresh ids; a removed id is never reused.
 
-use crate::particles::{Fluid, State};
+use crate::particles::{Fluid, RowLayout, State};
 use crate::Vec2;
 
 /// The inlet buffer: rows of lattice particles over |x − x_c| < half_width above y = y_plane.
@@ -63,8 +63,6 @@ pub struct OpenBoundaries {
     pub inlet: Inlet,
     pub x_out: f64,
     pub y_out: f64,
-    /// First buffer row.
-    pub n_free: usize,
     pub flow: Flow,
     pub next_id: u64,
 }
@@ -95,8 +93,8 @@ impl Inlet {
 /// A change of the rows made by [`OpenBoundaries::update`].
 #[derive(Clone, Debug)]
 pub struct Relayout {
-    /// The new number of fluid + buffer rows.
-    pub n_fluid: usize,
+    /// The new layout.
+    pub layout: RowLayout,
     /// The old row of every new row, when rows were only removed or reordered (`None` when new
     /// rows were created).
     pub old_of_new: Option<Vec<usize>>,
@@ -139,10 +137,10 @@ impl OpenBoundaries {
     /// Puts the buffer rows back to the inflow state (their positions are left: they move with
     /// v_in exactly). With `exchanged`, the mass they lost since is what the fluid received from
     /// them and counts as inflow; without, the change was not an exchange (MLS's volume line).
-    pub fn restore(&mut self, st: &mut State, n_fluid: usize, exchanged: bool) {
+    pub fn restore(&mut self, st: &mut State, layout: &RowLayout, exchanged: bool) {
         let (m, vol, q) = (self.inlet.mass(), self.inlet.dx * self.inlet.dx, self.inlet.velocity * self.inlet.mass());
         let mut lost = 0.0;
-        for i in self.n_free..n_fluid {
+        for i in layout.buffer() {
             lost += m - st.mass[i];
             st.mass[i] = m;
             st.vol[i] = vol;
@@ -159,9 +157,10 @@ impl OpenBoundaries {
 
     /// Converts, creates and removes particles after a complete step (see the module doc).
     /// Returns the new layout if it changed.
-    pub fn update(&mut self, fluid: &mut Fluid, n_fluid: usize) -> Option<Relayout> {
+    pub fn update(&mut self, fluid: &mut Fluid, layout: &RowLayout) -> Option<Relayout> {
         let st = &fluid.state;
-        let (n_free, n) = (self.n_free, st.len());
+        let RowLayout { n_free, n_fluid, n } = *layout;
+        debug_assert_eq!(n, st.len());
         let mut keep: Vec<usize> = Vec::with_capacity(n + 64);
         for i in 0..n_free {
             if self.outside(st.x[i]) {
@@ -221,12 +220,12 @@ impl OpenBoundaries {
         for i in n_fluid..n {
             take(&mut out, &mut id, i);
         }
+        let layout = RowLayout { n_free: new_free, n_fluid: new_fluid, n: out.len() };
         fluid.state = out;
         fluid.id = id;
-        self.n_free = new_free;
         // old row of each new row, when no row was created
         let old_of_new = new_rows.is_empty().then(|| keep.iter().copied().chain(n_fluid..n).collect());
-        Some(Relayout { n_fluid: new_fluid, old_of_new })
+        Some(Relayout { layout, old_of_new })
     }
 }
 
@@ -234,7 +233,7 @@ impl OpenBoundaries {
 mod tests {
     use super::*;
 
-    fn setup() -> (OpenBoundaries, Fluid) {
+    fn setup() -> (OpenBoundaries, Fluid, RowLayout) {
         let inlet = Inlet {
             y_plane: 1.0,
             x_center: 0.0,
@@ -256,8 +255,8 @@ mod tests {
         }
         inlet.push(&mut st, Vec2::new(0.0, -0.05));
         let n = st.len();
-        let ob = OpenBoundaries { inlet, x_out: 2.0, y_out: -1.0, n_free: 2, flow: Flow::default(), next_id: n as u64 };
-        (ob, Fluid { state: st, id: (0..n as u64).collect() })
+        let ob = OpenBoundaries { inlet, x_out: 2.0, y_out: -1.0, flow: Flow::default(), next_id: n as u64 };
+        (ob, Fluid { state: st, id: (0..n as u64).collect() }, RowLayout { n_free: 2, n_fluid: n - 1, n })
     }
 
     /// Moving the buffer down by Δ + ε converts its first row (4 particles: it crossed the
@@ -265,22 +264,21 @@ mod tests {
     /// masses; ids stay unique, the wall row stays last.
     #[test]
     fn converts_creates_and_removes() {
-        let (mut ob, mut f) = setup();
+        let (mut ob, mut f, layout) = setup();
         let m = 1000.0 * 0.01;
-        let nf = f.state.len() - 1;
-        for i in 2..nf {
+        for i in layout.buffer() {
             f.state.x[i][1] -= 0.11;
         }
         // the buffer lost 1e-3 kg to the fluid by pair fluxes
         f.state.mass[2] -= 1e-3;
-        ob.restore(&mut f.state, nf, true);
+        ob.restore(&mut f.state, &layout, true);
         assert!((ob.flow.mass_in - 1e-3).abs() < 1e-15);
-        let new_nf = ob.update(&mut f, nf).unwrap().n_fluid;
+        let new = ob.update(&mut f, &layout).unwrap().layout;
         assert_eq!(ob.flow.removed, 1);
         assert_eq!(ob.flow.converted, 4);
         assert_eq!(ob.flow.created, 4);
-        assert_eq!(ob.n_free, 5);
-        assert_eq!(new_nf, 5 + 8);
+        assert_eq!(new, RowLayout { n_free: 5, n_fluid: 5 + 8, n: 5 + 8 + 1 });
+        let new_nf = new.n_fluid;
         assert!((ob.flow.mass_in - (1e-3 + 4.0 * m)).abs() < 1e-12);
         assert!((ob.flow.mass_out - m).abs() < 1e-15);
         let ys: Vec<f64> = (5..new_nf).map(|i| f.state.x[i][1]).collect();
@@ -291,6 +289,6 @@ mod tests {
         ids.dedup();
         assert_eq!(ids.len(), f.id.len());
         // nothing to do the next time
-        assert!(ob.update(&mut f, new_nf).is_none());
+        assert!(ob.update(&mut f, &new).is_none());
     }
 }

@@ -80,7 +80,38 @@ impl Rates {
     }
 }
 
-/// The fluid particle set: its state and stable particle ids.
+/// Which rows of the state are what: free fluid `0..n_free`, the inlet buffer
+/// `n_free..n_fluid`, walls and bodies `n_fluid..n`. Owned by the right-hand side
+/// ([`crate::semidiscretization::SemiDiscretization::layout`]); a re-layout (the open
+/// boundaries', a restart's) replaces it there, once, and every stage reads it from there.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub struct RowLayout {
+    pub n_free: usize,
+    pub n_fluid: usize,
+    pub n: usize,
+}
+
+impl RowLayout {
+    /// `n` rows, all free fluid (the periodic cases).
+    pub fn fluid(n: usize) -> Self {
+        Self { n_free: n, n_fluid: n, n }
+    }
+    /// `n_fluid` fluid rows followed by `n_walls` wall rows, no buffer.
+    pub fn with_walls(n_fluid: usize, n_walls: usize) -> Self {
+        Self { n_free: n_fluid, n_fluid, n: n_fluid + n_walls }
+    }
+    pub fn free(&self) -> std::ops::Range<usize> {
+        0..self.n_free
+    }
+    pub fn buffer(&self) -> std::ops::Range<usize> {
+        self.n_free..self.n_fluid
+    }
+    pub fn walls(&self) -> std::ops::Range<usize> {
+        self.n_fluid..self.n
+    }
+}
+
+/// The particle set: its state and stable particle ids.
 #[derive(Clone, Debug, Default)]
 pub struct Fluid {
     pub state: State,

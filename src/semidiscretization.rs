@@ -17,9 +17,9 @@ use crate::eos::Tait;
 use crate::free_surface;
 use crate::geometry::Domain;
 use crate::kernel::{Kernel, WendlandC2};
-use crate::neighbors::{NeighborList, VerletList};
+use crate::neighbors::{NeighborList, NeighborSearch};
 use crate::pairs::PairGeometry;
-use crate::particles::{Aux, Rates, State};
+use crate::particles::{Aux, Rates, RowLayout, State};
 use crate::physics::{Inviscid, Morris1997, Viscosity};
 use crate::reconstruction::{renormalisation_inverse, FirstOrder, Limiter, Minmod, Unlimited, VanLeer};
 use crate::riemann::acoustic::{AcousticFull, AcousticLimited};
@@ -90,10 +90,9 @@ impl Scheme {
     }
 }
 
-/// The inlet-buffer rows `start..n_fluid` and the inflow state they carry (§10.3).
+/// The inflow state the inlet-buffer rows (`layout.buffer()`) carry (§10.3).
 #[derive(Clone, Copy, Debug)]
-pub struct BufferRows {
-    pub start: usize,
+pub struct InflowState {
     pub velocity: Vec2,
     pub rho: f64,
 }
@@ -115,13 +114,19 @@ pub struct SemiDiscretization {
     pub eos: Tait,
     pub domain: Domain,
     pub scheme: Scheme,
-    pub verlet: VerletList,
+    /// The simulation's one neighbour service (IIPS, ACS and MLS filter their lists from it too).
+    pub search: NeighborSearch,
+    /// The neighbour list of the state last prepared.
+    pub nl: NeighborList,
     pub aux: Aux,
     pub timers: PhaseTimers,
-    /// Wall and body particles (rows `walls.n_fluid..` of the state), when the case has any.
+    /// Which rows of the state are fluid, inlet buffer and walls: the one copy of the layout
+    /// (set by [`crate::driver::Simulation`], replaced there at a re-layout).
+    pub layout: RowLayout,
+    /// Wall and body particles (rows `layout.walls()` of the state), when the case has any.
     pub walls: Option<Walls>,
-    /// Inlet-buffer rows, for a case with inflow.
-    pub buffer: Option<BufferRows>,
+    /// The state of the inlet-buffer rows (`layout.buffer()`), for a case with inflow.
+    pub inflow: Option<InflowState>,
     /// Free-surface detection, when the case switches it on.
     pub free_surface: Option<crate::free_surface::FreeSurface>,
     /// Time of the state being evaluated (the wall motion laws need it); set by the caller.
@@ -138,11 +143,13 @@ impl SemiDiscretization {
             eos,
             domain,
             scheme,
-            verlet: VerletList::default(),
+            search: NeighborSearch::default(),
+            nl: NeighborList::default(),
             aux: Aux::default(),
             timers: PhaseTimers::default(),
+            layout: RowLayout::default(),
             walls: None,
-            buffer: None,
+            inflow: None,
             free_surface: None,
             t: 0.0,
             pairs: PairBuffers::default(),
@@ -150,31 +157,19 @@ impl SemiDiscretization {
         }
     }
 
-    /// Number of fluid rows (the wall rows follow them).
-    #[inline]
-    pub fn n_fluid(&self, n: usize) -> usize {
-        self.walls.as_ref().map_or(n, |w| w.n_fluid)
-    }
-
-    /// Number of integrated fluid rows (the inlet buffer, then the walls, follow them).
-    #[inline]
-    pub fn n_free(&self, n: usize) -> usize {
-        self.buffer.map_or_else(|| self.n_fluid(n), |b| b.start)
-    }
-
     /// Force of the fluid on each wall set (0 = tank, k = body k − 1) from the last evaluation.
     pub fn wall_forces(&self, s: &State) -> Vec<crate::walls::SetForce> {
         let Some(w) = &self.walls else { return Vec::new() };
-        let (nl, geo) = (&self.verlet.list, &self.pairs.geo);
+        let (nl, geo) = (&self.nl, &self.pairs.geo);
         match self.scheme.viscosity {
-            Some(m) => w.forces(&m, nl, geo, &self.aux, &s.vol),
-            None => w.forces(&Inviscid, nl, geo, &self.aux, &s.vol),
+            Some(m) => w.forces(self.layout.n_fluid, &m, nl, geo, &self.aux, &s.vol),
+            None => w.forces(self.layout.n_fluid, &Inviscid, nl, geo, &self.aux, &s.vol),
         }
     }
 
     /// The neighbour list of the state last evaluated.
     pub fn neighbors(&self) -> &NeighborList {
-        &self.verlet.list
+        &self.nl
     }
 
     /// Reference det B for the first-order fallback of §4.1: det B on the ideal square lattice of
@@ -213,14 +208,15 @@ impl SemiDiscretization {
     /// gradients). Public so that diagnostics and the shifting passes can reuse it.
     pub fn prepare(&mut self, s: &State) {
         let n = s.len();
-        let (nf, n_free) = (self.n_fluid(n), self.n_free(n));
+        let RowLayout { n_free, n_fluid: nf, .. } = self.layout;
+        debug_assert_eq!(self.layout.n, n, "the state and the row layout disagree");
         let t = self.timers.start();
-        self.verlet.update(&s.x, &self.domain, self.kernel.support());
+        self.search.update(&s.x, &self.domain, self.kernel.support(), &mut self.nl);
         self.timers.stop(Phase::Neighbours, t);
 
         let t = self.timers.start();
         let pb = &mut self.pairs;
-        pb.geo.compute(&self.verlet.list, &s.x, &self.domain, &self.kernel);
+        pb.geo.compute(&self.nl, &s.x, &self.domain, &self.kernel);
 
         let aux = &mut self.aux;
         aux.rho.resize(n, 0.0);
@@ -240,22 +236,22 @@ impl SemiDiscretization {
                 *p = eos.pressure(*rho);
                 *c = eos.sound_speed(*rho);
             });
-        if let Some(b) = self.buffer {
+        if let Some(b) = self.inflow {
             // the buffer carries the inflow state, whatever mass it has gathered since its last
             // restore (see crate::open_boundary)
             let (p_in, c_in) = (eos.pressure(b.rho), eos.sound_speed(b.rho));
-            for i in b.start..nf {
+            for i in n_free..nf {
                 (aux.rho[i], aux.vel[i], aux.p[i], aux.c[i]) = (b.rho, b.velocity, p_in, c_in);
             }
         }
         if let Some(w) = &mut self.walls {
             w.set_time(self.t);
-            w.ghost_values(&self.verlet.list, &pb.geo, &self.kernel, eos, self.scheme.gravity, aux);
+            w.ghost_values(nf, &self.nl, &pb.geo, &self.kernel, eos, self.scheme.gravity, aux);
         }
-        pb.geo.grad_c(&self.verlet.list, &s.vol, &mut aux.grad_c);
+        pb.geo.grad_c(&self.nl, &s.vol, &mut aux.grad_c);
         match &self.free_surface {
             Some(fs) => fs.detect(
-                &self.verlet.list,
+                &self.nl,
                 &pb.geo,
                 &s.vol,
                 &aux.grad_c,
@@ -278,12 +274,11 @@ impl SemiDiscretization {
     ) {
         let n = s.len();
         self.prepare(s);
-        let nf = self.n_fluid(n);
-        let n_free = self.n_free(n);
+        let RowLayout { n_free, n_fluid: nf, .. } = self.layout;
 
         // Renormalised gradients (S-7), only for MUSCL.
         let t = self.timers.start();
-        let nl = &self.verlet.list;
+        let nl = &self.nl;
         let pb = &mut self.pairs;
         let aux = &mut self.aux;
         aux.grad_rho.resize(n, Vec2::zeros());

@@ -1,7 +1,7 @@
 //! Solid walls and rigid bodies as dummy-particle layers (method.md §10.2, §8.6, §9.1).
 //!
 //! Wall particles are stored after the fluid in the same [`State`](crate::particles::State):
-//! rows `0..n_fluid` are fluid, rows `n_fluid..` walls. They are neighbours of the fluid like any
+//! rows `0..n_fluid` are fluid, rows `n_fluid..` walls ([`crate::particles::RowLayout`]). They are neighbours of the fluid like any
 //! particle (∇C, gradients, the IIPS diagonal) but are never integrated as fluid: they move with
 //! their set's prescribed velocity and carry, at each evaluation, the ghost values of Adami, Hu &
 //! Adams (2012):
@@ -56,9 +56,8 @@ pub struct TankBounds {
 /// All wall particles of a case.
 #[derive(Clone, Debug)]
 pub struct Walls {
-    /// Index of the first wall row.
-    pub n_fluid: usize,
-    /// Wall set of wall particle k (row n_fluid + k).
+    /// Wall set of wall particle k (row `layout.n_fluid + k`: the walls are the last rows of
+    /// the state, see [`crate::particles::RowLayout`]).
     pub set_of: Vec<u16>,
     /// Position of wall particle k at t = 0.
     pub x0: Vec<Vec2>,
@@ -100,16 +99,9 @@ impl SetForce {
 }
 
 impl Walls {
-    pub fn new(
-        n_fluid: usize,
-        set_of: Vec<u16>,
-        x0: Vec<Vec2>,
-        sets: Vec<WallSet>,
-        tank: Option<TankBounds>,
-        dx: f64,
-    ) -> Self {
+    pub fn new(set_of: Vec<u16>, x0: Vec<Vec2>, sets: Vec<WallSet>, tank: Option<TankBounds>, dx: f64) -> Self {
         let kin = vec![(Vec2::zeros(), Vec2::zeros()); sets.len()];
-        let mut w = Self { n_fluid, set_of, x0, sets, tank, tolerance: 0.25 * dx, kin };
+        let mut w = Self { set_of, x0, sets, tank, tolerance: 0.25 * dx, kin };
         w.set_time(0.0);
         w
     }
@@ -128,16 +120,18 @@ impl Walls {
         }
     }
 
-    /// Velocity of wall row `row` (≥ n_fluid) at the last set time.
+    /// Velocity of wall particle k at the last set time.
     #[inline]
-    pub fn velocity(&self, row: usize) -> Vec2 {
-        self.kin[self.set_of[row - self.n_fluid] as usize].0
+    pub fn velocity(&self, k: usize) -> Vec2 {
+        self.kin[self.set_of[k] as usize].0
     }
 
-    /// Places the wall rows of `x` exactly where their motion law puts them at time t.
-    pub fn place(&self, t: f64, x: &mut [Vec2]) {
+    /// Places the wall rows `x_walls` (the state's rows `layout.walls()`) exactly where their
+    /// motion law puts them at time t.
+    pub fn place(&self, t: f64, x_walls: &mut [Vec2]) {
+        debug_assert_eq!(x_walls.len(), self.len());
         let disp: Vec<Vec2> = self.sets.iter().map(|s| s.motion.displacement(t)).collect();
-        for (k, xw) in x[self.n_fluid..].iter_mut().enumerate() {
+        for (k, xw) in x_walls.iter_mut().enumerate() {
             *xw = self.x0[k] + disp[self.set_of[k] as usize];
         }
     }
@@ -148,10 +142,12 @@ impl Walls {
     }
 
     /// Ghost values of every wall row (the formulas of the module doc), from the fluid values
-    /// already in `aux`; sets `aux.v0` of wall rows to their wall velocity.
+    /// already in `aux`; sets `aux.v0` of wall rows to their wall velocity. The wall rows
+    /// start at `nf`.
     #[allow(clippy::too_many_arguments)]
     pub fn ghost_values(
         &self,
+        nf: usize,
         nl: &NeighborList,
         geo: &PairGeometry,
         kernel: &WendlandC2,
@@ -159,7 +155,7 @@ impl Walls {
         gravity: Option<Vec2>,
         aux: &mut Aux,
     ) {
-        let nf = self.n_fluid;
+        debug_assert_eq!(nf + self.len(), aux.rho.len());
         let g = gravity.unwrap_or_else(Vec2::zeros);
         let (rho_f, rho_w) = aux.rho.split_at_mut(nf);
         let (vel_f, vel_w) = aux.vel.split_at_mut(nf);
@@ -199,8 +195,8 @@ impl Walls {
                 *cw = eos.sound_speed(*rw);
             });
         aux.v0.resize(aux.rho.len(), Vec2::zeros());
-        for row in nf..aux.rho.len() {
-            aux.v0[row] = self.velocity(row);
+        for k in 0..self.len() {
+            aux.v0[nf + k] = self.velocity(k);
         }
     }
 
@@ -234,16 +230,17 @@ impl Walls {
     }
 
     /// Force of the fluid on each wall set, from the pairs of the last evaluation: the sum over
-    /// its fluid–wall pairs of (pressure − viscous) of [`Walls::pair`], in wall-row order.
+    /// its fluid–wall pairs of (pressure − viscous) of [`Walls::pair`], in wall-row order. The
+    /// wall rows start at `nf`.
     pub fn forces<V: Viscosity>(
         &self,
+        nf: usize,
         visc: &V,
         nl: &NeighborList,
         geo: &PairGeometry,
         aux: &Aux,
         vol: &[f64],
     ) -> Vec<SetForce> {
-        let nf = self.n_fluid;
         let mut out = vec![SetForce::default(); self.sets.len()];
         for k in 0..self.len() {
             let w = nf + k;
@@ -275,16 +272,17 @@ impl Walls {
     /// every step activated IIPS with 10 rounds ending at 0.107 from t ≈ 3.9 s); with 0.5Δ the
     /// same stretch (t = 3.5–4.1 s, restarted from the same snapshot) had 38 single-round
     /// activations, none above the threshold, no clip.
-    /// `nl` is the neighbour list of the positions `x`. Returns the number of clipped shifts.
+    /// `nl` is the neighbour list of the positions `x`, whose wall rows start at `nf`. Returns
+    /// the number of clipped shifts.
     pub fn clip_shift(
         &self,
+        nf: usize,
         x: &[Vec2],
         shift: &mut [Vec2],
         nl: &NeighborList,
         domain: &crate::geometry::Domain,
         dx: f64,
     ) -> usize {
-        let nf = self.n_fluid;
         shift[..nf]
             .par_iter_mut()
             .enumerate()
@@ -317,15 +315,14 @@ impl Walls {
     }
 
     /// The first fluid particle beyond a walled side of the tank or inside a body, deeper than
-    /// [`Walls::tolerance`], at time t: (index, what).
-    pub fn violation(&self, x: &[Vec2], t: f64) -> Option<(usize, String)> {
-        let nf = self.n_fluid;
+    /// [`Walls::tolerance`], at time t, among the fluid and buffer rows `x_fluid`: (index, what).
+    pub fn violation(&self, x_fluid: &[Vec2], t: f64) -> Option<(usize, String)> {
         let bodies: Vec<(&str, Vec2, Vec2)> = self
             .sets
             .iter()
             .filter_map(|s| s.rect.map(|(c, hs)| (s.name.as_str(), c + s.motion.displacement(t), hs)))
             .collect();
-        for (i, p) in x[..nf].iter().enumerate() {
+        for (i, p) in x_fluid.iter().enumerate() {
             let tol = self.tolerance;
             if let Some(tb) = &self.tank {
                 let out = [
@@ -358,7 +355,7 @@ mod tests {
     fn one_wall_particle(dx: f64) -> (Walls, Vec<Vec2>, NeighborList, Domain) {
         let x = vec![Vec2::new(dx, 0.0), Vec2::new(0.0, 0.0)];
         let set = WallSet { name: "w".into(), motion: Motion::Fixed, rect: None, u_ref: 1.0, l_ref: 1.0 };
-        let w = Walls::new(1, vec![0], vec![x[1]], vec![set], None, dx);
+        let w = Walls::new(vec![0], vec![x[1]], vec![set], None, dx);
         let dom = Domain { lo: Vec2::new(-1.0, -1.0), hi: Vec2::new(1.0, 1.0), periodic: [false; 2] };
         let mut nl = NeighborList::default();
         nl.build(&x, &dom, 3.0 * dx);
@@ -372,11 +369,11 @@ mod tests {
         let dx = 0.1;
         let (w, x, nl, dom) = one_wall_particle(dx);
         let mut s = vec![Vec2::new(-0.7 * dx, 0.0), Vec2::zeros()];
-        assert_eq!(w.clip_shift(&x, &mut s, &nl, &dom, dx), 1);
+        assert_eq!(w.clip_shift(1, &x, &mut s, &nl, &dom, dx), 1);
         assert!((s[0] - Vec2::new(-0.35 * dx, 0.0)).norm() < 1e-15);
         for free in [Vec2::new(0.0, 0.3 * dx), Vec2::new(0.4 * dx, 0.0)] {
             let mut s = vec![free, Vec2::zeros()];
-            assert_eq!(w.clip_shift(&x, &mut s, &nl, &dom, dx), 0);
+            assert_eq!(w.clip_shift(1, &x, &mut s, &nl, &dom, dx), 0);
             assert_eq!(s[0], free);
         }
     }
@@ -389,7 +386,7 @@ mod tests {
         let dx = 0.1;
         let x = vec![Vec2::new(0.0, dx), Vec2::new(0.0, 0.0)];
         let set = WallSet { name: "w".into(), motion: Motion::Fixed, rect: None, u_ref: 1.0, l_ref: 1.0 };
-        let w = Walls::new(1, vec![0], vec![x[1]], vec![set], None, dx);
+        let w = Walls::new(vec![0], vec![x[1]], vec![set], None, dx);
         let dom = Domain { lo: Vec2::new(-1.0, -1.0), hi: Vec2::new(1.0, 1.0), periodic: [false; 2] };
         let kernel = WendlandC2::new(1.5 * dx);
         let mut nl = NeighborList::default();
@@ -404,7 +401,7 @@ mod tests {
             c: vec![eos.sound_speed(1001.0), 0.0],
             ..Default::default()
         };
-        w.ghost_values(&nl, &geo, &kernel, &eos, Some(Vec2::new(0.0, -9.81)), &mut aux);
+        w.ghost_values(1, &nl, &geo, &kernel, &eos, Some(Vec2::new(0.0, -9.81)), &mut aux);
         assert!((aux.p[1] - (aux.p[0] + 1001.0 * 9.81 * dx)).abs() < 1e-9);
         assert!((aux.rho[1] - eos.density(aux.p[1])).abs() < 1e-12);
         assert!((aux.vel[1] - Vec2::new(-0.3, 0.1)).norm() < 1e-15);

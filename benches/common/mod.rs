@@ -21,6 +21,7 @@ pub fn iips_shift(s: &Simulation) -> (Vec<asphodel::Vec2>, asphodel::shifting::i
     let (params, _) = s.case.iips.expect("an IIPS kind");
     let st = &s.fluid.state;
     asphodel::shifting::iips::Iips::new(params, s.rhs.kernel).solve(
+        &mut asphodel::neighbors::NeighborSearch::default(),
         &st.x,
         &st.vol,
         &vec![true; st.len()],

@@ -6,7 +6,7 @@
 use crate::eos::Tait;
 use crate::motion::Motion;
 use crate::open_boundary::{Flow, Inlet, OpenBoundaries};
-use crate::particles::{Fluid, State};
+use crate::particles::{Fluid, RowLayout, State};
 use crate::walls::{TankBounds, WallSet, Walls};
 use crate::Vec2;
 
@@ -63,7 +63,7 @@ impl Jet {
     }
 
     /// Rows: the fluid column, the buffer, the plate walls (set 0, fixed). Ids are row indices.
-    pub fn particles(&self, dx: f64, eos: &Tait) -> (Fluid, Walls, OpenBoundaries) {
+    pub fn particles(&self, dx: f64, eos: &Tait) -> (Fluid, RowLayout, Walls, OpenBoundaries) {
         let inlet = self.inlet(dx, eos);
         let mut st = State::default();
         let rows = (self.inlet_height / dx).round() as i64;
@@ -100,17 +100,17 @@ impl Jet {
             hi: Vec2::new(self.plate_half_length, self.inlet_height),
             walled: [false, false, true, false],
         };
-        let walls = Walls::new(nf, vec![0; wx.len()], wx, vec![plate], Some(bounds), dx);
+        let walls = Walls::new(vec![0; wx.len()], wx, vec![plate], Some(bounds), dx);
         let n = st.len();
         let ob = OpenBoundaries {
             inlet,
             x_out: self.outflow_x,
             y_out: -l,
-            n_free,
             flow: Flow { initial_mass: st.mass[..n_free].iter().sum(), ..Flow::default() },
             next_id: n as u64,
         };
-        (Fluid { state: st, id: (0..n as u64).collect() }, walls, ob)
+        let layout = RowLayout { n_free, n_fluid: nf, n };
+        (Fluid { state: st, id: (0..n as u64).collect() }, layout, walls, ob)
     }
 }
 
@@ -135,9 +135,8 @@ mod tests {
         };
         let dx = 0.1;
         let eos = Tait::new(1000.0, 1000.0, 7.0, 0.0);
-        let (f, w, ob) = jet.particles(dx, &eos);
-        assert_eq!(ob.n_free, 1000);
-        assert_eq!(w.n_fluid, 1080);
+        let (f, layout, w, _) = jet.particles(dx, &eos);
+        assert_eq!(layout, RowLayout { n_free: 1000, n_fluid: 1080, n: 1080 + 3 * 206 });
         assert_eq!(w.len(), 3 * 206);
         assert_eq!(f.state.len() as f64, jet.count(dx));
         let min_fluid_y = f.state.x[..1000].iter().map(|x| x[1]).fold(f64::INFINITY, f64::min);

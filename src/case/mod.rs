@@ -16,7 +16,7 @@ use crate::error::{Error, Result};
 use crate::free_surface::FreeSurface;
 use crate::geometry::Domain;
 use crate::open_boundary::OpenBoundaries;
-use crate::particles::Fluid;
+use crate::particles::{Fluid, RowLayout};
 use crate::physics::Morris1997;
 use crate::semidiscretization::{LimiterKind, RiemannKind, Scheme};
 use crate::shifting::iips::{IipsParams, KrylovSolver};
@@ -70,6 +70,15 @@ pub struct Case {
 }
 
 /// The particle setup and, where one exists, the exact solution.
+/// The initial particles of a case: every row's state, which rows are what, the wall sets and
+/// the open boundaries.
+pub struct Particles {
+    pub fluid: Fluid,
+    pub layout: RowLayout,
+    pub walls: Option<Walls>,
+    pub open: Option<OpenBoundaries>,
+}
+
 #[derive(Clone, Debug)]
 pub enum Setup {
     TaylorGreen { field: TaylorGreen, perturbation: f64, seed: u64 },
@@ -150,18 +159,19 @@ impl Case {
     /// Builds the initial particles (method.md §2.2): lattice of spacing Δ, ω = Δ², ρ from the
     /// initial pressure through the EOS, m = ρω, q = m v; inlet-buffer rows, then wall rows, after
     /// the fluid rows.
-    pub fn particles(&self, eos: &crate::eos::Tait) -> (Fluid, Option<Walls>, Option<OpenBoundaries>) {
+    pub fn particles(&self, eos: &crate::eos::Tait) -> Particles {
         match &self.setup {
             Setup::Tank(t) => {
-                let (f, w) = t.particles(self.dx, eos, self.scheme.gravity);
-                (f, Some(w), None)
+                let (fluid, layout, w) = t.particles(self.dx, eos, self.scheme.gravity);
+                Particles { fluid, layout, walls: Some(w), open: None }
             }
             Setup::Jet(j) => {
-                let (f, w, ob) = j.particles(self.dx, eos);
-                (f, Some(w), Some(ob))
+                let (fluid, layout, w, ob) = j.particles(self.dx, eos);
+                Particles { fluid, layout, walls: Some(w), open: Some(ob) }
             }
             &Setup::TaylorGreen { field, perturbation, seed } => {
-                (field.particles(self.dx, perturbation, seed, eos, &self.domain()), None, None)
+                let fluid = field.particles(self.dx, perturbation, seed, eos, &self.domain());
+                Particles { layout: RowLayout::fluid(fluid.state.len()), fluid, walls: None, open: None }
             }
         }
     }

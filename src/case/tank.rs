@@ -7,7 +7,7 @@
 
 use crate::eos::Tait;
 use crate::motion::Motion;
-use crate::particles::{Fluid, State};
+use crate::particles::{Fluid, RowLayout, State};
 use crate::walls::{TankBounds, WallSet, Walls};
 use crate::Vec2;
 
@@ -78,7 +78,7 @@ impl Tank {
 
     /// Fluid rows first (hydrostatic pressure p0 + ρ0 (−g_y)(fill − y) when gravity points down),
     /// then wall rows (ω = Δ², m = ρ0Δ², q = 0). Ids are row indices.
-    pub fn particles(&self, dx: f64, eos: &Tait, gravity: Option<Vec2>) -> (Fluid, Walls) {
+    pub fn particles(&self, dx: f64, eos: &Tait, gravity: Option<Vec2>) -> (Fluid, RowLayout, Walls) {
         let (n, e) = self.lattice(dx);
         let g_down = gravity.map_or(0.0, |g| (-g[1]).max(0.0));
         let vol = dx * dx;
@@ -123,9 +123,10 @@ impl Tank {
             });
         }
         let tank = TankBounds { lo: Vec2::zeros(), hi: self.size, walled: self.walled };
-        let walls = Walls::new(nf, wset, wx, sets, Some(tank), dx);
+        let walls = Walls::new(wset, wx, sets, Some(tank), dx);
         let id = (0..fluid.len() as u64).collect();
-        (Fluid { state: fluid, id }, walls)
+        let layout = RowLayout::with_walls(nf, walls.len());
+        (Fluid { state: fluid, id }, layout, walls)
     }
 }
 
@@ -158,13 +159,14 @@ mod tests {
         let dx = 0.1;
         let t = tank(5.0, [true; 4]);
         let eos = Tait::new(1000.0, 12.0, 7.0, 0.0);
-        let (f, w) = t.particles(dx, &eos, None);
-        assert_eq!(w.n_fluid, 100 * 50 - 100);
+        let (f, layout, w) = t.particles(dx, &eos, None);
+        assert_eq!(layout.n_fluid, 100 * 50 - 100);
+        assert_eq!((layout.n_free, layout.n), (layout.n_fluid, f.state.len()));
         let tank_walls = w.set_of.iter().filter(|&&s| s == 0).count();
         let body = w.set_of.iter().filter(|&&s| s == 1).count();
         assert_eq!(tank_walls, 106 * 56 - 100 * 50);
         assert_eq!(body, 100 - 16);
-        assert_eq!(f.state.len(), w.n_fluid + tank_walls + body);
+        assert_eq!(f.state.len(), layout.n_fluid + tank_walls + body);
         assert!(t.count(dx) >= f.state.len() as f64);
         let x = &f.state.x;
         let mut nl = crate::neighbors::NeighborList::default();
@@ -181,10 +183,10 @@ mod tests {
         let mut t = tank(2.0, [true, true, true, false]);
         t.bodies.clear();
         let eos = Tait::new(1000.0, 20.0, 7.0, 0.0);
-        let (f, w) = t.particles(dx, &eos, Some(Vec2::new(0.0, -9.81)));
-        assert_eq!(w.n_fluid, 100 * 20);
+        let (f, layout, _) = t.particles(dx, &eos, Some(Vec2::new(0.0, -9.81)));
+        assert_eq!(layout.n_fluid, 100 * 20);
         assert!(f.state.x.iter().all(|p| p[1] < 5.0));
-        for i in 0..w.n_fluid {
+        for i in layout.free() {
             let p = eos.pressure(f.state.density(i));
             assert!((p - 1000.0 * 9.81 * (2.0 - f.state.x[i][1])).abs() < 1e-8 * 2e4);
         }

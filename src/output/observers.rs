@@ -171,7 +171,7 @@ pub struct Plate {
 impl Observer for Plate {
     fn state(&mut self, sim: &Simulation, info: &StepInfo) -> Result<()> {
         let (st, aux) = (&sim.fluid.state, &sim.rhs.aux);
-        let n_free = sim.rhs.n_free(st.len());
+        let n_free = sim.rhs.layout.n_free;
         let pp = &mut self.probe;
         let v = pp.sample(&st.x, &aux.p, &st.vol, n_free, &sim.rhs.kernel);
         let row = StagnationRow {

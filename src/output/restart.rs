@@ -4,6 +4,7 @@
 use crate::driver::Simulation;
 use crate::error::{Error, Result};
 use crate::output::{self, snapshot};
+use crate::particles::RowLayout;
 use crate::shifting::pass::IipsTotals;
 use crate::timing::Phase;
 use std::path::Path;
@@ -41,7 +42,7 @@ impl Simulation {
         // (fluid, inlet buffer, walls), and its `open_flow` the counters.
         let open_layout = match &self.open {
             Some(_) => {
-                let n_walls = self.particles() - self.n_fluid();
+                let n_walls = self.layout().walls().len();
                 let n_free = r.kind.iter().take_while(|&&k| k == 0).count();
                 let n_buf = r.kind[n_free..].iter().take_while(|&&k| k == snapshot::KIND_INLET).count();
                 let tail_ok = r.kind.len() == n_free + n_buf + n_walls
@@ -54,7 +55,8 @@ impl Simulation {
                 let Some(flow) = &r.open_flow else {
                     return Err(bad("has no open_flow attribute (written by a case without inflow)".into()));
                 };
-                Some((n_free, n_free + n_buf, flow.clone()))
+                let layout = RowLayout { n_free, n_fluid: n_free + n_buf, n: r.kind.len() };
+                Some((layout, flow.clone()))
             }
             None => None,
         };
@@ -91,11 +93,11 @@ impl Simulation {
             self.last_activation_step = totals.last_activation_step;
             self.skip_regularise_at = totals.last_activation_step.filter(|&s| s == r.step);
         }
-        if let (Some((n_free, nf, flow)), Some(ob)) = (open_layout, &mut self.open) {
+        if let (Some((layout, flow)), Some(ob)) = (open_layout, &mut self.open) {
             if !ob.from_snapshot(&flow) {
                 return Err(bad(format!("open_flow has {} entries, 8 expected", flow.len())));
             }
-            self.set_layout(n_free, nf);
+            self.rhs.layout = layout;
         }
         Ok(r.output_index as usize)
     }

@@ -25,7 +25,7 @@
 
 use crate::geometry::Domain;
 use crate::kernel::WendlandC2;
-use crate::neighbors::VerletList;
+use crate::neighbors::{NeighborList, NeighborSearch};
 use crate::pairs::PairGeometry;
 use crate::particles::State;
 use crate::Vec2;
@@ -43,7 +43,8 @@ pub enum AcsLines {
 /// Workspace of the sub-stepped update.
 #[derive(Default)]
 pub struct Acs {
-    verlet: VerletList,
+    /// The neighbour list of the sub-step's positions (filtered from the shared service).
+    nl: NeighborList,
     geo: PairGeometry,
     pair_vol: Vec<f64>,
     pair_mass: Vec<f64>,
@@ -57,16 +58,12 @@ pub fn substeps(shift: &[Vec2], cfl: f64, dx: f64) -> usize {
 }
 
 impl Acs {
-    /// Forgets the neighbour list (the rows were re-laid out).
-    pub fn invalidate_neighbours(&mut self) {
-        self.verlet.invalidate();
-    }
-
     /// Applies the displacement `shift` to the fluid rows `0..n_fluid` of `state` in `n`
-    /// sub-steps; positions end wrapped.
+    /// sub-steps; positions end wrapped. Neighbours come from `search`.
     #[allow(clippy::too_many_arguments)]
     pub fn apply(
         &mut self,
+        search: &mut NeighborSearch,
         state: &mut State,
         n_fluid: usize,
         shift: &[Vec2],
@@ -80,8 +77,8 @@ impl Acs {
         debug_assert!(n_fluid <= np);
         let s: Vec<Vec2> = shift.iter().map(|v| v / n as f64).collect();
         for _ in 0..n {
-            self.verlet.update(&state.x, domain, kernel.support());
-            let nl = &self.verlet.list;
+            search.update(&state.x, domain, kernel.support(), &mut self.nl);
+            let nl = &self.nl;
             self.geo.compute(nl, &state.x, domain, kernel);
             let npairs = nl.pairs.len();
             self.pair_vol.resize(npairs, 0.0);
@@ -190,7 +187,7 @@ mod tests {
         let shift = vec![s; st.len()];
         let k = WendlandC2::new(1.5 * dx);
         let nf = st.len();
-        Acs::default().apply(&mut st, nf, &shift, 1, AcsLines::All, &dom, &k);
+        Acs::default().apply(&mut NeighborSearch::default(), &mut st, nf, &shift, 1, AcsLines::All, &dom, &k);
         let exact = g.dot(&s) * dx * dx;
         let mut worst: f64 = 0.0;
         for i in 0..st.len() {
@@ -223,7 +220,16 @@ mod tests {
         let n = substeps(&shift, 0.4, dx);
         assert!(n >= 1);
         let nf = st.len();
-        Acs::default().apply(&mut st, nf, &shift, n, AcsLines::All, &dom, &WendlandC2::new(2.0 * dx));
+        Acs::default().apply(
+            &mut NeighborSearch::default(),
+            &mut st,
+            nf,
+            &shift,
+            n,
+            AcsLines::All,
+            &dom,
+            &WendlandC2::new(2.0 * dx),
+        );
         let m1: f64 = st.mass.iter().sum();
         let q1 = st.mom.iter().fold(Vec2::zeros(), |a, b| a + b);
         assert!(((m1 - m0) / m0).abs() < 1e-12);

@@ -27,7 +27,7 @@
 use super::krylov::{faer_solve, minres, tikhonov_cg, FaerMethod, MinresWorkspace};
 use crate::geometry::Domain;
 use crate::kernel::{Kernel, WendlandC2};
-use crate::neighbors::VerletList;
+use crate::neighbors::{NeighborList, NeighborSearch};
 use crate::pairs::PairGeometry;
 use crate::{Mat2, Vec2};
 use faer::sparse::{SparseColMat, SymbolicSparseColMat};
@@ -86,7 +86,8 @@ pub struct IipsReport {
 pub struct Iips {
     pub params: IipsParams,
     pub(super) kernel: WendlandC2,
-    pub(super) verlet: VerletList,
+    /// The neighbour list of the iterated positions `y` (filtered from the shared service).
+    pub(super) nl: NeighborList,
     geo: PairGeometry,
     pub(super) g: Vec<Vec2>,
     pub(super) y: Vec<Vec2>,
@@ -113,7 +114,7 @@ impl Iips {
         Self {
             params,
             kernel,
-            verlet: VerletList::default(),
+            nl: NeighborList::default(),
             geo: PairGeometry::default(),
             g: Vec::new(),
             y: Vec::new(),
@@ -125,11 +126,6 @@ impl Iips {
     }
 
     /// h·max_i |∇C_i| over the active particles, for ∇C in `g`.
-    /// Forgets the neighbour list (the rows were re-laid out).
-    pub fn invalidate_neighbours(&mut self) {
-        self.verlet.invalidate();
-    }
-
     pub fn h_linf(&self, g: &[Vec2], active: &[bool]) -> f64 {
         self.kernel.h() * g.iter().zip(active).filter(|(_, &a)| a).map(|(v, _)| v.norm()).fold(0.0, f64::max)
     }
@@ -138,18 +134,19 @@ impl Iips {
         g.iter().zip(active).filter(|(_, &a)| a).map(|(v, _)| v.norm_squared()).sum::<f64>().sqrt()
     }
 
-    pub(super) fn update_grad_c(&mut self, domain: &Domain, vol: &[f64]) {
-        self.verlet.update(&self.y, domain, self.kernel.support());
-        self.geo.compute(&self.verlet.list, &self.y, domain, &self.kernel);
-        self.geo.grad_c(&self.verlet.list, vol, &mut self.g);
+    pub(super) fn update_grad_c(&mut self, search: &mut NeighborSearch, domain: &Domain, vol: &[f64]) {
+        search.update(&self.y, domain, self.kernel.support(), &mut self.nl);
+        self.geo.compute(&self.nl, &self.y, domain, &self.kernel);
+        self.geo.grad_c(&self.nl, vol, &mut self.g);
     }
 
     /// Runs the Newton loop from positions `x` with frozen volumes `vol`; `active[i]` marks the
     /// unknowns (the others are neighbours with δx = 0). Returns the total displacement (minimum
     /// image, zero for inactive particles) and the report. `remove_mean` removes the translation
-    /// null space (periodic box, no frozen particles).
+    /// null space (periodic box, no frozen particles). Neighbours come from `search`.
     pub fn solve(
         &mut self,
+        search: &mut NeighborSearch,
         x: &[Vec2],
         vol: &[f64],
         active: &[bool],
@@ -170,7 +167,7 @@ impl Iips {
                 na += 1;
             }
         }
-        self.update_grad_c(domain, vol);
+        self.update_grad_c(search, domain, vol);
         rep.before = self.h_linf(&self.g, active);
         let mut cur = rep.before;
         while cur >= p.stop && rep.outer < p.max_outer {
@@ -210,10 +207,10 @@ impl Iips {
                     self.y[i] = domain.wrap(self.y[i] + d[unk[i] as usize]);
                 }
             }
-            self.update_grad_c(domain, vol);
+            self.update_grad_c(search, domain, vol);
             cur = self.h_linf(&self.g, active);
             if p.polish && cur >= p.stop {
-                rep.polish_accepted += self.polish(vol, active, domain, &mut cur) as usize;
+                rep.polish_accepted += self.polish(search, vol, active, domain, &mut cur) as usize;
             }
         }
         rep.after = cur;
@@ -227,7 +224,7 @@ impl Iips {
     /// Assembles S (S-13, row-scaled by ω) on the neighbour pattern of the current positions.
     /// S is symmetric, so its CSC arrays are also its CSR arrays.
     fn assemble(&mut self, vol: &[f64], active: &[bool], unk: &[u32], na: usize) -> SparseColMat<u32, f64> {
-        let nl = &self.verlet.list;
+        let nl = &self.nl;
         let k = self.kernel;
         let geo = &self.geo;
         self.hess.resize(nl.pairs.len(), [0.0; 3]);
@@ -443,7 +440,7 @@ mod tests {
         let active = vec![true; n];
         let unk: Vec<u32> = (0..n as u32).collect();
         it.y = x.clone();
-        it.update_grad_c(&dom, &vol);
+        it.update_grad_c(&mut NeighborSearch::default(), &dom, &vol);
         let s = it.assemble(&vol, &active, &unk, n);
         let mut r = SplitMix64(9);
         let d: Vec<Vec2> = (0..n).map(|_| Vec2::new(r.uniform_pm1(), r.uniform_pm1())).collect();
@@ -452,7 +449,7 @@ mod tests {
         let eps = 1e-6 * dx;
         let grad_at = |it: &mut Iips, sign: f64| {
             it.y = x.iter().zip(&d).map(|(p, q)| dom.wrap(p + q * (sign * eps))).collect();
-            it.update_grad_c(&dom, &vol);
+            it.update_grad_c(&mut NeighborSearch::default(), &dom, &vol);
             it.g.clone()
         };
         let gp = grad_at(&mut it, 1.0);
@@ -480,7 +477,7 @@ mod tests {
         let active = vec![true; n];
         let unk: Vec<u32> = (0..n as u32).collect();
         it.y = x.clone();
-        it.update_grad_c(&dom, &vol);
+        it.update_grad_c(&mut NeighborSearch::default(), &dom, &vol);
         let s = it.assemble(&vol, &active, &unk, n);
         let sr = s.as_ref();
         let mut dense = vec![vec![0.0; 2 * n]; 2 * n];
@@ -511,7 +508,7 @@ mod tests {
         let mut it = iips(dx, 2.0);
         let n = x.len();
         it.y = x.clone();
-        it.update_grad_c(&dom, &vol);
+        it.update_grad_c(&mut NeighborSearch::default(), &dom, &vol);
         let unk: Vec<u32> = (0..n as u32).collect();
         let s = it.assemble(&vol, &vec![true; n], &unk, n);
         let mut r = SplitMix64(4);
@@ -536,7 +533,7 @@ mod tests {
     fn perfect_lattice_gives_zero_shift() {
         let (x, vol, dom, dx) = cloud(16, 0.0, 1);
         let mut it = iips(dx, 2.0);
-        let (shift, rep) = it.solve(&x, &vol, &vec![true; x.len()], &dom, true);
+        let (shift, rep) = it.solve(&mut NeighborSearch::default(), &x, &vol, &vec![true; x.len()], &dom, true);
         assert!(rep.before < 1e-12, "h|∇C| = {}", rep.before);
         assert_eq!(rep.outer, 0);
         assert!(shift.iter().all(|v| v.norm() == 0.0));
@@ -553,7 +550,7 @@ mod tests {
                 let (x, vol, dom, dx) = cloud(24, 0.2, 7);
                 let mut it = iips(dx, hdx);
                 it.params.polish = polish;
-                let (shift, rep) = it.solve(&x, &vol, &vec![true; x.len()], &dom, true);
+                let (shift, rep) = it.solve(&mut NeighborSearch::default(), &x, &vol, &vec![true; x.len()], &dom, true);
                 eprintln!("h/dx {hdx} polish {polish}: {rep:?}, max shift {:.3} dx", rep.max_shift / dx);
                 assert!(rep.converged && rep.after < 5e-4, "{rep:?}");
                 assert!(rep.outer <= 20);
@@ -561,7 +558,7 @@ mod tests {
                 // The returned shift is the displacement that reproduces the final positions.
                 let y: Vec<Vec2> = x.iter().zip(&shift).map(|(p, s)| dom.wrap(p + s)).collect();
                 it.y = y;
-                it.update_grad_c(&dom, &vol);
+                it.update_grad_c(&mut NeighborSearch::default(), &dom, &vol);
                 assert!(it.h_linf(&it.g, &vec![true; x.len()]) < 5e-4);
             }
         }

@@ -111,20 +111,18 @@ fn fit(point: Vec2, cands: &[usize], c: &Cloud, domain: &Domain, kernel: &Wendla
 }
 
 /// Remaps (ρ, v) from the old cloud to the new positions `x_new` of the particles with
-/// `moved[i]`; the others keep their values. `max_shift` bounds |x_new − x_old|, so the old
-/// neighbours within R of x̄_i are within R + max_shift of x_i.
-#[allow(clippy::too_many_arguments)]
+/// `moved[i]`; the others keep their values. `nl` is the neighbour list of the old positions
+/// for a radius of at least R + max|x_new − x_old|, so that it holds the old neighbours within R
+/// of every x̄_i.
 pub fn remap(
     c: &Cloud,
     x_new: &[Vec2],
     moved: &[bool],
-    max_shift: f64,
+    nl: &NeighborList,
     form: MlsForm,
     domain: &Domain,
     kernel: &WendlandC2,
 ) -> (Vec<f64>, Vec<Vec2>, MlsReport) {
-    let mut nl = NeighborList::default();
-    nl.build(c.x, domain, kernel.support() + max_shift * (1.0 + 1e-9));
     let res: Vec<(f64, Vec2, Fit)> = (0..c.x.len())
         .into_par_iter()
         .map(|i| {
@@ -171,6 +169,13 @@ mod tests {
     use super::*;
     use crate::rng::SplitMix64;
 
+    /// The list [`remap`] needs for shifts up to `max_shift`.
+    fn list(x: &[Vec2], dom: &Domain, k: &WendlandC2, max_shift: f64) -> NeighborList {
+        let mut nl = NeighborList::default();
+        nl.build(x, dom, k.support() + max_shift * (1.0 + 1e-9));
+        nl
+    }
+
     /// Exact on quadratic fields to 1e-10 (the basis spans them; round-off of the 6×6 solve).
     #[test]
     fn exact_on_quadratics() {
@@ -193,8 +198,10 @@ mod tests {
             x.iter().map(|&p| p + Vec2::new(r.uniform_pm1(), r.uniform_pm1()) * (0.25 * dx)).collect();
         let vol = vec![dx * dx; n * n];
         let cloud = Cloud { x: &x, vol: &vol, rho: &rho, vel: &vel };
-        let (rn, vn, rep) = remap(&cloud, &x_new, &vec![true; n * n], 0.36 * dx, MlsForm::Value, &dom, &k);
-        let (ri, vi, _) = remap(&cloud, &x_new, &vec![true; n * n], 0.36 * dx, MlsForm::Increment, &dom, &k);
+        let (rn, vn, rep) =
+            remap(&cloud, &x_new, &vec![true; n * n], &list(&x, &dom, &k, 0.36 * dx), MlsForm::Value, &dom, &k);
+        let (ri, vi, _) =
+            remap(&cloud, &x_new, &vec![true; n * n], &list(&x, &dom, &k, 0.36 * dx), MlsForm::Increment, &dom, &k);
         let mut worst: f64 = 0.0;
         for i in 0..n * n {
             let p = x_new[i];
@@ -219,7 +226,7 @@ mod tests {
         let x_new = vec![Vec2::new(5.1, 5.1), x[1], x[2], Vec2::new(8.2, 8.0)];
         let moved = vec![true, false, false, true];
         let cloud = Cloud { x: &x, vol: &[1.0; 4], rho: &rho, vel: &vel };
-        let (rn, vn, rep) = remap(&cloud, &x_new, &moved, 0.3, MlsForm::Value, &dom, &k);
+        let (rn, vn, rep) = remap(&cloud, &x_new, &moved, &list(&x, &dom, &k, 0.3), MlsForm::Value, &dom, &k);
         assert!(rn.iter().all(|v| v.is_finite()) && vn.iter().all(|v| v.iter().all(|c| c.is_finite())));
         assert!(rep.first_order + rep.shepard == 2, "{rep:?}");
         assert_eq!(rn[3], 4.0); // alone: Shepard on itself
@@ -239,8 +246,8 @@ mod tests {
         let rho: Vec<f64> = x.iter().map(|p| 1.0 + 0.01 * (10.0 * p[0]).sin()).collect();
         let vel = vec![Vec2::new(0.5, 0.0); n * n];
         let cloud = Cloud { x: &x, vol: &vec![dx * dx; n * n], rho: &rho, vel: &vel };
-        let (ri, _, _) = remap(&cloud, &x, &vec![true; n * n], 0.0, MlsForm::Increment, &dom, &k);
-        let (rv, _, _) = remap(&cloud, &x, &vec![true; n * n], 0.0, MlsForm::Value, &dom, &k);
+        let (ri, _, _) = remap(&cloud, &x, &vec![true; n * n], &list(&x, &dom, &k, 0.0), MlsForm::Increment, &dom, &k);
+        let (rv, _, _) = remap(&cloud, &x, &vec![true; n * n], &list(&x, &dom, &k, 0.0), MlsForm::Value, &dom, &k);
         let di = ri.iter().zip(&rho).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
         let dv = rv.iter().zip(&rho).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
         assert!(di < 1e-14, "increment form changed an unmoved particle by {di}");

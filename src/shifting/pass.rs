@@ -21,6 +21,8 @@ pub struct ShiftingPass {
     /// IIPS + update rounds per activation (`shifting.max_rounds`).
     pub max_rounds: usize,
     pub(crate) acs: Acs,
+    /// The neighbour list MLS II fits on (old positions, radius R + max|δx|).
+    mls_nl: crate::neighbors::NeighborList,
     /// Unknowns of the IIPS: the fluid rows outside the free-surface band, set at each trigger
     /// test (all fluid particles in the periodic cases).
     pub(crate) active: Vec<bool>,
@@ -29,15 +31,14 @@ pub struct ShiftingPass {
 }
 
 impl ShiftingPass {
-    /// The pass of `case`'s IIPS kind over `n` rows of which the first `n_free` are free fluid
-    /// (walls are neighbours of the IIPS, never unknowns, §8.6); the mean displacement is removed
-    /// in a bi-periodic box.
+    /// The pass of `case`'s IIPS kind over the rows of `layout`, of which the free fluid are
+    /// the unknowns (walls are neighbours of the IIPS, never unknowns, §8.6); the mean
+    /// displacement is removed in a bi-periodic box.
     pub fn new(
         case: &crate::case::Case,
         (params, correction): (crate::shifting::iips::IipsParams, Correction),
         kernel: crate::kernel::WendlandC2,
-        n: usize,
-        n_free: usize,
+        layout: &crate::particles::RowLayout,
         periodic: bool,
     ) -> Self {
         ShiftingPass {
@@ -46,7 +47,8 @@ impl ShiftingPass {
             mls_form: case.mls_form,
             max_rounds: case.iips_rounds,
             acs: Acs::default(),
-            active: (0..n).map(|i| i < n_free).collect(),
+            mls_nl: Default::default(),
+            active: (0..layout.n).map(|i| i < layout.n_free).collect(),
             remove_mean: periodic,
             totals: IipsTotals::default(),
         }
@@ -189,7 +191,7 @@ impl Simulation {
     /// threshold.
     fn regularise(&mut self) -> Option<Activation> {
         let n = self.fluid.state.len();
-        let n_free = self.rhs.n_free(n);
+        let n_free = self.rhs.layout.n_free;
         let flags = &self.rhs.aux.surface;
         let sp = self.shifting.as_mut()?;
         // walls, the inlet buffer and the free-surface band are neighbours, never unknowns
@@ -268,13 +270,15 @@ impl Simulation {
         let t0 = Instant::now();
         let dom = self.rhs.domain;
         let st = &mut self.fluid.state;
-        let (mut shift, report) = sp.iips.solve(&st.x, &st.vol, &sp.active, &dom, sp.remove_mean);
+        let (mut shift, report) = sp.iips.solve(&mut self.rhs.search, &st.x, &st.vol, &sp.active, &dom, sp.remove_mean);
         let mut clipped = 0;
         if let Some(w) = &self.rhs.walls {
             // the rhs neighbour list is that of the current positions (evaluated before)
-            clipped = w.clip_shift(&st.x, &mut shift, self.rhs.neighbors(), &dom, self.case.dx);
+            clipped =
+                w.clip_shift(self.rhs.layout.n_fluid, &st.x, &mut shift, self.rhs.neighbors(), &dom, self.case.dx);
         }
-        let nf = self.rhs.n_fluid(st.len());
+        let layout = self.rhs.layout;
+        let nf = layout.n_fluid;
         let t_iips = t0.elapsed().as_secs_f64();
         self.timers.add_seconds(Phase::IipsAssemble, report.t_assemble);
         self.timers.add_seconds(Phase::IipsSolve, report.t_solve);
@@ -293,7 +297,7 @@ impl Simulation {
             clipped,
             mass_change: 0.0,
         };
-        let n_free = self.rhs.n_free(st.len());
+        let n_free = layout.n_free;
         match sp.correction {
             Correction::None => {
                 for (x, s) in st.x.iter_mut().zip(&shift) {
@@ -303,23 +307,25 @@ impl Simulation {
             Correction::Acs => {
                 let n = acs::substeps(&shift, self.case.cfl, self.case.dx);
                 let before: f64 = st.mass[..nf].iter().sum();
-                sp.acs.apply(st, nf, &shift, n, AcsLines::All, &dom, &kernel);
+                sp.acs.apply(&mut self.rhs.search, st, nf, &shift, n, AcsLines::All, &dom, &kernel);
                 // pairs among fluid and buffer rows conserve mass; the wall terms (§9.1) do not
                 act.mass_change = st.mass[..nf].iter().sum::<f64>() - before;
                 act.acs_substeps = n;
                 if let Some(ob) = &mut self.open {
                     // the pairwise ACS exchanges with the buffer are inflow (or its reverse)
-                    ob.restore(st, nf, true);
+                    ob.restore(st, &layout, true);
                 }
             }
             Correction::Mls => {
                 let aux = &self.rhs.aux;
                 let x_new: Vec<_> = st.x.iter().zip(&shift).map(|(x, s)| dom.wrap(x + s)).collect();
                 let cloud = mls::Cloud { x: &st.x, vol: &st.vol, rho: &aux.rho, vel: &aux.vel };
-                let (rho, vel, rep) =
-                    mls::remap(&cloud, &x_new, &sp.active, report.max_shift, sp.mls_form, &dom, &kernel);
+                // the old neighbours within R of x̄_i are within R + max|δx| of x_i
+                let radius = crate::kernel::Kernel::support(&kernel) + report.max_shift * (1.0 + 1e-9);
+                self.rhs.search.update(&st.x, &dom, radius, &mut sp.mls_nl);
+                let (rho, vel, rep) = mls::remap(&cloud, &x_new, &sp.active, &sp.mls_nl, sp.mls_form, &dom, &kernel);
                 let n = acs::substeps(&shift, self.case.cfl, self.case.dx);
-                sp.acs.apply(st, nf, &shift, n, AcsLines::VolumeOnly, &dom, &kernel);
+                sp.acs.apply(&mut self.rhs.search, st, nf, &shift, n, AcsLines::VolumeOnly, &dom, &kernel);
                 let before: f64 = st.mass[..n_free].iter().sum();
                 for i in 0..nf {
                     st.mass[i] = rho[i] * st.vol[i];
@@ -328,7 +334,7 @@ impl Simulation {
                 act.mass_change = st.mass[..n_free].iter().sum::<f64>() - before;
                 if let Some(ob) = &mut self.open {
                     // the buffer's volume line changed its mass, an exchange with nobody
-                    ob.restore(st, nf, false);
+                    ob.restore(st, &layout, false);
                 }
                 act.acs_substeps = n;
                 act.mls = rep;

@@ -12,7 +12,14 @@ impl Iips {
     /// level, each move accepted only if neither |∇C_i| nor the largest |∇C_j| of its neighbours
     /// grows (∇C updated incrementally). The polished positions are kept only if both L∞ and L2
     /// of ∇C fell (recomputed exactly). Returns whether they were kept.
-    pub(super) fn polish(&mut self, vol: &[f64], active: &[bool], domain: &Domain, cur: &mut f64) -> bool {
+    pub(super) fn polish(
+        &mut self,
+        search: &mut crate::neighbors::NeighborSearch,
+        vol: &[f64],
+        active: &[bool],
+        domain: &Domain,
+        cur: &mut f64,
+    ) -> bool {
         let p = self.params;
         let h = self.kernel.h();
         let y0 = self.y.clone();
@@ -21,7 +28,7 @@ impl Iips {
         let k = self.kernel;
         let cap = 0.1 * p.dx;
         for _sweep in 0..3 {
-            let nl = &self.verlet.list;
+            let nl = &self.nl;
             let mut g = self.g.clone();
             let band: Vec<usize> = (0..nl.len()).filter(|&i| active[i] && h * g[i].norm() >= p.stop).collect();
             if band.is_empty() {
@@ -72,7 +79,7 @@ impl Iips {
                     }
                 }
             }
-            self.update_grad_c(domain, vol);
+            self.update_grad_c(search, domain, vol);
         }
         let linf = self.h_linf(&self.g, active);
         let l2 = Self::l2(&self.g, active);
@@ -81,7 +88,7 @@ impl Iips {
             true
         } else {
             self.y = y0;
-            self.update_grad_c(domain, vol);
+            self.update_grad_c(search, domain, vol);
             false
         }
     }
