@@ -6,7 +6,8 @@
 use asphodel::geometry::Domain;
 use asphodel::kernel::WendlandC2;
 use asphodel::rng::SplitMix64;
-use asphodel::shifting::iips::{Iips, IipsParams, KrylovSolver};
+use asphodel::shifting::iips::{Iips, IipsParams};
+use asphodel::shifting::krylov::KrylovSolver;
 use asphodel::Vec2;
 
 fn cloud(n: usize, jitter: f64, smooth: bool, seed: u64) -> (Vec<Vec2>, Vec<f64>, Domain, f64) {

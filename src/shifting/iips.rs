@@ -11,10 +11,13 @@
 //!     optional guarded local polish (§9.1b)
 //! ```
 //!
-//! S is assembled on the neighbour pattern as a faer sparse matrix. The inner solver is MINRES
+//! S is assembled on the neighbour pattern (filtered from the shared
+//! [`NeighborSearch`]) as a faer sparse matrix. The inner solver ([`krylov::solve`]) is MINRES
 //! from zero with a loose tolerance on the true residual (§8.4): the early stop regularises the
 //! ill-conditioned, indefinite system. faer's CG (S is indefinite: not safe), BiCGSTAB and LSMR
 //! are available for comparison (`shifting.solver`) and measured in examples/iips_solver_study.rs.
+//! Every global reduction (h·L∞ and L2 of ∇C, the mean and largest displacement, the solvers'
+//! dots) goes through [`Reductions`].
 //!
 //! Why MINRES with rtol 0.3 (a measured departure from §8.4's 1e-2): §8.4's figures were taken
 //! with SciPy's backward-error stop, which ends long before the true residual falls. On the true
@@ -24,7 +27,7 @@
 //! 1.17Δ on smooth disorder; BiCGSTAB did not converge on random 20 %; LSMR converges but needs
 //! 4–10× MINRES's inner iterations (two mat-vecs each).
 
-use super::krylov::{faer_solve, minres, tikhonov_cg, FaerMethod, MinresWorkspace};
+use super::krylov::{self, InnerSettings, KrylovSolver, MinresWorkspace, Reductions};
 use crate::geometry::Domain;
 use crate::kernel::{Kernel, WendlandC2};
 use crate::neighbors::{NeighborList, NeighborSearch};
@@ -33,17 +36,6 @@ use crate::{Mat2, Vec2};
 use faer::sparse::{SparseColMat, SymbolicSparseColMat};
 use rayon::prelude::*;
 use std::time::Instant;
-
-/// Krylov method for the inner solve.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum KrylovSolver {
-    Minres,
-    /// Tikhonov-damped least squares by CG on the normal equations (see [`tikhonov_cg`]).
-    TikhonovCg,
-    Cg,
-    Bicgstab,
-    Lsmr,
-}
 
 #[derive(Clone, Copy, Debug)]
 pub struct IipsParams {
@@ -95,6 +87,8 @@ pub struct Iips {
     rhs: Vec<f64>,
     sol: Vec<f64>,
     ws: MinresWorkspace,
+    /// Every global reduction of the Newton loop and the inner solves.
+    red: Reductions,
 }
 
 /// Hessian entries (H_xx, H_xy, H_yy) of pair p.
@@ -122,16 +116,17 @@ impl Iips {
             rhs: Vec::new(),
             sol: Vec::new(),
             ws: MinresWorkspace::default(),
+            red: Reductions,
         }
     }
 
     /// h·max_i |∇C_i| over the active particles, for ∇C in `g`.
     pub fn h_linf(&self, g: &[Vec2], active: &[bool]) -> f64 {
-        self.kernel.h() * g.iter().zip(active).filter(|(_, &a)| a).map(|(v, _)| v.norm()).fold(0.0, f64::max)
+        self.kernel.h() * self.red.max(g.iter().zip(active).filter(|(_, &a)| a).map(|(v, _)| v.norm()))
     }
 
-    pub(super) fn l2(g: &[Vec2], active: &[bool]) -> f64 {
-        g.iter().zip(active).filter(|(_, &a)| a).map(|(v, _)| v.norm_squared()).sum::<f64>().sqrt()
+    pub(super) fn l2(&self, g: &[Vec2], active: &[bool]) -> f64 {
+        self.red.sum(g.iter().zip(active).filter(|(_, &a)| a).map(|(v, _)| v.norm_squared())).sqrt()
     }
 
     pub(super) fn update_grad_c(&mut self, search: &mut NeighborSearch, domain: &Domain, vol: &[f64]) {
@@ -194,10 +189,10 @@ impl Iips {
             rep.worst_inner_residual = rep.worst_inner_residual.max(res);
             let mut d: Vec<Vec2> = (0..na).map(|k| Vec2::new(self.sol[2 * k], self.sol[2 * k + 1])).collect();
             if remove_mean && na > 0 {
-                let mean = d.iter().fold(Vec2::zeros(), |a, b| a + b) / na as f64;
+                let mean = self.red.sum_vec2(d.iter().copied()) / self.red.count(na) as f64;
                 d.iter_mut().for_each(|v| *v -= mean);
             }
-            let dmax = d.iter().map(|v| v.norm()).fold(0.0, f64::max);
+            let dmax = self.red.max(d.iter().map(|v| v.norm()));
             if dmax > p.trust_region {
                 let f = p.trust_region / dmax;
                 d.iter_mut().for_each(|v| *v *= f);
@@ -217,7 +212,7 @@ impl Iips {
         rep.converged = cur < p.stop;
         let shift: Vec<Vec2> =
             (0..n).map(|i| if active[i] { domain.min_image(self.y[i] - x[i]) } else { Vec2::zeros() }).collect();
-        rep.max_shift = shift.iter().map(|v| v.norm()).fold(0.0, f64::max);
+        rep.max_shift = self.red.max(shift.iter().map(|v| v.norm()));
         (shift, rep)
     }
 
@@ -313,73 +308,14 @@ impl Iips {
     /// Solves S sol = rhs; returns (iterations, true relative residual).
     fn inner_solve(&mut self, s: &SparseColMat<u32, f64>) -> (usize, f64) {
         let p = self.params;
-        let sref = s.as_ref();
-        let apply = |x: &[f64], out: &mut [f64]| symmetric_matvec(s, x, out);
-        let true_residual = |sol: &[f64], rhs: &[f64]| {
-            let mut o = vec![0.0; sol.len()];
-            apply(sol, &mut o);
-            let r: f64 = o.iter().zip(rhs).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().sqrt();
-            let bn: f64 = rhs.iter().map(|v| v * v).sum::<f64>().sqrt();
-            if bn > 0.0 {
-                r / bn
-            } else {
-                0.0
-            }
-        };
-        let n = self.rhs.len();
-        match p.solver {
-            KrylovSolver::Minres => {
-                let info = minres(&apply, &self.rhs, &mut self.sol, p.rtol, p.max_inner, &mut self.ws);
-                (info.iterations, info.rel_residual)
-            }
-            KrylovSolver::TikhonovCg => {
-                let sr = s.as_ref();
-                let mut diag = 0.0;
-                for c in 0..n {
-                    for (r, v) in sr.row_idx_of_col(c).zip(sr.val_of_col(c)) {
-                        if r == c {
-                            diag += v.abs();
-                        }
-                    }
-                }
-                let mu = p.damping * diag / n.max(1) as f64;
-                let info = tikhonov_cg(&apply, &self.rhs, &mut self.sol, mu, p.rtol, p.max_inner);
-                (info.iterations, info.rel_residual)
-            }
-            KrylovSolver::Cg | KrylovSolver::Bicgstab | KrylovSolver::Lsmr => {
-                let method = match p.solver {
-                    KrylovSolver::Cg => FaerMethod::Cg,
-                    KrylovSolver::Bicgstab => FaerMethod::Bicgstab,
-                    _ => FaerMethod::Lsmr,
-                };
-                let its = faer_solve(method, sref, &self.rhs, &mut self.sol, p.rtol, p.max_inner);
-                (its, true_residual(&self.sol, &self.rhs))
-            }
-        }
+        let set = InnerSettings { rtol: p.rtol, max_iter: p.max_inner, damping: p.damping };
+        krylov::solve(p.solver, s, &self.rhs, &mut self.sol, set, &self.red, &mut self.ws)
     }
 
     /// ∇C of the final positions of the last solve (valid after [`Iips::solve`]).
     pub fn grad_c(&self) -> &[Vec2] {
         &self.g
     }
-}
-
-/// out = S x for a symmetric sparse S. Because S = Sᵀ, column r of the CSC arrays is row r, so
-/// each output entry is a dot product over one column: row-parallel and deterministic (faer's
-/// sparse × dense product runs sequentially for a single right-hand side; it is the reference in
-/// the tests).
-pub fn symmetric_matvec(s: &SparseColMat<u32, f64>, x: &[f64], out: &mut [f64]) {
-    let s = s.as_ref();
-    let col_ptr = s.col_ptr();
-    let row_idx = s.row_idx();
-    let val = s.val();
-    out.par_chunks_mut(256).enumerate().for_each(|(c, chunk)| {
-        for (k, o) in chunk.iter_mut().enumerate() {
-            let r = c * 256 + k;
-            let (a, b) = (col_ptr[r] as usize, col_ptr[r + 1] as usize);
-            *o = row_idx[a..b].iter().zip(&val[a..b]).map(|(&j, v)| v * x[j as usize]).sum();
-        }
-    });
 }
 
 #[cfg(test)]
@@ -515,7 +451,7 @@ mod tests {
         let v: Vec<f64> = (0..2 * n).map(|_| r.uniform_pm1()).collect();
         let mut a = vec![0.0; 2 * n];
         let mut b = vec![0.0; 2 * n];
-        symmetric_matvec(&s, &v, &mut a);
+        krylov::symmetric_matvec(&s, &v, &mut a);
         faer::sparse::linalg::matmul::sparse_dense_matmul(
             MatMut::from_column_major_slice_mut(&mut b, 2 * n, 1),
             faer::Accum::Replace,

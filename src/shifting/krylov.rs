@@ -1,5 +1,12 @@
 //! Krylov solvers of the IIPS Newton loop: MINRES (the default), a Tikhonov-damped CG, and faer's
-//! CG, BiCGSTAB and LSMR behind [`faer_solve`].
+//! CG, BiCGSTAB and LSMR behind [`faer_solve`]; [`solve`] picks one (`shifting.solver`).
+//!
+//! The seam a distributed run needs: a solver sees its system only through a
+//! [`LinearOperator`] (the product S x) and [`Reductions`] (every dot product, norm, sum and
+//! maximum). IIPS's Newton loop takes its own reductions (h·L∞ and L2 of ∇C, the mean
+//! displacement, the largest step) from the same [`Reductions`]. In one process they reduce in
+//! index order; across processes, this type is the one place that adds the reduction over
+//! ranks. faer's three solvers reduce inside faer and stay single-process back-ends.
 //!
 //! MINRES (Paige & Saunders 1975) for symmetric, possibly indefinite and singular-but-consistent
 //! systems, from a zero initial guess.
@@ -9,6 +16,90 @@
 //! MINRES recurrence gives ‖r_k‖ = |η_k| exactly in exact arithmetic), not on SciPy's backward-error
 //! test, which stopped the prototype's inner solves with the residual barely reduced
 //! (method.md §9.1b). The true residual is recomputed once at exit and reported.
+
+use crate::Vec2;
+use faer::sparse::SparseColMat;
+use rayon::prelude::*;
+
+/// Krylov method for the inner solve (`shifting.solver`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum KrylovSolver {
+    Minres,
+    /// Tikhonov-damped least squares by CG on the normal equations (see [`tikhonov_cg`]).
+    TikhonovCg,
+    Cg,
+    Bicgstab,
+    Lsmr,
+}
+
+/// Stopping and damping settings of an inner solve.
+#[derive(Clone, Copy, Debug)]
+pub struct InnerSettings {
+    pub rtol: f64,
+    pub max_iter: usize,
+    /// Tikhonov damping μ of `TikhonovCg`, relative to the mean |diagonal| of S.
+    pub damping: f64,
+}
+
+/// Solves S y = b (y overwritten, from zero) for the symmetric sparse S with `solver`. Returns
+/// the iterations and the true relative residual ‖b − S y‖/‖b‖.
+pub fn solve(
+    solver: KrylovSolver,
+    s: &SparseColMat<u32, f64>,
+    b: &[f64],
+    y: &mut [f64],
+    set: InnerSettings,
+    red: &Reductions,
+    ws: &mut MinresWorkspace,
+) -> (usize, f64) {
+    let op = |x: &[f64], out: &mut [f64]| symmetric_matvec(s, x, out);
+    match solver {
+        KrylovSolver::Minres => {
+            let info = minres(&op, red, b, y, set.rtol, set.max_iter, ws);
+            (info.iterations, info.rel_residual)
+        }
+        KrylovSolver::TikhonovCg => {
+            let sr = s.as_ref();
+            let n = b.len();
+            let diag = red.sum((0..n).flat_map(|c| {
+                sr.row_idx_of_col(c).zip(sr.val_of_col(c)).filter(move |&(r, _)| r == c).map(|(_, v)| v.abs())
+            }));
+            let mu = set.damping * diag / red.count(n).max(1) as f64;
+            let info = tikhonov_cg(&op, red, b, y, mu, set.rtol, set.max_iter);
+            (info.iterations, info.rel_residual)
+        }
+        KrylovSolver::Cg | KrylovSolver::Bicgstab | KrylovSolver::Lsmr => {
+            let method = match solver {
+                KrylovSolver::Cg => FaerMethod::Cg,
+                KrylovSolver::Bicgstab => FaerMethod::Bicgstab,
+                _ => FaerMethod::Lsmr,
+            };
+            let its = faer_solve(method, s.as_ref(), b, y, set.rtol, set.max_iter);
+            let mut sy = vec![0.0; y.len()];
+            op(y, &mut sy);
+            let bn = red.dot(b, b).sqrt();
+            (its, if bn > 0.0 { red.distance(&sy, b) / bn } else { 0.0 })
+        }
+    }
+}
+
+/// out = S x for a symmetric sparse S. Because S = Sᵀ, column r of the CSC arrays is row r, so
+/// each output entry is a dot product over one column: row-parallel and deterministic (faer's
+/// sparse × dense product runs sequentially for a single right-hand side; it is the reference in
+/// the tests).
+pub fn symmetric_matvec(s: &SparseColMat<u32, f64>, x: &[f64], out: &mut [f64]) {
+    let s = s.as_ref();
+    let col_ptr = s.col_ptr();
+    let row_idx = s.row_idx();
+    let val = s.val();
+    out.par_chunks_mut(256).enumerate().for_each(|(c, chunk)| {
+        for (k, o) in chunk.iter_mut().enumerate() {
+            let r = c * 256 + k;
+            let (a, b) = (col_ptr[r] as usize, col_ptr[r + 1] as usize);
+            *o = row_idx[a..b].iter().zip(&val[a..b]).map(|(&j, v)| v * x[j as usize]).sum();
+        }
+    });
+}
 
 /// Outcome of one MINRES solve.
 #[derive(Clone, Copy, Debug, Default)]
@@ -28,13 +119,50 @@ pub struct MinresWorkspace {
     w_prev: Vec<f64>,
 }
 
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
+/// The global reductions of IIPS and its Krylov solvers. Each takes the values of this
+/// process's particles or unknowns, in index order, and returns the reduction over all of them.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Reductions;
+
+impl Reductions {
+    pub fn sum(&self, local: impl Iterator<Item = f64>) -> f64 {
+        local.sum()
+    }
+    /// The largest of non-negative values (0 when there are none).
+    pub fn max(&self, local: impl Iterator<Item = f64>) -> f64 {
+        local.fold(0.0, f64::max)
+    }
+    pub fn sum_vec2(&self, local: impl Iterator<Item = Vec2>) -> Vec2 {
+        local.fold(Vec2::zeros(), |a, b| a + b)
+    }
+    /// The number of items counted over all processes.
+    pub fn count(&self, local: usize) -> usize {
+        local
+    }
+    pub fn dot(&self, a: &[f64], b: &[f64]) -> f64 {
+        self.sum(a.iter().zip(b).map(|(x, y)| x * y))
+    }
+    /// ‖a − b‖₂.
+    pub fn distance(&self, a: &[f64], b: &[f64]) -> f64 {
+        self.sum(a.iter().zip(b).map(|(x, y)| (y - x) * (y - x))).sqrt()
+    }
 }
 
-/// Solves S y = b for y (overwritten; starts from 0). `apply(x, out)` computes out = S x.
+/// A linear system's product out = S x (for a distributed S: of this process's rows).
+pub trait LinearOperator: Sync {
+    fn apply(&self, x: &[f64], out: &mut [f64]);
+}
+
+impl<F: Fn(&[f64], &mut [f64]) + Sync> LinearOperator for F {
+    fn apply(&self, x: &[f64], out: &mut [f64]) {
+        self(x, out)
+    }
+}
+
+/// Solves S y = b for y (overwritten; starts from 0) for the operator `s`.
 pub fn minres(
-    apply: &dyn Fn(&[f64], &mut [f64]),
+    s: &impl LinearOperator,
+    red: &Reductions,
     b: &[f64],
     y: &mut [f64],
     rtol: f64,
@@ -43,7 +171,7 @@ pub fn minres(
 ) -> MinresInfo {
     let n = b.len();
     y.iter_mut().for_each(|v| *v = 0.0);
-    let beta1 = dot(b, b).sqrt();
+    let beta1 = red.dot(b, b).sqrt();
     if beta1 == 0.0 {
         return MinresInfo { iterations: 0, rel_residual: 0.0, converged: true };
     }
@@ -61,12 +189,12 @@ pub fn minres(
     while it < max_iter {
         it += 1;
         // Lanczos step.
-        apply(v, p);
-        let alpha = dot(v, p);
+        s.apply(v, p);
+        let alpha = red.dot(v, p);
         for k in 0..n {
             p[k] -= alpha * v[k] + beta * v_prev[k];
         }
-        let beta_next = dot(p, p).sqrt();
+        let beta_next = red.dot(p, p).sqrt();
         // QR update of the tridiagonal matrix by Givens rotations.
         let delta = gamma * alpha - gamma_prev * sigma * beta;
         let rho1 = (delta * delta + beta_next * beta_next).sqrt();
@@ -104,9 +232,8 @@ pub fn minres(
         }
     }
     // True residual, recomputed.
-    apply(y, p);
-    let r2: f64 = p.iter().zip(b).map(|(s, bi)| (bi - s) * (bi - s)).sum();
-    let rel = r2.sqrt() / beta1;
+    s.apply(y, p);
+    let rel = red.distance(p, b) / beta1;
     MinresInfo { iterations: it, rel_residual: rel, converged: converged && rel <= 2.0 * rtol }
 }
 
@@ -116,7 +243,8 @@ pub fn minres(
 /// near-null solenoidal modes of the IIPS matrix (§8.3) — are damped instead of amplified.
 /// Returns (iterations, true relative residual ‖b − S y‖/‖b‖).
 pub fn tikhonov_cg(
-    apply: &dyn Fn(&[f64], &mut [f64]),
+    s: &impl LinearOperator,
+    red: &Reductions,
     b: &[f64],
     y: &mut [f64],
     mu: f64,
@@ -126,28 +254,28 @@ pub fn tikhonov_cg(
     let n = b.len();
     y.iter_mut().for_each(|v| *v = 0.0);
     let mut c = vec![0.0; n];
-    apply(b, &mut c);
+    s.apply(b, &mut c);
     let mut r = c.clone();
     let mut p = r.clone();
     let mut t = vec![0.0; n];
     let mut q = vec![0.0; n];
-    let c_norm = dot(&c, &c).sqrt();
-    let mut rr = dot(&r, &r);
+    let c_norm = red.dot(&c, &c).sqrt();
+    let mut rr = red.dot(&r, &r);
     let mut it = 0;
     let mut converged = c_norm == 0.0;
     while !converged && it < max_iter {
         it += 1;
-        apply(&p, &mut t);
-        apply(&t, &mut q);
+        s.apply(&p, &mut t);
+        s.apply(&t, &mut q);
         for k in 0..n {
             q[k] += mu * mu * p[k];
         }
-        let alpha = rr / dot(&p, &q);
+        let alpha = rr / red.dot(&p, &q);
         for k in 0..n {
             y[k] += alpha * p[k];
             r[k] -= alpha * q[k];
         }
-        let rr_new = dot(&r, &r);
+        let rr_new = red.dot(&r, &r);
         converged = rr_new.sqrt() <= rtol * c_norm;
         let beta = rr_new / rr;
         rr = rr_new;
@@ -155,9 +283,9 @@ pub fn tikhonov_cg(
             p[k] = r[k] + beta * p[k];
         }
     }
-    apply(y, &mut t);
-    let bn = dot(b, b).sqrt();
-    let res: f64 = t.iter().zip(b).map(|(s, bi)| (bi - s) * (bi - s)).sum::<f64>().sqrt();
+    s.apply(y, &mut t);
+    let bn = red.dot(b, b).sqrt();
+    let res = red.distance(&t, b);
     MinresInfo { iterations: it, rel_residual: if bn > 0.0 { res / bn } else { 0.0 }, converged }
 }
 
@@ -227,7 +355,7 @@ pub fn faer_solve(
 mod tests {
     use super::*;
 
-    fn dense_apply(a: &[Vec<f64>]) -> impl Fn(&[f64], &mut [f64]) + '_ {
+    fn dense_apply(a: &[Vec<f64>]) -> impl Fn(&[f64], &mut [f64]) + Sync + '_ {
         move |x, out| {
             for (i, row) in a.iter().enumerate() {
                 out[i] = row.iter().zip(x).map(|(p, q)| p * q).sum();
@@ -243,7 +371,7 @@ mod tests {
         let b = [1.0, 2.0, -1.0];
         let mut y = [0.0; 3];
         let mut ws = MinresWorkspace::default();
-        let info = minres(&dense_apply(&a), &b, &mut y, 1e-12, 50, &mut ws);
+        let info = minres(&dense_apply(&a), &Reductions, &b, &mut y, 1e-12, 50, &mut ws);
         assert!(info.converged && info.rel_residual < 1e-11, "{info:?}");
         // 1-D periodic Laplacian (singular, null space = constants), consistent rhs (zero mean).
         let n = 8;
@@ -266,7 +394,7 @@ mod tests {
         let mean = b.iter().sum::<f64>() / n as f64;
         let b: Vec<f64> = b.iter().map(|v| v - mean).collect();
         let mut y = vec![0.0; n];
-        let info = minres(&dense_apply(&l), &b, &mut y, 1e-10, 100, &mut ws);
+        let info = minres(&dense_apply(&l), &Reductions, &b, &mut y, 1e-10, 100, &mut ws);
         assert!(info.converged && info.rel_residual < 1e-9, "{info:?}");
         // Started from 0 with a zero-mean rhs, the iterate stays in the range: zero mean.
         assert!(y.iter().sum::<f64>().abs() < 1e-9);
@@ -280,7 +408,7 @@ mod tests {
         let b = [1.0, 1.0, 1.0, -2.0];
         let mut y = [0.0; 4];
         let mu = 0.5;
-        let info = tikhonov_cg(&dense_apply(&a), &b, &mut y, mu, 1e-12, 50);
+        let info = tikhonov_cg(&dense_apply(&a), &Reductions, &b, &mut y, mu, 1e-12, 50);
         assert!(info.converged);
         for k in 0..4 {
             let exact = lam[k] * b[k] / (lam[k] * lam[k] + mu * mu);

@@ -1,9 +1,11 @@
 //! Particle regularisation (method.md §7–§9).
 //!
 //! * [`transport`]: transport-velocity laws inside the right-hand side (v0 = v, Oger 2016).
-//! * [`iips`]: implicit iterative particle shifting, a per-step pass triggered by L∞(∇C).
+//! * [`iips`]: implicit iterative particle shifting: the Newton loop and the assembly of S
+//!   (its guarded local polish in `polish.rs`).
 //! * [`acs`], [`mls`]: the consistent updates of the fields after an IIPS displacement.
-//! * [`krylov`]: MINRES and a Tikhonov-damped CG for the IIPS Newton loop.
+//! * [`krylov`]: the inner solvers (MINRES, Tikhonov-damped CG, faer's CG/BiCGSTAB/LSMR) behind
+//!   one operator and one set of global reductions.
 //! * [`pass`]: the IIPS pass of a time step: trigger, rounds of IIPS + field update, its log and totals.
 
 pub mod acs;

@@ -24,7 +24,7 @@ impl Iips {
         let h = self.kernel.h();
         let y0 = self.y.clone();
         let linf0 = *cur;
-        let l20 = Self::l2(&self.g, active);
+        let l20 = self.l2(&self.g, active);
         let k = self.kernel;
         let cap = 0.1 * p.dx;
         for _sweep in 0..3 {
@@ -82,7 +82,7 @@ impl Iips {
             self.update_grad_c(search, domain, vol);
         }
         let linf = self.h_linf(&self.g, active);
-        let l2 = Self::l2(&self.g, active);
+        let l2 = self.l2(&self.g, active);
         if linf < linf0 && l2 <= l20 {
             *cur = linf;
             true
