@@ -165,7 +165,7 @@ impl Simulation {
     pub fn body_forces(&self) -> Vec<BodyForce> {
         let Some(w) = &self.rhs.walls else { return Vec::new() };
         let f = self.rhs.wall_forces(&self.fluid.state);
-        let rho0 = self.case.file.fluid.rho0;
+        let rho0 = self.case.material.rho0;
         (1..w.sets.len())
             .map(|k| {
                 let (s, f) = (&w.sets[k], f[k]);
@@ -218,7 +218,7 @@ impl Simulation {
 
     /// The stable Δt and the particle that limits it most.
     pub fn stable_dt_limit(&self) -> (f64, usize) {
-        let nu = self.case.file.fluid.nu;
+        let nu = self.case.material.nu;
         time::stable_dt(self.case.cfl, self.case.h, nu, &self.rhs.aux, &self.k0, &self.fluid.state, self.n_free())
     }
 
@@ -269,7 +269,7 @@ impl Simulation {
     pub fn reduce(&self) -> Reduced {
         let s = &self.fluid.state;
         let aux = &self.rhs.aux;
-        let rho0 = self.case.file.fluid.rho0;
+        let rho0 = self.case.material.rho0;
         let mut r = Reduced::default();
         let mut gmax: f64 = 0.0;
         let flags = &aux.surface;
@@ -297,7 +297,7 @@ impl Simulation {
     pub fn check(&self) -> Option<(usize, &'static str, f64, String)> {
         let s = &self.fluid.state;
         let aux = &self.rhs.aux;
-        let rho0 = self.case.file.fluid.rho0;
+        let rho0 = self.case.material.rho0;
         let band = self.case.density_band;
         if let Some((i, what)) =
             self.rhs.walls.as_ref().and_then(|w| w.violation(&s.x[..self.rhs.layout.n_fluid], self.t))
@@ -367,7 +367,7 @@ impl Simulation {
             open_flow: self.open.as_ref().map(|ob| ob.to_snapshot()),
             run_totals,
             velocity_scale: self.case.velocity_scale(),
-            pressure_scale: self.case.file.fluid.rho0 * self.case.velocity_scale().powi(2),
+            pressure_scale: self.case.material.rho0 * self.case.velocity_scale().powi(2),
             density: &aux.rho,
             pressure: &aux.p,
             volume: &s.vol,
@@ -421,7 +421,7 @@ pub fn describe(sim: &mut Simulation) -> String {
         (w, 0) => s.push_str(&format!("│ particles   {n} ({nf} fluid, {w} wall)\n")),
         (w, b) => s.push_str(&format!("│ particles   {n} ({n_free} fluid, {b} inlet buffer, {w} wall)\n")),
     }
-    s.push_str(&format!("│ dx = {}  h = {} (h/dx = {})  c0 = {}\n", c.dx, c.h, c.h / c.dx, c.file.fluid.c0));
+    s.push_str(&format!("│ dx = {}  h = {} (h/dx = {})  c0 = {}\n", c.dx, c.h, c.h / c.dx, c.material.c0));
     s.push_str(&format!(
         "│ t_end = {}  {} cfl {}  dt ≈ {:.4e}  steps ≈ {}\n",
         c.t_end,

@@ -62,7 +62,7 @@ pub fn estimate(case: &Case) -> Estimate {
         }
         _ => particles,
     };
-    let f = &case.file.fluid;
+    let f = &case.material;
     let dt_acoustic = case.cfl * h / f.c0;
     let dt_viscous = if f.nu > 0.0 { 0.125 * h * h / f.nu } else { f64::INFINITY };
     let (dt, viscous_dt) = (dt_acoustic.min(dt_viscous), dt_viscous < dt_acoustic);
@@ -104,7 +104,7 @@ pub fn machine_memory_mb() -> Option<f64> {
 /// The key named is the one a user most likely mistyped: the CFL number or the viscosity for a
 /// tiny time step, the output interval for too many snapshots, the resolution for memory.
 pub fn refusal(case: &Case, e: &Estimate) -> Option<(&'static str, String, String)> {
-    let f = &case.file.fluid;
+    let f = &case.material;
     if !(e.snapshots <= MAX_SNAPSHOTS) {
         return Some((
             "output.dt",

@@ -258,7 +258,7 @@ pub fn observers(
             log::info!("note: plate_pressure.csv averages only the part of the window after the restart");
         }
         v.push(Box::new(Plate {
-            probe: PlateProbe::new(j, sim.case.file.fluid.rho0),
+            probe: PlateProbe::new(j, sim.case.material.rho0),
             log: open_log::<StagnationRow>(&out_dir.join("stagnation.csv"), restart_step)?,
             out_dir: out_dir.to_path_buf(),
         }));

@@ -46,7 +46,7 @@ pub fn summary(sim: &Simulation, run: &RunFacts) -> Value {
         "t_end": sim.case.t_end,
         "dx": sim.case.dx,
         "h": sim.case.h,
-        "c0": sim.case.file.fluid.c0,
+        "c0": sim.case.material.c0,
         "threads": rayon::current_num_threads(),
         "wall_time_s": run.wall_s,
         "particle_steps_per_s": (sim.particles() as f64) * (sim.step as f64) / run.wall_s,
