@@ -1,4 +1,5 @@
-//! Command line: `asphodel run` and `asphodel check`.
+//! The command line: `asphodel run`, `check`, `sweep`, `plot`, `report` and `completions`; each
+//! subcommand parses its arguments here and calls the module that does the work.
 
 use crate::case::Case;
 use crate::driver::{self, RunOptions, Simulation};
@@ -170,7 +171,7 @@ pub fn main_with(cli: Cli) -> i32 {
     let res = match cli.command {
         Command::Check(a) => load(&a).map(|case| {
             let mut sim = Simulation::new(case);
-            println!("{}", driver::describe(&mut sim));
+            println!("{}", crate::output::describe::describe(&mut sim));
         }),
         Command::Completions { shell } => {
             let mut cmd = <Cli as clap::CommandFactory>::command();

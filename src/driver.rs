@@ -1,7 +1,8 @@
 //! The time loop: build the simulation, then evaluate → (IIPS pass) → observe → guard →
 //! snapshot → time step → Runge–Kutta step. What observes a step is in
 //! [`crate::output::observers`], the IIPS pass in [`crate::shifting::pass`], restart in
-//! [`crate::output::restart`], the summary in [`crate::output::summary`].
+//! [`crate::output::restart`], the summary in [`crate::output::summary`], the snapshot's fields
+//! in `output/state.rs`, the start-up box and the effects list in [`crate::output::describe`].
 
 use crate::case::Case;
 use crate::error::{Error, Result};
@@ -9,12 +10,11 @@ use crate::free_surface;
 use crate::kernel::WendlandC2;
 use crate::open_boundary::OpenBoundaries;
 use crate::output::observers::{self, ForceRow, Snapshots, StepInfo};
-use crate::output::{self, snapshot, summary};
+use crate::output::{self, summary};
 use crate::particles::RowLayout;
 use crate::particles::{Fluid, Rates};
 use crate::semidiscretization::{InflowState, SemiDiscretization};
 use crate::shifting::pass::ShiftingPass;
-use crate::shifting::Correction;
 use crate::time::{self, RkWorkspace};
 use crate::timing::{Phase, PhaseTimers};
 use crate::Vec2;
@@ -109,48 +109,6 @@ impl Simulation {
     /// Number of integrated fluid particles (rows `0..n_free`; the inlet buffer follows).
     pub fn n_free(&self) -> usize {
         self.rhs.layout.n_free
-    }
-
-    /// Active effects: the right-hand side's and the per-step passes'.
-    pub fn effects(&self) -> Vec<String> {
-        let mut e = self.case.scheme.effects();
-        match &self.rhs.walls {
-            Some(w) => {
-                e.push(format!("walls(dummy particles, adami2012 ghost pressure, {} wall particles)", w.len()));
-                for s in &w.sets[1..] {
-                    e.push(format!("body({}: {})", s.name, s.motion.describe()));
-                }
-            }
-            None => e.push("periodic-boundaries".into()),
-        }
-        if let Some(ob) = &self.open {
-            let i = &ob.inlet;
-            e.push(format!(
-                "inlet(buffer of {} rows over |x| < {} at y > {}, v = ({}, {}))",
-                i.layers, i.half_width, i.y_plane, i.velocity[0], i.velocity[1]
-            ));
-            e.push(format!("outlet(removed beyond |x| = {})", ob.x_out));
-        }
-        if let Some(fs) = &self.case.free_surface {
-            e.push(format!("free-surface(C < {}, band 2h − dx/2 = {})", fs.c_threshold, fs.band));
-        }
-        if let Some((p, c)) = &self.case.iips {
-            e.push(format!(
-                "iips(correction={}, threshold={}, stop={}, max_outer={}, solver={:?}, rtol={}, polish={})",
-                match c {
-                    Correction::None => "none",
-                    Correction::Acs => "acs",
-                    Correction::Mls => "mls",
-                },
-                p.threshold,
-                p.stop,
-                p.max_outer,
-                p.solver,
-                p.rtol,
-                p.polish
-            ));
-        }
-        e
     }
 
     /// The phase times of the solver and of its right-hand side together.
@@ -324,72 +282,6 @@ impl Simulation {
         }
         None
     }
-
-    /// Snapshot fields that differ from the state's: the wall velocity (not the ghost one) of
-    /// wall rows, the kind of every row, the free-surface flags.
-    fn row_fields(&self) -> RowFields {
-        let n = self.fluid.state.len();
-        let mut vel = self.rhs.aux.vel.clone();
-        let mut kind = vec![0u8; n];
-        let layout = self.rhs.layout;
-        if let Some(w) = &self.rhs.walls {
-            for (k, row) in layout.walls().enumerate() {
-                vel[row] = self.rhs.aux.v0[row];
-                kind[row] = (1 + w.set_of[k]).min(snapshot::KIND_INLET as u16 - 1) as u8;
-            }
-        }
-        kind[layout.buffer()].fill(snapshot::KIND_INLET);
-        let mut surface = self.rhs.aux.surface.clone();
-        surface.resize(n, 0);
-        RowFields { vel, kind, surface }
-    }
-
-    /// Writes the current state as the snapshot with output index `output_index` (with the
-    /// run's totals so far) to `path`.
-    pub fn write_snapshot(&self, path: &Path, output_index: u64, run_totals: &str) -> Result<()> {
-        let fields = self.row_fields();
-        snapshot::write(path, &self.snapshot_data(output_index, &fields, Some(run_totals)))
-    }
-
-    fn snapshot_data<'a>(
-        &'a self,
-        output_index: u64,
-        fields: &'a RowFields,
-        run_totals: Option<&'a str>,
-    ) -> snapshot::SnapshotData<'a> {
-        let s = &self.fluid.state;
-        let aux = &self.rhs.aux;
-        snapshot::SnapshotData {
-            position: &s.x,
-            velocity: &fields.vel,
-            kind: &fields.kind,
-            surface: &fields.surface,
-            open_flow: self.open.as_ref().map(|ob| ob.to_snapshot()),
-            run_totals,
-            velocity_scale: self.case.velocity_scale(),
-            pressure_scale: self.case.material.rho0 * self.case.velocity_scale().powi(2),
-            density: &aux.rho,
-            pressure: &aux.p,
-            volume: &s.vol,
-            mass: &s.mass,
-            momentum: &s.mom,
-            grad_c: &aux.grad_c,
-            id: &self.fluid.id,
-            time: self.t,
-            step: self.step,
-            output_index,
-            dx: self.case.dx,
-            h: self.case.h,
-            case: &self.case.name,
-        }
-    }
-}
-
-/// Per-row snapshot fields (see [`Simulation::row_fields`]).
-struct RowFields {
-    vel: Vec<Vec2>,
-    kind: Vec<u8>,
-    surface: Vec<u8>,
 }
 
 /// Options of `asphodel run` that are not case keys.
@@ -406,43 +298,6 @@ pub struct RunOptions {
 pub struct RunReport {
     pub out_dir: PathBuf,
     pub summary: serde_json::Value,
-}
-
-/// Printed at start-up and by `asphodel check`.
-pub fn describe(sim: &mut Simulation) -> String {
-    sim.evaluate();
-    let dt = sim.stable_dt();
-    let c = &sim.case;
-    let mut s = String::new();
-    s.push_str(&format!("┌ asphodel {} — case `{}` ({})\n", env!("CARGO_PKG_VERSION"), c.name, c.source.display()));
-    let (n, nf, n_free) = (sim.particles(), sim.n_fluid(), sim.n_free());
-    match (n - nf, nf - n_free) {
-        (0, 0) => s.push_str(&format!("│ particles   {n}\n")),
-        (w, 0) => s.push_str(&format!("│ particles   {n} ({nf} fluid, {w} wall)\n")),
-        (w, b) => s.push_str(&format!("│ particles   {n} ({n_free} fluid, {b} inlet buffer, {w} wall)\n")),
-    }
-    s.push_str(&format!("│ dx = {}  h = {} (h/dx = {})  c0 = {}\n", c.dx, c.h, c.h / c.dx, c.material.c0));
-    s.push_str(&format!(
-        "│ t_end = {}  {} cfl {}  dt ≈ {:.4e}  steps ≈ {}\n",
-        c.t_end,
-        c.integrator.name(),
-        c.cfl,
-        dt,
-        (c.t_end / dt).ceil()
-    ));
-    s.push_str(&format!("│ output {} every {} s\n", c.output_dir.display(), c.output_dt));
-    let e = crate::case::estimate::estimate(c);
-    let peak = if e.peak_particles > e.particles { format!(" (up to {:.0})", e.peak_particles) } else { String::new() };
-    s.push_str(&format!(
-        "│ estimate: {:.0} particles{peak}, ≈ {:.0} steps, {:.0} snapshots, ≈ {:.0} MB memory, ≈ {:.1} MB disk\n",
-        e.particles, e.steps, e.snapshots, e.memory_mb, e.disk_mb
-    ));
-    s.push_str("│ effects:\n");
-    for e in sim.effects() {
-        s.push_str(&format!("│   {e}\n"));
-    }
-    s.push('└');
-    s
 }
 
 /// Creates an output folder; failing to (unwritable parent, a file in the way) is an input error:
@@ -468,7 +323,7 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
         Some(p) => Some(sim.restart_from(p)?),
         None => None,
     };
-    let header = describe(&mut sim);
+    let header = output::describe::describe(&mut sim);
     if !opts.quiet {
         log::info!("{header}");
         if let Some(p) = &opts.restart {

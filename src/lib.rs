@@ -10,8 +10,8 @@
 //! | module | stage |
 //! |---|---|
 //! | [`case`] | TOML schema, overrides, validation, cost estimate, resolved case, particle setups |
-//! | [`particles`], [`geometry`] | struct-of-arrays state (x, ω, m, q); the box |
-//! | [`neighbors`] | cell list → Verlet list (CSR) with a skin |
+//! | [`particles`], [`geometry`] | struct-of-arrays state (x, ω, m, q), the row layout; the box |
+//! | [`neighbors`] | the one neighbour service: a cell list with a Verlet skin, exact CSR lists for every stage |
 //! | [`kernel`], [`eos`], [`pairs`] | Wendland C2, Tait, pair geometry |
 //! | [`riemann`] | acoustic (limited / full) and exact Tait solvers |
 //! | [`reconstruction`] | renormalised gradients, limiters |
@@ -20,13 +20,13 @@
 //! | [`open_boundary`], [`free_surface`] | inlet buffer and outlet; free-surface detection |
 //! | [`semidiscretization`] | the right-hand side L(U) |
 //! | [`time`] | Runge–Kutta schemes, CFL step |
-//! | [`shifting`] | transport-velocity laws, IIPS, ACS, MLS II, the per-step pass |
+//! | [`shifting`] | transport-velocity laws, IIPS, its Krylov solvers and reductions, ACS, MLS II, the per-step pass |
 //! | [`driver`] | the time loop |
 //! | [`output`] | HDF5 + XDMF, CSV rows, observers, restart, summary |
 //! | [`plate`] | the jet's plate-pressure probes |
 //! | [`sweep`] | many runs of one case |
 //! | [`post`] | the sweep table, figures, reports (from files) |
-//! | [`cli`], [`logging`], [`timing`], [`error`] | command line, messages, phase timers, errors |
+//! | [`cli`], [`logging`], [`timing`], [`error`], [`rng`] | command line, messages, phase timers, errors, the seeded generator |
 //!
 //! docs/architecture.md says what each module owns and may not touch.
 

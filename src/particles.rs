@@ -2,7 +2,8 @@
 //!
 //! The integrated state of a particle is (x, ω, m, q); ρ = m/ω, v = q/m and p = p(ρ) are
 //! derived, with the other per-particle fields of an evaluation, in [`Aux`]. One state holds
-//! every row: the fluid, then the inlet buffer, then the walls and bodies.
+//! every row: the fluid, then the inlet buffer, then the walls and bodies; [`RowLayout`] says
+//! where each part starts.
 
 use crate::{Mat2, Vec2};
 

@@ -1,6 +1,6 @@
 //! The right-hand side L(U) of the SPH-ALE equations (S-5), as an ordered list of timed passes:
 //!
-//! 1. neighbours (cell list → CSR, unordered pairs);
+//! 1. neighbours (filtered from the shared [`NeighborSearch`] into a CSR list with unordered pairs);
 //! 2. pair geometry x_ij, r_ij, W'/r;
 //! 3. primitives ρ, v, p, c; for wall rows (when the case has walls) the ghost values of
 //!    [`crate::walls`] instead;
@@ -108,7 +108,8 @@ struct PairBuffers {
     vol: Vec<f64>,
 }
 
-/// The right-hand side with its workspace (reused between calls: no allocation after warm-up).
+/// The right-hand side with its workspace, reused between calls: an evaluation of a state no
+/// larger than one evaluated before allocates nothing (tests/allocations.rs).
 pub struct SemiDiscretization {
     pub kernel: WendlandC2,
     pub eos: Tait,

@@ -2,9 +2,11 @@
 //! Every file that a reader might open while the run goes on is written under a temporary name
 //! and renamed into place, so an interrupted run never leaves a half-written file.
 
+pub mod describe;
 pub mod observers;
 pub mod restart;
 pub mod snapshot;
+mod state;
 pub mod summary;
 
 use crate::error::{Error, Result};

@@ -366,6 +366,15 @@ mod tests {
         out
     }
 
+    /// S at the positions `x`, every particle an unknown (numbered in index order).
+    fn assembled(it: &mut Iips, x: &[Vec2], vol: &[f64], dom: &Domain) -> SparseColMat<u32, f64> {
+        let n = x.len();
+        it.y = x.to_vec();
+        it.update_grad_c(&mut NeighborSearch::default(), dom, vol);
+        let unk: Vec<u32> = (0..n as u32).collect();
+        it.assemble(vol, &vec![true; n], &unk, n)
+    }
+
     /// (S-12): A δx equals the directional finite difference of ∇C to 1e-4 relative
     /// (ε = 1e-6Δ: truncation ~ε², round-off ~1e-16/ε, both far below 1e-4).
     #[test]
@@ -373,11 +382,7 @@ mod tests {
         let (x, vol, dom, dx) = cloud(16, 0.15, 5);
         let mut it = iips(dx, 1.5);
         let n = x.len();
-        let active = vec![true; n];
-        let unk: Vec<u32> = (0..n as u32).collect();
-        it.y = x.clone();
-        it.update_grad_c(&mut NeighborSearch::default(), &dom, &vol);
-        let s = it.assemble(&vol, &active, &unk, n);
+        let s = assembled(&mut it, &x, &vol, &dom);
         let mut r = SplitMix64(9);
         let d: Vec<Vec2> = (0..n).map(|_| Vec2::new(r.uniform_pm1(), r.uniform_pm1())).collect();
         let flat: Vec<f64> = d.iter().flat_map(|v| [v[0], v[1]]).collect();
@@ -410,11 +415,7 @@ mod tests {
         vol.iter_mut().for_each(|v| *v *= 1.0 + 0.1 * r.uniform_pm1()); // non-uniform volumes
         let mut it = iips(dx, 1.5);
         let n = x.len();
-        let active = vec![true; n];
-        let unk: Vec<u32> = (0..n as u32).collect();
-        it.y = x.clone();
-        it.update_grad_c(&mut NeighborSearch::default(), &dom, &vol);
-        let s = it.assemble(&vol, &active, &unk, n);
+        let s = assembled(&mut it, &x, &vol, &dom);
         let sr = s.as_ref();
         let mut dense = vec![vec![0.0; 2 * n]; 2 * n];
         let mut maxv: f64 = 0.0;
@@ -443,10 +444,7 @@ mod tests {
         let (x, vol, dom, dx) = cloud(10, 0.2, 8);
         let mut it = iips(dx, 2.0);
         let n = x.len();
-        it.y = x.clone();
-        it.update_grad_c(&mut NeighborSearch::default(), &dom, &vol);
-        let unk: Vec<u32> = (0..n as u32).collect();
-        let s = it.assemble(&vol, &vec![true; n], &unk, n);
+        let s = assembled(&mut it, &x, &vol, &dom);
         let mut r = SplitMix64(4);
         let v: Vec<f64> = (0..2 * n).map(|_| r.uniform_pm1()).collect();
         let mut a = vec![0.0; 2 * n];

@@ -1,5 +1,6 @@
-//! Particle regularisation. This module holds the transport-velocity laws; IIPS (method.md §8)
-//! arrives here as a per-step pass.
+//! The transport-velocity laws v0(v, ∇C) used inside the right-hand side (method.md §2.5): v0 = v
+//! (with IIPS, which moves the particles after a step instead: [`super::pass`]) or Oger's
+//! explicit shifting.
 
 use crate::Vec2;
 
