@@ -32,7 +32,7 @@ fn rhs_walls(c: &mut Criterion) {
     g.sample_size(10);
     let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("cases/moving_box.toml");
     let case = asphodel::case::Case::load(&path, &["resolution.dx=0.025".to_string()]).unwrap();
-    let mut s = asphodel::driver::Simulation::new(case);
+    let mut s = asphodel::simulation::Simulation::new(case);
     s.evaluate();
     let state = s.fluid.state.clone();
     let mut k = s.k0.clone();

@@ -2,8 +2,9 @@
 //! subcommand parses its arguments here and calls the module that does the work.
 
 use crate::case::Case;
-use crate::driver::{self, RunOptions, Simulation};
+use crate::driver::{self, RunOptions};
 use crate::error::Error;
+use crate::simulation::Simulation;
 use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
 

@@ -21,7 +21,8 @@
 //! | [`semidiscretization`] | the right-hand side L(U) |
 //! | [`time`] | Runge–Kutta schemes, CFL step |
 //! | [`shifting`] | transport-velocity laws, IIPS, its Krylov solvers and reductions, ACS, MLS II, the per-step pass |
-//! | [`driver`] | the time loop |
+//! | [`simulation`] | a case in memory and what one step does |
+//! | [`driver`] | the time loop of `asphodel run`, with the output |
 //! | [`output`] | HDF5 + XDMF, CSV rows, observers, restart, summary |
 //! | [`plate`] | the jet's plate-pressure probes |
 //! | [`sweep`] | many runs of one case |
@@ -53,6 +54,7 @@ pub mod riemann;
 pub mod rng;
 pub mod semidiscretization;
 pub mod shifting;
+pub mod simulation;
 pub mod sweep;
 pub mod time;
 pub mod timing;

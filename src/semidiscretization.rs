@@ -122,7 +122,7 @@ pub struct SemiDiscretization {
     pub aux: Aux,
     pub timers: PhaseTimers,
     /// Which rows of the state are fluid, inlet buffer and walls: the one copy of the layout
-    /// (set by [`crate::driver::Simulation`], replaced there at a re-layout).
+    /// (set by [`crate::simulation::Simulation`], replaced there at a re-layout).
     pub layout: RowLayout,
     /// Wall and body particles (rows `layout.walls()` of the state), when the case has any.
     pub walls: Option<Walls>,

@@ -8,7 +8,7 @@
 //!
 //! The allocator counts every thread. This file holds one test, so no other test runs beside it.
 mod common;
-use asphodel::driver::Simulation;
+use asphodel::simulation::Simulation;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicU64, Ordering};
 

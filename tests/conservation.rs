@@ -1,7 +1,7 @@
 //! Total mass and momentum are conserved to round-off: every pair flux is computed once and
 //! gathered with opposite signs (method.md §2.3).
 mod common;
-use asphodel::driver::Simulation;
+use asphodel::simulation::Simulation;
 
 fn totals(sim: &Simulation) -> (f64, [f64; 2], f64) {
     let s = &sim.fluid.state;

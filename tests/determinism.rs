@@ -1,7 +1,7 @@
 //! A run gives the same numbers with 1 and 2 threads: rows are sorted, pair fluxes are computed
 //! independently, gathers and reductions run in a fixed order.
 mod common;
-use asphodel::driver::Simulation;
+use asphodel::simulation::Simulation;
 
 fn run(threads: usize, kind: &str) -> asphodel::particles::State {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();

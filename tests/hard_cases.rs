@@ -2,7 +2,7 @@
 //! each with explicit shifting and with IIPS-ACS. Every case is the shipped case plus the
 //! overrides listed, so a user can repeat it with `asphodel run cases/taylor_green.toml --set …`.
 mod common;
-use asphodel::driver::Simulation;
+use asphodel::simulation::Simulation;
 
 struct Stats {
     max_density_deviation: f64,

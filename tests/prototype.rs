@@ -3,7 +3,7 @@
 //! tests/data/prototype_tgv.json with its meta block): one right-hand side at t = 0 and the state
 //! after 10 steps of TGV at Δ = 0.05, explicit shifting, van Leer.
 mod common;
-use asphodel::driver::Simulation;
+use asphodel::simulation::Simulation;
 use serde_json::Value;
 
 fn data() -> Value {

@@ -2,7 +2,7 @@
 //! the paper's Table 1 as the bound for each variant and Δ, the trigger invariant, the IIPS stop
 //! rate, and the observed order.
 mod common;
-use asphodel::driver::Simulation;
+use asphodel::simulation::Simulation;
 
 struct Outcome {
     l2: f64,

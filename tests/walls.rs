@@ -2,7 +2,7 @@
 //! `hydrostatic.toml` and `moving_box.toml` with overrides.
 mod common;
 use asphodel::case::Case;
-use asphodel::driver::Simulation;
+use asphodel::simulation::Simulation;
 use serde_json::json;
 
 fn load(name: &str, overrides: &[&str]) -> Case {

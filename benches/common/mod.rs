@@ -1,6 +1,6 @@
 //! Shared set-up of the benches: the Taylor–Green layout with a 20 % perturbed lattice.
 use asphodel::case::Case;
-use asphodel::driver::Simulation;
+use asphodel::simulation::Simulation;
 use std::path::PathBuf;
 
 pub const RESOLUTIONS: [f64; 2] = [0.0125, 0.00625];

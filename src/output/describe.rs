@@ -2,8 +2,8 @@
 //! effects the case switches on (also in summary.json), so a user sees that the solver
 //! simulates only what the scene calls for.
 
-use crate::driver::Simulation;
 use crate::shifting::Correction;
+use crate::simulation::Simulation;
 
 impl Simulation {
     /// Active effects: the right-hand side's and the per-step passes'.

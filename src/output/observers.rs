@@ -5,14 +5,91 @@
 //! summary. The snapshots themselves are [`Snapshots`]: the loop asks them where the next output
 //! time is, since each step is shortened to land on it.
 
-use crate::driver::{Reduced, Simulation};
 use crate::error::Result;
 use crate::output::restart::truncate_log;
 use crate::output::{self, snapshot, CsvLog, CsvRow, DiagnosticsRow, XdmfEntry};
 use crate::plate::{PlateProbe, StagnationRow};
-use crate::shifting::pass::{Activation, IipsRow};
+use crate::shifting::pass::Activation;
+use crate::simulation::{Reduced, Simulation};
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
+
+/// One row of iips.csv: an activation (`converged` 1 when its last solve reached the stop level).
+#[derive(serde::Serialize, Clone, Copy, Debug, Default)]
+pub struct IipsRow {
+    pub step: u64,
+    pub t: f64,
+    pub before: f64,
+    pub after: f64,
+    pub after_update: f64,
+    pub rounds: usize,
+    pub outer: usize,
+    pub inner: usize,
+    pub max_shift_over_dx: f64,
+    pub converged: u8,
+    pub worst_inner_residual: f64,
+    pub polish_accepted: usize,
+    pub clipped: usize,
+    pub acs_substeps: usize,
+    pub mls_first_order: usize,
+    pub mls_shepard: usize,
+    pub t_assemble: f64,
+    pub t_solve: f64,
+    pub t_update: f64,
+}
+
+impl CsvRow for IipsRow {
+    const HEADER: &'static [&'static str] = &[
+        "step",
+        "t",
+        "before",
+        "after",
+        "after_update",
+        "rounds",
+        "outer",
+        "inner",
+        "max_shift_over_dx",
+        "converged",
+        "worst_inner_residual",
+        "polish_accepted",
+        "clipped",
+        "acs_substeps",
+        "mls_first_order",
+        "mls_shepard",
+        "t_assemble",
+        "t_solve",
+        "t_update",
+    ];
+}
+
+impl IipsRow {
+    /// The row of `act`, with the largest shift in units of Δ = `dx`.
+    pub fn of(act: &Activation, dx: f64) -> IipsRow {
+        let s = act;
+        let r = &s.report;
+        IipsRow {
+            step: s.step,
+            t: s.t,
+            before: r.before,
+            after: r.after,
+            after_update: s.after_update,
+            rounds: s.rounds,
+            outer: r.outer,
+            inner: r.inner,
+            max_shift_over_dx: r.max_shift / dx,
+            converged: r.converged as u8,
+            worst_inner_residual: r.worst_inner_residual,
+            polish_accepted: r.polish_accepted as usize,
+            clipped: s.clipped,
+            acs_substeps: s.acs_substeps,
+            mls_first_order: s.mls.first_order,
+            mls_shepard: s.mls.shepard,
+            t_assemble: r.t_assemble,
+            t_solve: r.t_solve,
+            t_update: s.t_update,
+        }
+    }
+}
 
 /// The state an observer sees at [`Observer::state`].
 pub struct StepInfo<'a> {
@@ -113,7 +190,7 @@ impl Observer for IipsLog {
                 sim.shifting.as_ref().map(|s| s.iips.params.stop).unwrap_or(0.0)
             );
         }
-        self.log.row(&act.csv_row(sim.case.dx))
+        self.log.row(&IipsRow::of(act, sim.case.dx))
     }
     fn finish(&mut self, _sim: &Simulation, _summary: &mut Value) -> Result<()> {
         self.log.flush()
@@ -127,7 +204,7 @@ pub struct Forces {
 
 impl Observer for Forces {
     fn state(&mut self, sim: &Simulation, _info: &StepInfo) -> Result<()> {
-        for row in sim.force_rows() {
+        for row in force_rows(sim) {
             self.log.row(&row)?;
         }
         Ok(())
@@ -345,13 +422,36 @@ impl Snapshots {
     }
 }
 
+/// forces.csv rows of the evaluated state, one per body.
+fn force_rows(sim: &Simulation) -> Vec<ForceRow> {
+    sim.body_forces()
+        .into_iter()
+        .map(|b| {
+            let (f, tot) = (b.force, b.force.total());
+            ForceRow {
+                step: sim.step,
+                t: sim.t,
+                body: b.name,
+                fx: tot[0],
+                fy: tot[1],
+                fx_pressure: f.pressure[0],
+                fy_pressure: f.pressure[1],
+                fx_viscous: f.viscous[0],
+                fy_viscous: f.viscous[1],
+                cd: b.cd,
+                cl: b.cl,
+            }
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     #[test]
     fn log_headers() {
         use crate::output::tests::header_matches;
         header_matches::<super::ForceRow>();
-        header_matches::<crate::shifting::pass::IipsRow>();
+        header_matches::<super::IipsRow>();
         header_matches::<crate::plate::StagnationRow>();
         header_matches::<crate::plate::PlateRow>();
     }

@@ -1,11 +1,11 @@
 //! Restart: what a snapshot carries beyond the state (the run's totals so far), loading a
 //! snapshot back into a [`Simulation`], and the logs a restarted run keeps.
 
-use crate::driver::Simulation;
 use crate::error::{Error, Result};
 use crate::output::{self, snapshot};
 use crate::particles::RowLayout;
 use crate::shifting::pass::IipsTotals;
+use crate::simulation::Simulation;
 use crate::timing::Phase;
 use std::path::Path;
 

@@ -3,8 +3,8 @@
 //! free-surface flags). The file format is [`super::snapshot`]'s.
 
 use super::snapshot;
-use crate::driver::Simulation;
 use crate::error::Result;
+use crate::simulation::Simulation;
 use crate::Vec2;
 use std::path::Path;
 

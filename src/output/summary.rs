@@ -3,7 +3,7 @@
 //! the jet's plate profile among them). Sweep scripts rely on these keys; `schema_version`
 //! changes when one is renamed or removed.
 
-use crate::driver::Simulation;
+use crate::simulation::Simulation;
 use crate::timing::Phase;
 use serde_json::{json, Value};
 use std::path::Path;

@@ -3,14 +3,15 @@
 //! fields, in rounds while the updated ∇C is still above the threshold. What it did is an
 //! [`Activation`] (a row of iips.csv) and the run's [`IipsTotals`] (summary.json `iips`).
 
-use crate::driver::Simulation;
 use crate::free_surface;
-use crate::output::CsvRow;
+use crate::open_boundary::OpenBoundaries;
+use crate::particles::State;
+use crate::semidiscretization::SemiDiscretization;
 use crate::shifting::acs::{self, Acs, AcsLines};
 use crate::shifting::iips::{Iips, IipsReport};
 use crate::shifting::mls::{self, MlsReport};
 use crate::shifting::Correction;
-use crate::timing::Phase;
+use crate::timing::{Phase, PhaseTimers};
 use std::time::Instant;
 
 /// IIPS with its field update, run after a complete step when h·L∞(∇C) passes the threshold.
@@ -96,116 +97,40 @@ pub struct IipsTotals {
     pub correction_mass_change: f64,
 }
 
-/// One row of iips.csv: an activation (`converged` 1 when its last solve reached the stop level).
-#[derive(serde::Serialize, Clone, Copy, Debug, Default)]
-pub struct IipsRow {
+/// What the pass works on: the parts of the simulation it reads and changes.
+pub struct PassInputs<'a> {
+    /// The right-hand side, with `aux` of the state just evaluated.
+    pub rhs: &'a mut SemiDiscretization,
+    pub state: &'a mut State,
+    pub open: Option<&'a mut OpenBoundaries>,
+    /// The solver's phase timers (IIPS, assembly, solve, ACS, MLS).
+    pub timers: &'a mut PhaseTimers,
     pub step: u64,
     pub t: f64,
-    pub before: f64,
-    pub after: f64,
-    pub after_update: f64,
-    pub rounds: usize,
-    pub outer: usize,
-    pub inner: usize,
-    pub max_shift_over_dx: f64,
-    pub converged: u8,
-    pub worst_inner_residual: f64,
-    pub polish_accepted: usize,
-    pub clipped: usize,
-    pub acs_substeps: usize,
-    pub mls_first_order: usize,
-    pub mls_shepard: usize,
-    pub t_assemble: f64,
-    pub t_solve: f64,
-    pub t_update: f64,
+    pub dx: f64,
+    pub cfl: f64,
 }
 
-impl CsvRow for IipsRow {
-    const HEADER: &'static [&'static str] = &[
-        "step",
-        "t",
-        "before",
-        "after",
-        "after_update",
-        "rounds",
-        "outer",
-        "inner",
-        "max_shift_over_dx",
-        "converged",
-        "worst_inner_residual",
-        "polish_accepted",
-        "clipped",
-        "acs_substeps",
-        "mls_first_order",
-        "mls_shepard",
-        "t_assemble",
-        "t_solve",
-        "t_update",
-    ];
-}
-
-impl Activation {
-    pub fn csv_row(&self, dx: f64) -> IipsRow {
-        let r = &self.report;
-        IipsRow {
-            step: self.step,
-            t: self.t,
-            before: r.before,
-            after: r.after,
-            after_update: self.after_update,
-            rounds: self.rounds,
-            outer: r.outer,
-            inner: r.inner,
-            max_shift_over_dx: r.max_shift / dx,
-            converged: r.converged as u8,
-            worst_inner_residual: r.worst_inner_residual,
-            polish_accepted: r.polish_accepted as usize,
-            clipped: self.clipped,
-            acs_substeps: self.acs_substeps,
-            mls_first_order: self.mls.first_order,
-            mls_shepard: self.mls.shepard,
-            t_assemble: r.t_assemble,
-            t_solve: r.t_solve,
-            t_update: self.t_update,
-        }
-    }
-}
-
-impl Simulation {
-    /// Evaluates L(U) and, when IIPS is on and h·L∞(∇C) over its active particles exceeds the
-    /// threshold (§8.5), runs IIPS and its field update, then evaluates again. Returns the
-    /// activation, if any.
-    pub fn evaluate_and_regularise(&mut self) -> Option<Activation> {
-        self.evaluate();
-        if self.skip_regularise_at.take() == Some(self.step) {
-            return None;
-        }
-        let act = self.regularise()?;
-        self.last_activation_step = Some(self.step);
-        self.evaluate();
-        Some(act)
-    }
-
-    /// IIPS + field update, repeated (up to `shifting.max_rounds`) while the ∇C of the updated
-    /// state — with the volumes the ACS/MLS volume line has just changed — is still above the
-    /// threshold.
-    fn regularise(&mut self) -> Option<Activation> {
-        let n = self.fluid.state.len();
-        let n_free = self.rhs.layout.n_free;
-        let flags = &self.rhs.aux.surface;
-        let sp = self.shifting.as_mut()?;
+impl ShiftingPass {
+    /// When h·L∞(∇C) over the active particles of the state just evaluated exceeds the threshold
+    /// (§8.5): IIPS + field update, repeated (up to `shifting.max_rounds`) while the ∇C of the
+    /// updated state — with the volumes the ACS/MLS volume line has just changed — is still
+    /// above the threshold. Returns the activation, if any; the caller evaluates the new state.
+    pub fn regularise(&mut self, cx: &mut PassInputs) -> Option<Activation> {
+        let n = cx.state.len();
+        let n_free = cx.rhs.layout.n_free;
+        let flags = &cx.rhs.aux.surface;
         // walls, the inlet buffer and the free-surface band are neighbours, never unknowns
-        sp.active.clear();
-        sp.active.extend((0..n).map(|i| i < n_free && free_surface::interior(flags, i)));
-        let sp = self.shifting.as_ref()?;
-        let threshold = sp.iips.params.threshold;
-        if sp.iips.h_linf(&self.rhs.aux.grad_c, &sp.active) <= threshold {
+        self.active.clear();
+        self.active.extend((0..n).map(|i| i < n_free && free_surface::interior(flags, i)));
+        let threshold = self.iips.params.threshold;
+        if self.iips.h_linf(&cx.rhs.aux.grad_c, &self.active) <= threshold {
             return None;
         }
-        let rounds = sp.max_rounds;
+        let rounds = self.max_rounds;
         let mut act: Option<Activation> = None;
         for _ in 0..rounds {
-            let a = self.regularise_once();
+            let a = self.regularise_once(cx);
             act = Some(match act {
                 None => a,
                 Some(mut p) => {
@@ -232,19 +157,18 @@ impl Simulation {
             // ∇C of the updated state (new positions and, after ACS/MLS, new volumes).
             // prepare() times itself as neighbours and gradients; inside IIPS that time is IIPS's,
             // so it is moved out of those phases rather than counted twice.
-            let (t, before) = (Instant::now(), self.rhs.timers.clone());
-            self.rhs.prepare(&self.fluid.state);
-            self.rhs.timers.take_since(&before, &[Phase::Neighbours, Phase::Gradients]);
-            self.timers.add_seconds(Phase::Iips, t.elapsed().as_secs_f64());
-            let sp = self.shifting.as_ref().unwrap();
-            let level = sp.iips.h_linf(&self.rhs.aux.grad_c, &sp.active);
+            let (t, before) = (Instant::now(), cx.rhs.timers.clone());
+            cx.rhs.prepare(cx.state);
+            cx.rhs.timers.take_since(&before, &[Phase::Neighbours, Phase::Gradients]);
+            cx.timers.add_seconds(Phase::Iips, t.elapsed().as_secs_f64());
+            let level = self.iips.h_linf(&cx.rhs.aux.grad_c, &self.active);
             act.as_mut().unwrap().after_update = level;
             if level <= threshold {
                 break;
             }
         }
         let act = act.unwrap();
-        let tot = &mut self.shifting.as_mut().unwrap().totals;
+        let tot = &mut self.totals;
         let report = act.report;
         tot.activations += 1;
         tot.unconverged += (!report.converged) as u64;
@@ -252,42 +176,41 @@ impl Simulation {
         tot.rounds += act.rounds as u64;
         tot.outer += report.outer as u64;
         tot.inner += report.inner as u64;
-        tot.max_shift_over_dx = tot.max_shift_over_dx.max(report.max_shift / self.case.dx);
+        tot.max_shift_over_dx = tot.max_shift_over_dx.max(report.max_shift / cx.dx);
         tot.worst_after = tot.worst_after.max(act.after_update);
         tot.acs_substeps += act.acs_substeps as u64;
         tot.mls_first_order += act.mls.first_order as u64;
         tot.mls_shepard += act.mls.shepard as u64;
         tot.correction_mass_change += act.mass_change;
-        if let Some(ob) = &mut self.open {
+        if let Some(ob) = cx.open.as_deref_mut() {
             ob.flow.correction_mass_change += act.mass_change;
         }
         Some(act)
     }
 
     /// One IIPS solve and its field update (§9). Uses `rhs.aux` of the current state (MLS).
-    fn regularise_once(&mut self) -> Activation {
-        let sp = self.shifting.as_mut().unwrap();
+    fn regularise_once(&mut self, cx: &mut PassInputs) -> Activation {
+        let sp = self;
         let t0 = Instant::now();
-        let dom = self.rhs.domain;
-        let st = &mut self.fluid.state;
-        let (mut shift, report) = sp.iips.solve(&mut self.rhs.search, &st.x, &st.vol, &sp.active, &dom, sp.remove_mean);
+        let dom = cx.rhs.domain;
+        let st = &mut *cx.state;
+        let (mut shift, report) = sp.iips.solve(&mut cx.rhs.search, &st.x, &st.vol, &sp.active, &dom, sp.remove_mean);
         let mut clipped = 0;
-        if let Some(w) = &self.rhs.walls {
+        if let Some(w) = &cx.rhs.walls {
             // the rhs neighbour list is that of the current positions (evaluated before)
-            clipped =
-                w.clip_shift(self.rhs.layout.n_fluid, &st.x, &mut shift, self.rhs.neighbors(), &dom, self.case.dx);
+            clipped = w.clip_shift(cx.rhs.layout.n_fluid, &st.x, &mut shift, cx.rhs.neighbors(), &dom, cx.dx);
         }
-        let layout = self.rhs.layout;
+        let layout = cx.rhs.layout;
         let nf = layout.n_fluid;
         let t_iips = t0.elapsed().as_secs_f64();
-        self.timers.add_seconds(Phase::IipsAssemble, report.t_assemble);
-        self.timers.add_seconds(Phase::IipsSolve, report.t_solve);
-        self.timers.add_seconds(Phase::Iips, (t_iips - report.t_assemble - report.t_solve).max(0.0));
+        cx.timers.add_seconds(Phase::IipsAssemble, report.t_assemble);
+        cx.timers.add_seconds(Phase::IipsSolve, report.t_solve);
+        cx.timers.add_seconds(Phase::Iips, (t_iips - report.t_assemble - report.t_solve).max(0.0));
         let tu = Instant::now();
-        let kernel = self.rhs.kernel;
+        let kernel = cx.rhs.kernel;
         let mut act = Activation {
-            step: self.step,
-            t: self.t,
+            step: cx.step,
+            t: cx.t,
             report,
             acs_substeps: 0,
             mls: MlsReport::default(),
@@ -305,34 +228,34 @@ impl Simulation {
                 }
             }
             Correction::Acs => {
-                let n = acs::substeps(&shift, self.case.cfl, self.case.dx);
+                let n = acs::substeps(&shift, cx.cfl, cx.dx);
                 let before: f64 = st.mass[..nf].iter().sum();
-                sp.acs.apply(&mut self.rhs.search, st, nf, &shift, n, AcsLines::All, &dom, &kernel);
+                sp.acs.apply(&mut cx.rhs.search, st, nf, &shift, n, AcsLines::All, &dom, &kernel);
                 // pairs among fluid and buffer rows conserve mass; the wall terms (§9.1) do not
                 act.mass_change = st.mass[..nf].iter().sum::<f64>() - before;
                 act.acs_substeps = n;
-                if let Some(ob) = &mut self.open {
+                if let Some(ob) = cx.open.as_deref_mut() {
                     // the pairwise ACS exchanges with the buffer are inflow (or its reverse)
                     ob.restore(st, &layout, true);
                 }
             }
             Correction::Mls => {
-                let aux = &self.rhs.aux;
+                let aux = &cx.rhs.aux;
                 let x_new: Vec<_> = st.x.iter().zip(&shift).map(|(x, s)| dom.wrap(x + s)).collect();
                 let cloud = mls::Cloud { x: &st.x, vol: &st.vol, rho: &aux.rho, vel: &aux.vel };
                 // the old neighbours within R of x̄_i are within R + max|δx| of x_i
                 let radius = crate::kernel::Kernel::support(&kernel) + report.max_shift * (1.0 + 1e-9);
-                self.rhs.search.update(&st.x, &dom, radius, &mut sp.mls_nl);
+                cx.rhs.search.update(&st.x, &dom, radius, &mut sp.mls_nl);
                 let (rho, vel, rep) = mls::remap(&cloud, &x_new, &sp.active, &sp.mls_nl, sp.mls_form, &dom, &kernel);
-                let n = acs::substeps(&shift, self.case.cfl, self.case.dx);
-                sp.acs.apply(&mut self.rhs.search, st, nf, &shift, n, AcsLines::VolumeOnly, &dom, &kernel);
+                let n = acs::substeps(&shift, cx.cfl, cx.dx);
+                sp.acs.apply(&mut cx.rhs.search, st, nf, &shift, n, AcsLines::VolumeOnly, &dom, &kernel);
                 let before: f64 = st.mass[..n_free].iter().sum();
                 for i in 0..nf {
                     st.mass[i] = rho[i] * st.vol[i];
                     st.mom[i] = vel[i] * st.mass[i];
                 }
                 act.mass_change = st.mass[..n_free].iter().sum::<f64>() - before;
-                if let Some(ob) = &mut self.open {
+                if let Some(ob) = cx.open.as_deref_mut() {
                     // the buffer's volume line changed its mass, an exchange with nobody
                     ob.restore(st, &layout, false);
                 }
@@ -341,7 +264,7 @@ impl Simulation {
             }
         }
         act.t_update = tu.elapsed().as_secs_f64();
-        self.timers.add_seconds(if sp.correction == Correction::Mls { Phase::Mls } else { Phase::Acs }, act.t_update);
+        cx.timers.add_seconds(if sp.correction == Correction::Mls { Phase::Mls } else { Phase::Acs }, act.t_update);
         act
     }
 }

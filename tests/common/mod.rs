@@ -1,6 +1,6 @@
 #![allow(dead_code)]
 use asphodel::case::Case;
-use asphodel::driver::Simulation;
+use asphodel::simulation::Simulation;
 use std::path::PathBuf;
 
 pub fn case_path(name: &str) -> PathBuf {

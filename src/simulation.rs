@@ -1,0 +1,281 @@
+//! A case in memory: its particles, right-hand side and clock, and what one step does —
+//! evaluate, the IIPS pass, the stable Δt, the Runge–Kutta step, the open boundaries' re-layout —
+//! with the reductions and the guard a step is observed by. No file is read or written here:
+//! [`crate::driver::run`] adds the output, and tests and benches drive a [`Simulation`] directly.
+
+use crate::case::Case;
+use crate::free_surface;
+use crate::kernel::WendlandC2;
+use crate::open_boundary::OpenBoundaries;
+use crate::particles::{Fluid, Rates, RowLayout};
+use crate::semidiscretization::{InflowState, SemiDiscretization};
+use crate::shifting::pass::{Activation, PassInputs, ShiftingPass};
+use crate::time::{self, RkWorkspace};
+use crate::timing::{Phase, PhaseTimers};
+use crate::Vec2;
+use std::time::Instant;
+
+/// A case set up in memory: particles, right-hand side and clock. Tests and benches drive it
+/// directly; [`run`] adds the output.
+pub struct Simulation {
+    pub case: Case,
+    pub rhs: SemiDiscretization,
+    pub fluid: Fluid,
+    /// L(U) of the current state, valid after [`Simulation::evaluate`].
+    pub k0: Rates,
+    pub t: f64,
+    pub step: u64,
+    pub timers: PhaseTimers,
+    /// The IIPS pass, for the IIPS kinds.
+    pub shifting: Option<ShiftingPass>,
+    /// Inflow and outflow, for the jet.
+    pub open: Option<OpenBoundaries>,
+    /// Wall time of the run before a restart, from the snapshot's `run_totals` [s].
+    pub prior_wall_s: f64,
+    /// Step of the last IIPS activation (a snapshot written at that step is already regularised).
+    pub(crate) last_activation_step: Option<u64>,
+    /// Set by a restart from a regularised snapshot: its step is not regularised again.
+    pub(crate) skip_regularise_at: Option<u64>,
+    ws: RkWorkspace,
+}
+
+/// The force on one body (a row of forces.csv).
+#[derive(Clone, Debug)]
+pub struct BodyForce {
+    pub name: String,
+    pub force: crate::walls::SetForce,
+    pub cd: f64,
+    pub cl: f64,
+}
+
+/// Reduced quantities of the current state (one diagnostics row).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Reduced {
+    pub kinetic_energy: f64,
+    pub mass: f64,
+    pub momentum: [f64; 2],
+    pub h_linf_grad_c: f64,
+    pub max_density_deviation: f64,
+    /// max |v| over the fluid.
+    pub max_speed: f64,
+    pub errors: Option<crate::case::taylor_green::ErrorNorms>,
+}
+
+impl Simulation {
+    pub fn new(case: Case) -> Self {
+        let eos = case.eos();
+        let crate::case::Particles { fluid, layout, walls, open } = case.particles(&eos);
+        let kernel = WendlandC2::new(case.h);
+        let mut rhs = SemiDiscretization::new(kernel, eos, case.domain(), case.scheme, case.dx);
+        rhs.layout = layout;
+        rhs.walls = walls;
+        rhs.free_surface = case.free_surface;
+        rhs.inflow = open.as_ref().map(|ob| InflowState { velocity: ob.inlet.velocity, rho: ob.inlet.rho });
+        let periodic = rhs.domain.periodic == [true, true];
+        let shifting = case.iips.map(|iips| ShiftingPass::new(&case, iips, kernel, &layout, periodic));
+        Self {
+            case,
+            rhs,
+            fluid,
+            k0: Rates::default(),
+            t: 0.0,
+            step: 0,
+            timers: PhaseTimers::default(),
+            shifting,
+            open,
+            prior_wall_s: 0.0,
+            last_activation_step: None,
+            skip_regularise_at: None,
+            ws: RkWorkspace::default(),
+        }
+    }
+
+    /// Which rows are fluid, inlet buffer and walls (the right-hand side holds the one copy).
+    pub fn layout(&self) -> RowLayout {
+        self.rhs.layout
+    }
+
+    /// Number of fluid and inlet-buffer rows (`0..n_fluid` of the state; walls follow).
+    pub fn n_fluid(&self) -> usize {
+        self.rhs.layout.n_fluid
+    }
+
+    /// Number of integrated fluid particles (rows `0..n_free`; the inlet buffer follows).
+    pub fn n_free(&self) -> usize {
+        self.rhs.layout.n_free
+    }
+
+    /// The phase times of the solver and of its right-hand side together.
+    pub fn phase_timers(&self) -> PhaseTimers {
+        let mut timers = self.timers.clone();
+        timers.merge(&self.rhs.timers);
+        timers
+    }
+
+    /// Force of the fluid on each body of the evaluated state, with (C_D, C_L) (see
+    /// [`ForceRow`]).
+    pub fn body_forces(&self) -> Vec<BodyForce> {
+        let Some(w) = &self.rhs.walls else { return Vec::new() };
+        let f = self.rhs.wall_forces(&self.fluid.state);
+        let rho0 = self.case.material.rho0;
+        (1..w.sets.len())
+            .map(|k| {
+                let (s, f) = (&w.sets[k], f[k]);
+                let tot = f.total();
+                let q = 0.5 * rho0 * s.u_ref * s.u_ref * s.l_ref;
+                let e = s.motion.drag_direction();
+                let e_perp = Vec2::new(-e[1], e[0]);
+                BodyForce { name: s.name.clone(), force: f, cd: -tot.dot(&e) / q, cl: tot.dot(&e_perp) / q }
+            })
+            .collect()
+    }
+
+    pub fn particles(&self) -> usize {
+        self.fluid.state.len()
+    }
+
+    /// k0 = L(U) for the current state (also fills `rhs.aux`).
+    pub fn evaluate(&mut self) {
+        self.rhs.t = self.t;
+        self.rhs.evaluate(&self.fluid.state, &mut self.k0);
+    }
+
+    /// The stable Δt of (S-10) for the current state; requires [`Simulation::evaluate`].
+    pub fn stable_dt(&self) -> f64 {
+        self.stable_dt_limit().0
+    }
+
+    /// The stable Δt and the particle that limits it most.
+    pub fn stable_dt_limit(&self) -> (f64, usize) {
+        let nu = self.case.material.nu;
+        time::stable_dt(self.case.cfl, self.case.h, nu, &self.rhs.aux, &self.k0, &self.fluid.state, self.n_free())
+    }
+
+    /// One step of size dt from the evaluated state; positions wrapped afterwards.
+    pub fn advance(&mut self, dt: f64) {
+        let t0 = Instant::now();
+        let before = self.rhs.timers.clone();
+        time::step(self.case.integrator, &mut self.rhs, &mut self.fluid.state, &self.k0, self.t, dt, &mut self.ws);
+        let dom = self.rhs.domain;
+        for x in &mut self.fluid.state.x {
+            *x = dom.wrap(*x);
+        }
+        if let Some(w) = &self.rhs.walls {
+            // exactly where the motion laws put them (the stages integrated them to O(dt⁴))
+            w.place(self.t + dt, &mut self.fluid.state.x[self.rhs.layout.walls()]);
+        }
+        if let Some(ob) = &mut self.open {
+            ob.restore(&mut self.fluid.state, &self.rhs.layout, true);
+            if let Some(r) = ob.update(&mut self.fluid, &self.rhs.layout) {
+                self.rhs.layout = r.layout;
+                // the neighbour candidates are indexed by row: carried through a removal (nearly
+                // every step once particles leave), rebuilt after a creation; every stage's
+                // list is filtered from them, so this is the one place a re-layout touches
+                match &r.old_of_new {
+                    Some(map) => self.rhs.search.relabel(map),
+                    None => self.rhs.search.invalidate(),
+                }
+            }
+        }
+        let inner = self.rhs.timers.since(&before, &[Phase::Neighbours, Phase::Gradients, Phase::Fluxes]);
+        let total = t0.elapsed().as_secs_f64();
+        self.timers.stop(Phase::Integration, t0);
+        // Only the part outside the right-hand side counts as integration.
+        self.timers.add_seconds(Phase::Integration, -inner.min(total));
+        self.t += dt;
+        self.step += 1;
+    }
+
+    /// Evaluates L(U) and, when IIPS is on and h·L∞(∇C) over its active particles exceeds the
+    /// threshold (§8.5), runs the IIPS pass ([`ShiftingPass::regularise`]), then evaluates the
+    /// new state. Returns the activation, if any.
+    pub fn evaluate_and_regularise(&mut self) -> Option<Activation> {
+        self.evaluate();
+        if self.skip_regularise_at.take() == Some(self.step) {
+            return None;
+        }
+        let sp = self.shifting.as_mut()?;
+        let mut cx = PassInputs {
+            rhs: &mut self.rhs,
+            state: &mut self.fluid.state,
+            open: self.open.as_mut(),
+            timers: &mut self.timers,
+            step: self.step,
+            t: self.t,
+            dx: self.case.dx,
+            cfl: self.case.cfl,
+        };
+        let act = sp.regularise(&mut cx)?;
+        self.last_activation_step = Some(self.step);
+        self.evaluate();
+        Some(act)
+    }
+
+    /// Evaluate, pick Δt, advance: one complete step (for tests and benches).
+    pub fn step_once(&mut self) -> f64 {
+        self.evaluate_and_regularise();
+        let dt = self.stable_dt();
+        self.advance(dt);
+        dt
+    }
+
+    /// Reductions of the evaluated state, summed in particle order (deterministic).
+    pub fn reduce(&self) -> Reduced {
+        let s = &self.fluid.state;
+        let aux = &self.rhs.aux;
+        let rho0 = self.case.material.rho0;
+        let mut r = Reduced::default();
+        let mut gmax: f64 = 0.0;
+        let flags = &aux.surface;
+        for i in 0..self.n_free() {
+            let v = aux.vel[i];
+            r.kinetic_energy += 0.5 * s.mass[i] * v.norm_squared();
+            r.max_speed = r.max_speed.max(v.norm());
+            r.mass += s.mass[i];
+            r.momentum[0] += s.mom[i][0];
+            r.momentum[1] += s.mom[i][1];
+            // the free-surface band has truncated support: left out, as from the IIPS trigger
+            if free_surface::interior(flags, i) {
+                gmax = gmax.max(aux.grad_c[i].norm());
+            }
+            r.max_density_deviation = r.max_density_deviation.max((aux.rho[i] / rho0 - 1.0).abs());
+        }
+        r.h_linf_grad_c = self.case.h * gmax;
+        r.errors = self.case.exact().map(|tg| tg.errors(&s.x, &s.vol, &aux.vel, self.t));
+        r
+    }
+
+    /// The per-step guard (cheap reductions): positions, velocities and densities finite, the
+    /// density within its band. Returns the first offending particle, as (index, quantity,
+    /// value, reason).
+    pub fn check(&self) -> Option<(usize, &'static str, f64, String)> {
+        let s = &self.fluid.state;
+        let aux = &self.rhs.aux;
+        let rho0 = self.case.material.rho0;
+        let band = self.case.density_band;
+        if let Some((i, what)) =
+            self.rhs.walls.as_ref().and_then(|w| w.violation(&s.x[..self.rhs.layout.n_fluid], self.t))
+        {
+            return Some((i, "position", s.x[i][0], format!("{what} at ({}, {})", s.x[i][0], s.x[i][1])));
+        }
+        for i in 0..self.n_free() {
+            for (q, v) in
+                [("x", s.x[i][0]), ("y", s.x[i][1]), ("vx", aux.vel[i][0]), ("vy", aux.vel[i][1]), ("volume", s.vol[i])]
+            {
+                if !v.is_finite() {
+                    return Some((i, q, v, "not finite".into()));
+                }
+            }
+            let rho = aux.rho[i];
+            if !rho.is_finite() || (rho / rho0 - 1.0).abs() > band {
+                return Some((
+                    i,
+                    "density",
+                    rho,
+                    format!("outside rho0·(1 ± {band}) = [{}, {}]", rho0 * (1.0 - band), rho0 * (1.0 + band)),
+                ));
+            }
+        }
+        None
+    }
+}
