@@ -1,8 +1,10 @@
 //! One IIPS activation (assembly + inner solves, the whole Newton loop) from the 20 % perturbed
-//! TGV lattice, with the case's IIPS settings.
+//! TGV lattice, with the case's IIPS settings, at the two resolutions of `common::RESOLUTIONS`
+//! (4 × the particles apart). Criterion prints the time per activation and, as its throughput,
+//! unknowns (particles) per second: their ratio between the sizes is the growth of the cost with N.
 use asphodel::neighbors::NeighborSearch;
 use asphodel::shifting::iips::Iips;
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 mod common;
 
 fn iips(c: &mut Criterion) {
@@ -14,6 +16,7 @@ fn iips(c: &mut Criterion) {
         let dom = s.rhs.domain;
         let st = s.fluid.state.clone();
         let active = vec![true; st.len()];
+        g.throughput(Throughput::Elements(st.len() as u64));
         let (mut it, mut search) = (Iips::new(params, s.rhs.kernel), NeighborSearch::default());
         g.bench_function("activation", |b| b.iter(|| it.solve(&mut search, &st.x, &st.vol, &active, &dom, true)));
         g.finish();

@@ -83,6 +83,7 @@ fn main() {
                 solver,
                 dx,
                 damping: 0.1,
+                stall: 0.0,
             };
             let mut it = Iips::new(params, WendlandC2::new(hdx * dx));
             let (_, rep) = it.solve(

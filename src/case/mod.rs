@@ -67,6 +67,8 @@ pub struct Case {
     pub mls_form: MlsForm,
     /// IIPS + field-update rounds per activation.
     pub iips_rounds: usize,
+    /// Localised IIPS (`shifting.localise`).
+    pub localise: Option<crate::shifting::pass::Localise>,
     /// Free-surface detection, when `free_surface.enabled`.
     pub free_surface: Option<FreeSurface>,
 }

@@ -327,6 +327,17 @@ pub struct Shifting {
     pub damping: Option<f64>,
     /// MLS II: "increment" (default) or "value" (the paper's Eq. 18).
     pub mls_form: Option<MlsFormKey>,
+    /// Localised IIPS: the unknowns of an activation are the particles with h|∇C_i| above
+    /// `localise_fraction` × the threshold, grown by `localise_rings` rings of neighbours; the
+    /// others are frozen neighbours. Default false.
+    pub localise: Option<bool>,
+    /// Seeds of a localised activation: h|∇C_i| > fraction × threshold; default 0.5.
+    pub localise_fraction: Option<f64>,
+    /// Rings of neighbours (within the kernel support) added to the seeds; default 2.
+    pub localise_rings: Option<u64>,
+    /// Stall exit: an activation stops when an outer iteration lowers h·L∞(∇C) by less than this
+    /// fraction (and counts as unconverged); default 0 (off).
+    pub stall: Option<f64>,
 }
 
 #[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]

@@ -15,6 +15,7 @@ use crate::semidiscretization::{LimiterKind, RiemannKind, Scheme};
 use crate::shifting::iips::IipsParams;
 use crate::shifting::krylov::KrylovSolver;
 use crate::shifting::mls::MlsForm;
+use crate::shifting::pass::Localise;
 use crate::shifting::{Correction, Transport};
 use crate::time::Integrator;
 use crate::Vec2;
@@ -90,6 +91,7 @@ pub(super) fn validate(file: CaseFile, name: String, path: &Path, overrides: &[S
         iips: sh.iips,
         iips_rounds: sh.rounds,
         mls_form: sh.mls_form,
+        localise: sh.localise,
         free_surface,
         file,
     };
@@ -237,6 +239,7 @@ struct ShiftingChoice {
     iips: Option<(IipsParams, Correction)>,
     rounds: usize,
     mls_form: MlsForm,
+    localise: Option<Localise>,
 }
 
 /// `[shifting]`. The IIPS keys of a file are left without effect (not refused) when
@@ -266,7 +269,16 @@ fn shifting(chk: &Checker, sh: &schema::Shifting, dx: f64, h: f64, u_scale: f64)
         MlsFormKey::Value => MlsForm::Value,
         MlsFormKey::Increment => MlsForm::Increment,
     };
-    Ok(ShiftingChoice { transport, iips, rounds, mls_form })
+    let fraction = sh.localise_fraction.unwrap_or(0.5);
+    if !(fraction > 0.0 && fraction <= 1.0) {
+        return Err(chk.bad("shifting.localise_fraction", fraction.to_string(), "must lie in (0, 1]"));
+    }
+    let rings = sh.localise_rings.unwrap_or(2);
+    if rings > 10 {
+        return Err(chk.bad("shifting.localise_rings", rings.to_string(), "must lie in [0, 10]"));
+    }
+    let localise = sh.localise.unwrap_or(false).then_some(Localise { fraction, rings: rings as usize });
+    Ok(ShiftingChoice { transport, iips, rounds, mls_form, localise })
 }
 
 /// The IIPS keys of `[shifting]`, for an IIPS kind.
@@ -307,6 +319,10 @@ fn iips(chk: &Checker, sh: &schema::Shifting, kind: ShiftingKind, dx: f64) -> Re
     if !(damping > 0.0 && damping.is_finite()) {
         return Err(chk.bad("shifting.damping", damping.to_string(), "must be a finite number > 0"));
     }
+    let stall = sh.stall.unwrap_or(0.0);
+    if !(0.0..1.0).contains(&stall) {
+        return Err(chk.bad("shifting.stall", stall.to_string(), "must lie in [0, 1) (0: off)"));
+    }
     let correction = match kind {
         ShiftingKind::IipsAcs => Correction::Acs,
         ShiftingKind::IipsMls => Correction::Mls,
@@ -323,6 +339,7 @@ fn iips(chk: &Checker, sh: &schema::Shifting, kind: ShiftingKind, dx: f64) -> Re
         solver,
         dx,
         damping,
+        stall,
     };
     Ok((params, correction))
 }

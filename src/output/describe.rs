@@ -30,8 +30,13 @@ impl Simulation {
             e.push(format!("free-surface(C < {}, band 2h − dx/2 = {})", fs.c_threshold, fs.band));
         }
         if let Some((p, c)) = &self.case.iips {
+            let localise = match &self.case.localise {
+                Some(l) => format!(", localise={}x threshold + {} rings", l.fraction, l.rings),
+                None => String::new(),
+            };
+            let stall = if p.stall > 0.0 { format!(", stall={}", p.stall) } else { String::new() };
             e.push(format!(
-                "iips(correction={}, threshold={}, stop={}, max_outer={}, solver={:?}, rtol={}, polish={})",
+                "iips(correction={}, threshold={}, stop={}, max_outer={}, solver={:?}, rtol={}, polish={}{localise}{stall})",
                 match c {
                     Correction::None => "none",
                     Correction::Acs => "acs",

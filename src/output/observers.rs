@@ -36,6 +36,10 @@ pub struct IipsRow {
     pub t_assemble: f64,
     pub t_solve: f64,
     pub t_update: f64,
+    /// Unknowns of the first round over the eligible particles (1 unless localised).
+    pub unknown_fraction: f64,
+    /// 1 when the stall exit ended the activation.
+    pub stalled: u8,
 }
 
 impl CsvRow for IipsRow {
@@ -59,6 +63,8 @@ impl CsvRow for IipsRow {
         "t_assemble",
         "t_solve",
         "t_update",
+        "unknown_fraction",
+        "stalled",
     ];
 }
 
@@ -79,7 +85,7 @@ impl IipsRow {
             max_shift_over_dx: r.max_shift / dx,
             converged: r.converged as u8,
             worst_inner_residual: r.worst_inner_residual,
-            polish_accepted: r.polish_accepted as usize,
+            polish_accepted: r.polish_accepted,
             clipped: s.clipped,
             acs_substeps: s.acs_substeps,
             mls_first_order: s.mls.first_order,
@@ -87,6 +93,8 @@ impl IipsRow {
             t_assemble: r.t_assemble,
             t_solve: r.t_solve,
             t_update: s.t_update,
+            unknown_fraction: s.unknowns as f64 / s.eligible.max(1) as f64,
+            stalled: r.stalled as u8,
         }
     }
 }

@@ -81,6 +81,7 @@ pub fn summary(sim: &Simulation, run: &RunFacts) -> Value {
         let a = t.activations.max(1) as f64;
         v["mean_outer"] = json!(t.outer as f64 / a);
         v["mean_inner"] = json!(t.inner as f64 / a);
+        v["mean_unknown_fraction"] = json!(t.unknowns as f64 / t.eligible.max(1) as f64);
         v["t_assemble"] = json!(timers.seconds(Phase::IipsAssemble));
         v["t_solve"] = json!(timers.seconds(Phase::IipsSolve));
         v["t_update"] = json!(timers.seconds(Phase::Acs) + timers.seconds(Phase::Mls));

@@ -55,6 +55,8 @@ pub struct IipsParams {
     pub dx: f64,
     /// Tikhonov damping μ of `TikhonovCg`, relative to the mean |diagonal| of S.
     pub damping: f64,
+    /// Stall exit: stop when an outer iteration lowers h·L∞(∇C) by less than this fraction.
+    pub stall: f64,
 }
 
 /// Statistics of one activation.
@@ -70,6 +72,8 @@ pub struct IipsReport {
     /// Largest true relative residual ‖S d − b‖/‖b‖ of the inner solves.
     pub worst_inner_residual: f64,
     pub polish_accepted: usize,
+    /// The (last) solve ended by the stall exit.
+    pub stalled: bool,
     pub t_assemble: f64,
     pub t_solve: f64,
 }
@@ -203,9 +207,14 @@ impl Iips {
                 }
             }
             self.update_grad_c(search, domain, vol);
+            let prev = cur;
             cur = self.h_linf(&self.g, active);
             if p.polish && cur >= p.stop {
                 rep.polish_accepted += self.polish(search, vol, active, domain, &mut cur) as usize;
+            }
+            if p.stall > 0.0 && cur >= p.stop && cur > (1.0 - p.stall) * prev {
+                rep.stalled = true;
+                break;
             }
         }
         rep.after = cur;
@@ -351,6 +360,7 @@ mod tests {
             solver: KrylovSolver::Minres,
             dx,
             damping: 0.1,
+            stall: 0.0,
         };
         Iips::new(params, WendlandC2::new(hdx * dx))
     }

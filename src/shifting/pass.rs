@@ -28,7 +28,21 @@ pub struct ShiftingPass {
     /// test (all fluid particles in the periodic cases).
     pub(crate) active: Vec<bool>,
     pub(crate) remove_mean: bool,
+    /// Localised IIPS (`shifting.localise`).
+    pub localise: Option<Localise>,
+    /// The unknowns of the current round: `active`, or its localised part.
+    unknowns: Vec<bool>,
+    /// Scratch of the ring growth.
+    grown: Vec<bool>,
     pub totals: IipsTotals,
+}
+
+/// Which particles a localised activation moves: the seeds h|∇C_i| > `fraction` × threshold
+/// and `rings` rings of their neighbours (within the kernel support), among the active ones.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Localise {
+    pub fraction: f64,
+    pub rings: usize,
 }
 
 impl ShiftingPass {
@@ -51,6 +65,9 @@ impl ShiftingPass {
             mls_nl: Default::default(),
             active: (0..layout.n).map(|i| i < layout.n_free).collect(),
             remove_mean: periodic,
+            localise: case.localise,
+            unknowns: Vec::new(),
+            grown: Vec::new(),
             totals: IipsTotals::default(),
         }
     }
@@ -74,10 +91,15 @@ pub struct Activation {
     /// Fluid mass changed by the field update: the MLS reinterpolation does not conserve it, ACS
     /// does except for its wall terms.
     pub mass_change: f64,
+    /// Unknowns of the first round, and the particles eligible (free fluid outside the
+    /// free-surface band): equal unless the activation is localised.
+    pub unknowns: usize,
+    pub eligible: usize,
 }
 
 /// Totals over the run (summary.json `iips`).
 #[derive(Clone, Copy, Debug, Default, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
 pub struct IipsTotals {
     pub activations: u64,
     /// Activations whose last IIPS solve ended above the stop level.
@@ -95,6 +117,15 @@ pub struct IipsTotals {
     pub mls_shepard: u64,
     /// Fluid mass changed by the field updates (see [`Activation::mass_change`]).
     pub correction_mass_change: f64,
+    /// Sums over the activations of their first round's unknowns and eligible particles.
+    pub unknowns: u64,
+    pub eligible: u64,
+    /// Activations ended by the stall exit (`shifting.stall`; counted as unconverged too).
+    pub stalled: u64,
+}
+
+fn count(mask: &[bool]) -> usize {
+    mask.iter().filter(|&&m| m).count()
 }
 
 /// What the pass works on: the parts of the simulation it reads and changes.
@@ -151,6 +182,7 @@ impl ShiftingPass {
                     p.rounds += 1;
                     p.clipped += a.clipped;
                     p.mass_change += a.mass_change;
+                    r.stalled = q.stalled;
                     p
                 }
             });
@@ -182,10 +214,42 @@ impl ShiftingPass {
         tot.mls_first_order += act.mls.first_order as u64;
         tot.mls_shepard += act.mls.shepard as u64;
         tot.correction_mass_change += act.mass_change;
+        tot.unknowns += act.unknowns as u64;
+        tot.eligible += act.eligible as u64;
+        tot.stalled += report.stalled as u64;
         if let Some(ob) = cx.open.as_deref_mut() {
             ob.flow.correction_mass_change += act.mass_change;
         }
         Some(act)
+    }
+
+    /// The unknowns of the last IIPS round: the active particles, or their localised part.
+    pub fn unknowns(&self) -> &[bool] {
+        if self.localise.is_some() {
+            &self.unknowns
+        } else {
+            &self.active
+        }
+    }
+
+    /// With `localise`, marks in `unknowns` the seeds h|∇C_i| > fraction × threshold among the
+    /// active particles and `rings` rings of their neighbours in `nl` (the list of the current
+    /// positions), and returns true; without, returns false (every active particle is one).
+    fn choose_unknowns(&mut self, grad_c: &[crate::Vec2], nl: &crate::neighbors::NeighborList) -> bool {
+        let Some(l) = self.localise else { return false };
+        let level = l.fraction * self.iips.params.threshold / crate::kernel::Kernel::h(&self.iips.kernel);
+        self.unknowns.clear();
+        self.unknowns.extend(self.active.iter().zip(grad_c).map(|(&a, g)| a && g.norm() > level));
+        for _ in 0..l.rings {
+            self.grown.clone_from(&self.unknowns);
+            let (grown, active) = (&self.grown, &self.active);
+            for (i, u) in self.unknowns.iter_mut().enumerate() {
+                if active[i] && !*u && nl.col[nl.row(i)].iter().any(|&j| grown[j as usize]) {
+                    *u = true;
+                }
+            }
+        }
+        true
     }
 
     /// One IIPS solve and its field update (§9). Uses `rhs.aux` of the current state (MLS).
@@ -194,7 +258,12 @@ impl ShiftingPass {
         let t0 = Instant::now();
         let dom = cx.rhs.domain;
         let st = &mut *cx.state;
-        let (mut shift, report) = sp.iips.solve(&mut cx.rhs.search, &st.x, &st.vol, &sp.active, &dom, sp.remove_mean);
+        let localised = sp.choose_unknowns(&cx.rhs.aux.grad_c, &cx.rhs.nl);
+        let unknowns = if localised { &sp.unknowns } else { &sp.active };
+        let (n_unknowns, eligible) = (count(unknowns), count(&sp.active));
+        // the translation null space of a periodic box exists only when nothing is frozen
+        let remove_mean = sp.remove_mean && n_unknowns == eligible;
+        let (mut shift, report) = sp.iips.solve(&mut cx.rhs.search, &st.x, &st.vol, unknowns, &dom, remove_mean);
         let mut clipped = 0;
         if let Some(w) = &cx.rhs.walls {
             // the rhs neighbour list is that of the current positions (evaluated before)
@@ -219,6 +288,8 @@ impl ShiftingPass {
             after_update: f64::NAN,
             clipped,
             mass_change: 0.0,
+            unknowns: n_unknowns,
+            eligible,
         };
         let n_free = layout.n_free;
         match sp.correction {
@@ -246,7 +317,8 @@ impl ShiftingPass {
                 // the old neighbours within R of x̄_i are within R + max|δx| of x_i
                 let radius = crate::kernel::Kernel::support(&kernel) + report.max_shift * (1.0 + 1e-9);
                 cx.rhs.search.update(&st.x, &dom, radius, &mut sp.mls_nl);
-                let (rho, vel, rep) = mls::remap(&cloud, &x_new, &sp.active, &sp.mls_nl, sp.mls_form, &dom, &kernel);
+                let moved = if localised { &sp.unknowns } else { &sp.active };
+                let (rho, vel, rep) = mls::remap(&cloud, &x_new, moved, &sp.mls_nl, sp.mls_form, &dom, &kernel);
                 let n = acs::substeps(&shift, cx.cfl, cx.dx);
                 sp.acs.apply(&mut cx.rhs.search, st, nf, &shift, n, AcsLines::VolumeOnly, &dom, &kernel);
                 let before: f64 = st.mass[..n_free].iter().sum();
