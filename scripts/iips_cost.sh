@@ -1,0 +1,40 @@
+#!/usr/bin/env bash
+# The cost of IIPS against explicit shifting on Taylor–Green, in one script run (issue 19):
+#   scripts/iips_cost.sh DX [OUT] [VARIANT ...]
+# runs explicit shifting and each variant (a name and its --set overrides, "name:key=v,key=v")
+# with the recommended fine setting (c0 = 20, the second-moment correction) at resolution DX, one
+# after another on 2 threads, then prints l2_vx, the wall time and its ratio to explicit, and the
+# IIPS statistics. Default variants: iips-acs and iips-mls as shipped.
+set -euo pipefail
+dx=${1:?usage: scripts/iips_cost.sh DX [OUT] [VARIANT ...]}
+out=${2:-out/iips_cost_$dx}
+shift $(( $# >= 2 ? 2 : 1 ))
+variants=("$@")
+[ ${#variants[@]} -eq 0 ] && variants=("iips-acs:shifting.kind=iips-acs" "iips-mls:shifting.kind=iips-mls")
+root=$(cd "$(dirname "$0")/.." && pwd)
+bin=${ASPHODEL:-$root/target/release/asphodel}
+fine=(--set fluid.c0=20.0 --set viscosity.second_moment_correction=true --set resolution.dx=$dx)
+mkdir -p "$out"
+run() { # name, overrides...
+  local name=$1; shift
+  [ -f "$out/$name/summary.json" ] && return 0
+  "$bin" -q run "$root/cases/taylor_green.toml" "${fine[@]}" "$@" --threads 2 --out "$out/$name"
+}
+run explicit --set shifting.kind=explicit
+for v in "${variants[@]}"; do
+  name=${v%%:*}; sets=()
+  IFS=',' read -ra kv <<< "${v#*:}"
+  for x in "${kv[@]}"; do sets+=(--set "$x"); done
+  run "$name" "${sets[@]}"
+done
+python3 - "$out" explicit "${variants[@]%%:*}" <<'PY'
+import json, sys
+out, names = sys.argv[1], sys.argv[2:]
+base = json.load(open(f"{out}/explicit/summary.json"))["wall_time_s"]
+print(f"{'run':28} {'l2_vx':>10} {'wall s':>8} {'/explicit':>9} {'activ.':>6} {'unconv.':>7} {'outer':>6} {'inner':>7} {'unknowns':>8} {'IIPS %':>6}")
+for n in names:
+    s = json.load(open(f"{out}/{n}/summary.json")); i = s.get("iips") or {}
+    print(f"{n:28} {s['errors']['l2_vx']:10.3e} {s['wall_time_s']:8.1f} {s['wall_time_s']/base:9.2f} "
+          f"{i.get('activations', 0):6} {i.get('unconverged', 0):7} {i.get('mean_outer', 0):6.2f} {i.get('mean_inner', 0):7.1f} "
+          f"{i.get('mean_unknown_fraction', 0):8.3f} {100*i.get('share_of_wall_time', 0):6.1f}")
+PY
