@@ -33,13 +33,14 @@ pub struct IipsRow {
     pub acs_substeps: usize,
     pub mls_first_order: usize,
     pub mls_shepard: usize,
-    pub t_assemble: f64,
-    pub t_solve: f64,
-    pub t_update: f64,
     /// Unknowns of the first round over the eligible particles (1 unless localised).
     pub unknown_fraction: f64,
     /// 1 when the stall exit ended the activation.
     pub stalled: u8,
+    // wall times, kept last
+    pub t_assemble: f64,
+    pub t_solve: f64,
+    pub t_update: f64,
 }
 
 impl CsvRow for IipsRow {
@@ -60,11 +61,11 @@ impl CsvRow for IipsRow {
         "acs_substeps",
         "mls_first_order",
         "mls_shepard",
+        "unknown_fraction",
+        "stalled",
         "t_assemble",
         "t_solve",
         "t_update",
-        "unknown_fraction",
-        "stalled",
     ];
 }
 
