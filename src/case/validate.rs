@@ -144,11 +144,10 @@ fn time(chk: &Checker, t: &Time) -> Result<(f64, Integrator, f64)> {
 
 /// `[setup]`, by kind.
 fn setup(chk: &Checker, s: &SetupSection, dx: f64, h: f64, m: &Material, path: &Path) -> Result<Setup> {
-    let bad = |k: &str, v: String, a: &str| chk.bad(k, v, a);
     Ok(match s {
         SetupSection::TaylorGreen(tg) => taylor_green(chk, tg, dx, h, m)?,
-        SetupSection::Tank(tk) => Setup::Tank(Box::new(validate_tank(tk, dx, h, path, &bad)?)),
-        SetupSection::Jet(js) => Setup::Jet(Box::new(validate_jet(js, dx, h, &bad)?)),
+        SetupSection::Tank(tk) => Setup::Tank(Box::new(validate_tank(tk, dx, h, path, chk)?)),
+        SetupSection::Jet(js) => Setup::Jet(Box::new(validate_jet(js, dx, h, chk)?)),
     })
 }
 
@@ -167,7 +166,7 @@ fn taylor_green(chk: &Checker, tg: &TaylorGreenSetup, dx: f64, h: f64, m: &Mater
             ),
         ));
     }
-    particle_cap(cells.round() * cells.round(), dx, &|k, v, a| chk.bad(k, v, a))?;
+    particle_cap(cells.round() * cells.round(), dx, chk)?;
     if length < 3.0 * 2.0 * h {
         return Err(chk.bad(
             "resolution.dx",

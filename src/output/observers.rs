@@ -72,29 +72,28 @@ impl CsvRow for IipsRow {
 impl IipsRow {
     /// The row of `act`, with the largest shift in units of Δ = `dx`.
     pub fn of(act: &Activation, dx: f64) -> IipsRow {
-        let s = act;
-        let r = &s.report;
+        let r = &act.report;
         IipsRow {
-            step: s.step,
-            t: s.t,
+            step: act.step,
+            t: act.t,
             before: r.before,
             after: r.after,
-            after_update: s.after_update,
-            rounds: s.rounds,
+            after_update: act.after_update,
+            rounds: act.rounds,
             outer: r.outer,
             inner: r.inner,
             max_shift_over_dx: r.max_shift / dx,
             converged: r.converged as u8,
             worst_inner_residual: r.worst_inner_residual,
             polish_accepted: r.polish_accepted,
-            clipped: s.clipped,
-            acs_substeps: s.acs_substeps,
-            mls_first_order: s.mls.first_order,
-            mls_shepard: s.mls.shepard,
+            clipped: act.clipped,
+            acs_substeps: act.acs_substeps,
+            mls_first_order: act.mls.first_order,
+            mls_shepard: act.mls.shepard,
             t_assemble: r.t_assemble,
             t_solve: r.t_solve,
-            t_update: s.t_update,
-            unknown_fraction: s.unknowns as f64 / s.eligible.max(1) as f64,
+            t_update: act.t_update,
+            unknown_fraction: act.unknowns as f64 / act.eligible.max(1) as f64,
             stalled: r.stalled as u8,
         }
     }
