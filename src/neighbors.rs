@@ -51,7 +51,7 @@ struct CellGrid {
 
 /// Runs `f(i, row)` for every row i in `rows` of the CSR layout `ptr` over `data` (which starts
 /// at row `rows.start`), in parallel by halving, without allocating.
-fn for_each_row_mut<T: Send>(
+pub(crate) fn for_each_row_mut<T: Send>(
     data: &mut [T],
     ptr: &[usize],
     rows: std::ops::Range<usize>,

@@ -12,7 +12,7 @@
 //! ```
 //!
 //! S is assembled on the neighbour pattern (filtered from the shared
-//! [`NeighborSearch`]) as a faer sparse matrix. The inner solver ([`krylov::solve`]) is MINRES
+//! [`NeighborSearch`]) in 2×2 symmetric blocks ([`BlockSym`]). The inner solver ([`krylov::solve`]) is MINRES
 //! from zero with a loose tolerance on the true residual (§8.4): the early stop regularises the
 //! ill-conditioned, indefinite system. faer's CG (S is indefinite: not safe), BiCGSTAB and LSMR
 //! are available for comparison (`shifting.solver`) and measured in examples/iips_solver_study.rs.
@@ -27,13 +27,13 @@
 //! 1.17Δ on smooth disorder; BiCGSTAB did not converge on random 20 %; LSMR converges but needs
 //! 4–10× MINRES's inner iterations (two mat-vecs each).
 
+use super::blockmat::{Block, BlockSym};
 use super::krylov::{self, InnerSettings, KrylovSolver, MinresWorkspace, Reductions};
 use crate::geometry::Domain;
 use crate::kernel::{Kernel, WendlandC2};
 use crate::neighbors::{NeighborList, NeighborSearch};
 use crate::pairs::PairGeometry;
-use crate::{Mat2, Vec2};
-use faer::sparse::{SparseColMat, SymbolicSparseColMat};
+use crate::Vec2;
 use rayon::prelude::*;
 use std::time::Instant;
 
@@ -88,6 +88,9 @@ pub struct Iips {
     pub(super) g: Vec<Vec2>,
     pub(super) y: Vec<Vec2>,
     hess: Vec<[f64; 3]>,
+    /// S of the current outer iteration, and the particle of each unknown.
+    mat: BlockSym,
+    actives: Vec<usize>,
     rhs: Vec<f64>,
     sol: Vec<f64>,
     ws: MinresWorkspace,
@@ -102,11 +105,6 @@ fn hess_entries(k: &WendlandC2, x: Vec2, r: f64) -> [f64; 3] {
     [h[(0, 0)], h[(0, 1)], h[(1, 1)]]
 }
 
-#[inline]
-fn mat(h: [f64; 3]) -> Mat2 {
-    Mat2::new(h[0], h[1], h[1], h[2])
-}
-
 impl Iips {
     pub fn new(params: IipsParams, kernel: WendlandC2) -> Self {
         Self {
@@ -117,6 +115,8 @@ impl Iips {
             g: Vec::new(),
             y: Vec::new(),
             hess: Vec::new(),
+            mat: BlockSym::default(),
+            actives: Vec::new(),
             rhs: Vec::new(),
             sol: Vec::new(),
             ws: MinresWorkspace::default(),
@@ -172,7 +172,7 @@ impl Iips {
         while cur >= p.stop && rep.outer < p.max_outer {
             rep.outer += 1;
             let t = Instant::now();
-            let s = self.assemble(vol, active, &unk, na);
+            self.assemble(vol, active, &unk, na);
             rep.t_assemble += t.elapsed().as_secs_f64();
             // b = −ω∘g on the unknowns.
             self.rhs.clear();
@@ -187,7 +187,7 @@ impl Iips {
             self.sol.clear();
             self.sol.resize(2 * na, 0.0);
             let t = Instant::now();
-            let (its, res) = self.inner_solve(&s);
+            let (its, res) = self.inner_solve();
             rep.t_solve += t.elapsed().as_secs_f64();
             rep.inner += its;
             rep.worst_inner_residual = rep.worst_inner_residual.max(res);
@@ -225,9 +225,10 @@ impl Iips {
         (shift, rep)
     }
 
-    /// Assembles S (S-13, row-scaled by ω) on the neighbour pattern of the current positions.
-    /// S is symmetric, so its CSC arrays are also its CSR arrays.
-    fn assemble(&mut self, vol: &[f64], active: &[bool], unk: &[u32], na: usize) -> SparseColMat<u32, f64> {
+    /// Assembles S (S-13, row-scaled by ω) into `self.mat` on the neighbour pattern of the
+    /// current positions: block row k (unknown k = particle i) holds the blocks of i's active
+    /// neighbours and its diagonal block, block columns ascending.
+    fn assemble(&mut self, vol: &[f64], active: &[bool], unk: &[u32], na: usize) {
         let nl = &self.nl;
         let k = self.kernel;
         let geo = &self.geo;
@@ -237,60 +238,24 @@ impl Iips {
             .zip(geo.x.par_iter().zip(geo.r.par_iter()))
             .for_each(|(hp, (&x, &r))| *hp = hess_entries(&k, x, r));
         let hess = &self.hess;
-        // Column pointers: particle i owns columns 2k, 2k+1 with 2(1 + active neighbours) entries each.
-        let n = nl.len();
-        let mut col_ptr = Vec::with_capacity(2 * na + 1);
-        col_ptr.push(0u32);
-        let mut starts = Vec::with_capacity(na);
-        let mut total = 0usize;
-        for i in 0..n {
-            if !active[i] {
-                continue;
-            }
-            let m = 1 + nl.col[nl.row(i)].iter().filter(|&&j| active[j as usize]).count();
-            starts.push(total);
-            total += 4 * m;
-            col_ptr.push((total - 2 * m) as u32);
-            col_ptr.push(total as u32);
-        }
-        let mut row_idx = vec![0u32; total];
-        let mut val = vec![0.0f64; total];
-        let actives: Vec<usize> = (0..n).filter(|&i| active[i]).collect();
-        // Split into per-particle chunks.
-        let mut chunks: Vec<(&mut [u32], &mut [f64])> = Vec::with_capacity(na);
-        {
-            let (mut ri, mut vv) = (&mut row_idx[..], &mut val[..]);
-            for kk in 0..na {
-                let len = if kk + 1 < na { starts[kk + 1] - starts[kk] } else { total - starts[kk] };
-                let (a, b) = std::mem::take(&mut ri).split_at_mut(len);
-                let (c, d) = std::mem::take(&mut vv).split_at_mut(len);
-                chunks.push((a, c));
-                ri = b;
-                vv = d;
-            }
-        }
-        chunks.into_par_iter().zip(actives.par_iter()).for_each(|((ri, vv), &i)| {
+        self.actives.clear();
+        self.actives.extend((0..nl.len()).filter(|&i| active[i]));
+        debug_assert_eq!(self.actives.len(), na);
+        let actives = &self.actives;
+        self.mat.set_layout(actives.iter().map(|&i| 1 + nl.col[nl.row(i)].iter().filter(|&&j| active[j as usize]).count()));
+        self.mat.fill_rows(&|kk, row: &mut [Block]| {
+            let i = actives[kk];
             // Diagonal block ω_i Σ_j ω_j H_ij over all neighbours (active or not).
-            let mut diag = Mat2::zeros();
+            let mut diag = [0.0f64; 3];
             for e in nl.row(i) {
-                let j = nl.col[e] as usize;
-                diag += mat(hess[nl.pair_of[e] as usize]) * vol[j];
+                let h = hess[nl.pair_of[e] as usize];
+                let w = vol[nl.col[e] as usize];
+                (0..3).for_each(|c| diag[c] += h[c] * w);
             }
-            diag *= vol[i];
-            let m = ri.len() / 4;
+            diag.iter_mut().for_each(|d| *d *= vol[i]);
             let ki = unk[i];
             let mut slot = 0;
             let mut diag_done = false;
-            let mut put = |slot: usize, kj: u32, blk: &Mat2| {
-                // column 2ki (a = 0) then 2ki+1 (a = 1); rows 2kj, 2kj+1
-                for a in 0..2 {
-                    let base = a * 2 * m + 2 * slot;
-                    ri[base] = 2 * kj;
-                    ri[base + 1] = 2 * kj + 1;
-                    vv[base] = blk[(0, a)];
-                    vv[base + 1] = blk[(1, a)];
-                }
-            };
             for e in nl.row(i) {
                 let j = nl.col[e] as usize;
                 if !active[j] {
@@ -298,27 +263,25 @@ impl Iips {
                 }
                 let kj = unk[j];
                 if !diag_done && kj > ki {
-                    put(slot, ki, &diag);
+                    row[slot] = Block { v: diag, col: ki };
                     slot += 1;
                     diag_done = true;
                 }
-                let blk = mat(hess[nl.pair_of[e] as usize]) * (-vol[i] * vol[j]);
-                put(slot, kj, &blk);
+                let (h, w) = (hess[nl.pair_of[e] as usize], -vol[i] * vol[j]);
+                row[slot] = Block { v: [h[0] * w, h[1] * w, h[2] * w], col: kj };
                 slot += 1;
             }
             if !diag_done {
-                put(slot, ki, &diag);
+                row[slot] = Block { v: diag, col: ki };
             }
         });
-        let sym = SymbolicSparseColMat::new_checked(2 * na, 2 * na, col_ptr, None, row_idx);
-        SparseColMat::new(sym, val)
     }
 
-    /// Solves S sol = rhs; returns (iterations, true relative residual).
-    fn inner_solve(&mut self, s: &SparseColMat<u32, f64>) -> (usize, f64) {
+    /// Solves S sol = rhs for the assembled S; returns (iterations, true relative residual).
+    fn inner_solve(&mut self) -> (usize, f64) {
         let p = self.params;
         let set = InnerSettings { rtol: p.rtol, max_iter: p.max_inner, damping: p.damping };
-        krylov::solve(p.solver, s, &self.rhs, &mut self.sol, set, &self.red, &mut self.ws)
+        krylov::solve(p.solver, &self.mat, &self.rhs, &mut self.sol, set, &self.red, &mut self.ws)
     }
 
     /// ∇C of the final positions of the last solve (valid after [`Iips::solve`]).
@@ -365,6 +328,8 @@ mod tests {
         Iips::new(params, WendlandC2::new(hdx * dx))
     }
 
+    use faer::sparse::SparseColMat;
+
     fn dense_apply(s: &SparseColMat<u32, f64>, x: &[f64]) -> Vec<f64> {
         let mut out = vec![0.0; x.len()];
         let s = s.as_ref();
@@ -382,7 +347,8 @@ mod tests {
         it.y = x.to_vec();
         it.update_grad_c(&mut NeighborSearch::default(), dom, vol);
         let unk: Vec<u32> = (0..n as u32).collect();
-        it.assemble(vol, &vec![true; n], &unk, n)
+        it.assemble(vol, &vec![true; n], &unk, n);
+        it.mat.to_csc()
     }
 
     /// (S-12): A δx equals the directional finite difference of ∇C to 1e-4 relative
@@ -447,7 +413,7 @@ mod tests {
         }
     }
 
-    /// The row-parallel symmetric product equals faer's sparse × dense product.
+    /// The block product of the assembled S equals faer's sparse × dense product.
     #[test]
     fn symmetric_matvec_matches_faer() {
         use faer::{MatMut, MatRef, Par};
@@ -459,7 +425,7 @@ mod tests {
         let v: Vec<f64> = (0..2 * n).map(|_| r.uniform_pm1()).collect();
         let mut a = vec![0.0; 2 * n];
         let mut b = vec![0.0; 2 * n];
-        krylov::symmetric_matvec(&s, &v, &mut a);
+        it.mat.apply(&v, &mut a);
         faer::sparse::linalg::matmul::sparse_dense_matmul(
             MatMut::from_column_major_slice_mut(&mut b, 2 * n, 1),
             faer::Accum::Replace,

@@ -12,14 +12,13 @@
 //! systems, from a zero initial guess.
 //!
 //! faer 0.24 ships conjugate gradients, BiCGSTAB and LSMR but no MINRES; this one is written on
-//! faer's sparse mat-vec. It stops on the **true relative residual** ‖b − S y‖ ≤ rtol ‖b‖ (the
+//! a [`LinearOperator`] (IIPS passes the block product of [`BlockSym`]). It stops on the **true relative residual** ‖b − S y‖ ≤ rtol ‖b‖ (the
 //! MINRES recurrence gives ‖r_k‖ = |η_k| exactly in exact arithmetic), not on SciPy's backward-error
 //! test, which stopped the prototype's inner solves with the residual barely reduced
 //! (method.md §9.1b). The true residual is recomputed once at exit and reported.
 
+use super::blockmat::BlockSym;
 use crate::Vec2;
-use faer::sparse::SparseColMat;
-use rayon::prelude::*;
 
 /// Krylov method for the inner solve (`shifting.solver`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -45,25 +44,22 @@ pub struct InnerSettings {
 /// the iterations and the true relative residual ‖b − S y‖/‖b‖.
 pub fn solve(
     solver: KrylovSolver,
-    s: &SparseColMat<u32, f64>,
+    s: &BlockSym,
     b: &[f64],
     y: &mut [f64],
     set: InnerSettings,
     red: &Reductions,
     ws: &mut MinresWorkspace,
 ) -> (usize, f64) {
-    let op = |x: &[f64], out: &mut [f64]| symmetric_matvec(s, x, out);
+    let op = |x: &[f64], out: &mut [f64]| s.apply(x, out);
     match solver {
         KrylovSolver::Minres => {
             let info = minres(&op, red, b, y, set.rtol, set.max_iter, ws);
             (info.iterations, info.rel_residual)
         }
         KrylovSolver::TikhonovCg => {
-            let sr = s.as_ref();
             let n = b.len();
-            let diag = red.sum((0..n).flat_map(|c| {
-                sr.row_idx_of_col(c).zip(sr.val_of_col(c)).filter(move |&(r, _)| r == c).map(|(_, v)| v.abs())
-            }));
+            let diag = red.sum(s.abs_diagonal());
             let mu = set.damping * diag / red.count(n).max(1) as f64;
             let info = tikhonov_cg(&op, red, b, y, mu, set.rtol, set.max_iter);
             (info.iterations, info.rel_residual)
@@ -74,31 +70,13 @@ pub fn solve(
                 KrylovSolver::Bicgstab => FaerMethod::Bicgstab,
                 _ => FaerMethod::Lsmr,
             };
-            let its = faer_solve(method, s.as_ref(), b, y, set.rtol, set.max_iter);
+            let its = faer_solve(method, s.to_csc().as_ref(), b, y, set.rtol, set.max_iter);
             let mut sy = vec![0.0; y.len()];
             op(y, &mut sy);
             let bn = red.dot(b, b).sqrt();
             (its, if bn > 0.0 { red.distance(&sy, b) / bn } else { 0.0 })
         }
     }
-}
-
-/// out = S x for a symmetric sparse S. Because S = Sᵀ, column r of the CSC arrays is row r, so
-/// each output entry is a dot product over one column: row-parallel and deterministic (faer's
-/// sparse × dense product runs sequentially for a single right-hand side; it is the reference in
-/// the tests).
-pub fn symmetric_matvec(s: &SparseColMat<u32, f64>, x: &[f64], out: &mut [f64]) {
-    let s = s.as_ref();
-    let col_ptr = s.col_ptr();
-    let row_idx = s.row_idx();
-    let val = s.val();
-    out.par_chunks_mut(256).enumerate().for_each(|(c, chunk)| {
-        for (k, o) in chunk.iter_mut().enumerate() {
-            let r = c * 256 + k;
-            let (a, b) = (col_ptr[r] as usize, col_ptr[r + 1] as usize);
-            *o = row_idx[a..b].iter().zip(&val[a..b]).map(|(&j, v)| v * x[j as usize]).sum();
-        }
-    });
 }
 
 /// Outcome of one MINRES solve.

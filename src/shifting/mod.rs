@@ -5,10 +5,11 @@
 //!   (its guarded local polish in `polish.rs`).
 //! * [`acs`], [`mls`]: the consistent updates of the fields after an IIPS displacement.
 //! * [`krylov`]: the inner solvers (MINRES, Tikhonov-damped CG, faer's CG/BiCGSTAB/LSMR) behind
-//!   one operator and one set of global reductions.
+//!   one operator and one set of global reductions; [`blockmat`]: the matrix S in 2×2 symmetric blocks.
 //! * [`pass`]: the IIPS pass of a time step: trigger, rounds of IIPS + field update, its log and totals.
 
 pub mod acs;
+pub mod blockmat;
 pub mod iips;
 pub mod krylov;
 pub mod mls;
