@@ -2,6 +2,7 @@
 //! TGV lattice, with the case's IIPS settings, at the two resolutions of `common::RESOLUTIONS`
 //! (4 × the particles apart). Criterion prints the time per activation and, as its throughput,
 //! unknowns (particles) per second: their ratio between the sizes is the growth of the cost with N.
+//! `matvec` times one product with the assembled S.
 use asphodel::neighbors::NeighborSearch;
 use asphodel::shifting::iips::Iips;
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
@@ -19,6 +20,11 @@ fn iips(c: &mut Criterion) {
         g.throughput(Throughput::Elements(st.len() as u64));
         let (mut it, mut search) = (Iips::new(params, s.rhs.kernel), NeighborSearch::default());
         g.bench_function("activation", |b| b.iter(|| it.solve(&mut search, &st.x, &st.vol, &active, &dom, true)));
+        // One product S x (the inner solve's cost per iteration is this and a few vector updates).
+        let m = it.matrix_at(&mut search, &st.x, &st.vol, &dom).clone();
+        let v: Vec<f64> = (0..m.dim()).map(|k| (k as f64 * 0.37).sin()).collect();
+        let mut out = vec![0.0; m.dim()];
+        g.bench_function("matvec", |b| b.iter(|| m.apply(&v, &mut out)));
         g.finish();
     }
 }

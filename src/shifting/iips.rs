@@ -284,6 +284,17 @@ impl Iips {
         krylov::solve(p.solver, &self.mat, &self.rhs, &mut self.sol, set, &self.red, &mut self.ws)
     }
 
+    /// S at the positions `x`, every particle an unknown in index order (for tests and benches).
+    pub fn matrix_at(&mut self, search: &mut NeighborSearch, x: &[Vec2], vol: &[f64], domain: &Domain) -> &BlockSym {
+        let n = x.len();
+        self.y.clear();
+        self.y.extend_from_slice(x);
+        self.update_grad_c(search, domain, vol);
+        let unk: Vec<u32> = (0..n as u32).collect();
+        self.assemble(vol, &vec![true; n], &unk, n);
+        &self.mat
+    }
+
     /// ∇C of the final positions of the last solve (valid after [`Iips::solve`]).
     pub fn grad_c(&self) -> &[Vec2] {
         &self.g
@@ -343,12 +354,7 @@ mod tests {
 
     /// S at the positions `x`, every particle an unknown (numbered in index order).
     fn assembled(it: &mut Iips, x: &[Vec2], vol: &[f64], dom: &Domain) -> SparseColMat<u32, f64> {
-        let n = x.len();
-        it.y = x.to_vec();
-        it.update_grad_c(&mut NeighborSearch::default(), dom, vol);
-        let unk: Vec<u32> = (0..n as u32).collect();
-        it.assemble(vol, &vec![true; n], &unk, n);
-        it.mat.to_csc()
+        it.matrix_at(&mut NeighborSearch::default(), x, vol, dom).to_csc()
     }
 
     /// (S-12): A δx equals the directional finite difference of ∇C to 1e-4 relative
