@@ -1,4 +1,4 @@
-//! The command line: `asphodel run`, `check`, `sweep`, `plot`, `report` and `completions`; each
+//! The command line: `asphodel run`, `check`, `bench`, `sweep`, `plot`, `report` and `completions`; each
 //! subcommand parses its arguments here and calls the module that does the work.
 
 use crate::case::Case;
@@ -11,6 +11,7 @@ use std::path::PathBuf;
 const EXAMPLES: &str = "Examples:
   asphodel run cases/taylor_green.toml                      # Taylor-Green at dx = 0.05, into out/taylor_green
   asphodel check cases/moving_box.toml --set resolution.dx=0.025   # what a run would cost, running nothing
+  asphodel bench cases/taylor_green.toml --set resolution.dx=0.003125 --threads 2   # µs per particle per RHS and step
   asphodel sweep cases/taylor_green.toml --vary resolution.dx=0.05,0.025 --vary shifting.kind=explicit,iips-acs";
 
 #[derive(Parser, Debug)]
@@ -44,6 +45,9 @@ pub enum Command {
     Run(RunArgs),
     /// Validate a case and print its summary; runs nothing and creates nothing.
     Check(CaseArgs),
+    /// Time the case's right-hand side and time step on this machine (µs per particle, phase
+    /// shares, particle-steps per second, memory per particle); writes nothing.
+    Bench(BenchArgs),
     /// Run the cartesian product of --vary lists, one folder per run, into sweep.csv and figures.
     Sweep(SweepArgs),
     /// Draw figures: a sweep folder's from its sweep.csv; a run folder's C_D(t) (cd.png, from
@@ -116,6 +120,24 @@ pub struct SweepArgs {
 }
 
 #[derive(Args, Debug)]
+pub struct BenchArgs {
+    #[command(flatten)]
+    pub case: CaseArgs,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Right-hand sides of the initial state to time.
+    #[arg(long, default_value_t = 20)]
+    pub rhs: usize,
+    /// Complete time steps to time, after the right-hand sides.
+    #[arg(long, default_value_t = 10)]
+    pub steps: usize,
+    /// Print the report as JSON instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Args, Debug)]
 pub struct CaseArgs {
     /// The case file (TOML).
     pub case: PathBuf,
@@ -174,6 +196,22 @@ pub fn main_with(cli: Cli) -> i32 {
             let mut sim = Simulation::new(case);
             println!("{}", crate::output::describe::describe(&mut sim));
         }),
+        Command::Bench(a) => (|| {
+            at_least_one("--threads", a.threads.unwrap_or(1))?;
+            at_least_one("--rhs", a.rhs)?;
+            at_least_one("--steps", a.steps)?;
+            let case = load(&a.case)?;
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(a.threads.unwrap_or(0))
+                .build()
+                .map_err(|e| Error::Input(format!("--threads: {e}")))?;
+            let report = pool.install(|| crate::bench::bench(case, crate::bench::BenchOptions { rhs: a.rhs, steps: a.steps }));
+            match a.json {
+                true => println!("{}", serde_json::to_string_pretty(&report).unwrap_or_default()),
+                false => print!("{}", report.table()),
+            }
+            Ok(())
+        })(),
         Command::Completions { shell } => {
             let mut cmd = <Cli as clap::CommandFactory>::command();
             clap_complete::generate(shell, &mut cmd, "asphodel", &mut std::io::stdout());

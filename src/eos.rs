@@ -15,6 +15,25 @@ pub struct Tait {
 /// The base of ρ(p) is clamped at this value: the cavitation limit of (S-4).
 const CAVITATION_BASE: f64 = 1e-6;
 
+/// a^n for n ≥ 0 by binary powering, multiplying in the order of compiler-rt's `__powidf2` (what
+/// `f64::powi` calls for an exponent not known at compile time), so the result is the same to the
+/// bit, but inlined: the out-of-line call was 2.5 % of an explicit Taylor–Green run.
+#[inline(always)]
+fn powi(mut a: f64, mut n: i32) -> f64 {
+    debug_assert!(n >= 0);
+    let mut r = 1.0;
+    loop {
+        if n & 1 == 1 {
+            r *= a;
+        }
+        n /= 2;
+        if n == 0 {
+            return r;
+        }
+        a *= a;
+    }
+}
+
 impl Tait {
     pub fn new(rho0: f64, c0: f64, gamma: f64, p0: f64) -> Self {
         Self {
@@ -31,7 +50,7 @@ impl Tait {
     pub fn pressure(&self, rho: f64) -> f64 {
         let r = rho / self.rho0;
         let rg = match self.odd_gamma {
-            Some(g) => r.powi(g),
+            Some(g) => powi(r, g),
             None => r.powf(self.gamma),
         };
         self.b * (rg - 1.0) + self.p0
@@ -40,7 +59,7 @@ impl Tait {
     pub fn sound_speed(&self, rho: f64) -> f64 {
         let r = rho / self.rho0;
         let e = match self.odd_gamma {
-            Some(g) => r.powi((g - 1) / 2),
+            Some(g) => powi(r, (g - 1) / 2),
             None => r.powf(0.5 * (self.gamma - 1.0)),
         };
         self.c0 * e
@@ -55,6 +74,17 @@ impl Tait {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The inlined powi equals f64::powi with a runtime exponent to the bit.
+    #[test]
+    fn powi_matches_std() {
+        let n = std::hint::black_box([0, 1, 2, 3, 6, 7, 15]);
+        for a in [0.93, 0.9999871, 1.0, 1.0123456789, 1.31, 2.0e-3] {
+            for &k in &n {
+                assert_eq!(powi(a, k).to_bits(), std::hint::black_box(a).powi(k).to_bits(), "{a}^{k}");
+            }
+        }
+    }
     #[test]
     fn inverse_and_sound_speed() {
         let e = Tait::new(1000.0, 12.0, 7.0, 0.0);

@@ -23,6 +23,7 @@
 //! | [`shifting`] | transport-velocity laws, IIPS, its Krylov solvers and reductions, ACS, MLS II, the per-step pass |
 //! | [`simulation`] | a case in memory and what one step does |
 //! | [`driver`] | the time loop of `asphodel run`, with the output |
+//! | [`bench`] | `asphodel bench`: µs per particle per right-hand side and per step |
 //! | [`output`] | HDF5 + XDMF, CSV rows, observers, restart, summary |
 //! | [`plate`] | the jet's plate-pressure probes |
 //! | [`sweep`] | many runs of one case |
@@ -31,6 +32,7 @@
 //!
 //! docs/architecture.md says what each module owns and may not touch.
 
+pub mod bench;
 pub mod case;
 pub mod cli;
 pub mod driver;

@@ -33,6 +33,9 @@ pub struct NeighborList {
     lower: Vec<u32>,
     /// Per particle: index of its first pair (i, j > i) (scratch of the pair numbering).
     pair_start: Vec<usize>,
+    /// Scratch of `filter_from`: kept columns in the candidates' layout, and its row pointers.
+    kept: Vec<u32>,
+    kept_ptr: Vec<usize>,
     cells: CellGrid,
 }
 
@@ -99,13 +102,42 @@ impl NeighborList {
         self.cells = grid;
     }
 
-    /// Rebuilds the list from the rows of `cand` (a list of a larger radius).
+    /// Rebuilds the list from the rows of `cand` (a list of a larger radius), with one distance
+    /// test per candidate: row i's kept columns go to its segment of `kept` (the candidates'
+    /// layout with one more slot per row, for the count), then into the CSR arrays. The same
+    /// list as a cell-list build, at less than half its cost (no cell stencil, one test).
     pub fn filter_from(&mut self, cand: &NeighborList, x: &[Vec2], domain: &Domain, radius: f64) {
-        self.fill(x.len(), domain, radius, x, |i, f| {
+        let n = x.len();
+        let r2 = radius * radius;
+        let sp = &mut self.kept_ptr;
+        sp.clear();
+        sp.extend((0..=n).map(|i| cand.row_ptr[i] + i));
+        self.kept.resize(sp[n], 0);
+        for_each_row_mut(&mut self.kept, sp, 0..n, &|i, seg: &mut [u32]| {
+            let mut k = 0;
             for &j in &cand.col[cand.row(i)] {
-                f(j as usize)
+                if j as usize != i && domain.min_image(x[i] - x[j as usize]).norm_squared() < r2 {
+                    k += 1;
+                    seg[k] = j;
+                }
             }
+            seg[0] = k as u32;
         });
+        let (sp, kept) = (&self.kept_ptr, &self.kept);
+        self.row_ptr.clear();
+        self.row_ptr.push(0);
+        let mut acc = 0;
+        for i in 0..n {
+            acc += kept[sp[i]] as usize;
+            self.row_ptr.push(acc);
+        }
+        self.col.resize(acc, 0);
+        for_each_row_mut(&mut self.col, &self.row_ptr, 0..n, &|i, row: &mut [u32]| {
+            row.copy_from_slice(&kept[sp[i] + 1..sp[i] + 1 + row.len()]);
+            // candidate rows are sorted, except after a relabel that reorders
+            row.sort_unstable();
+        });
+        self.number_pairs(n);
     }
 
     fn fill<C>(&mut self, n: usize, domain: &Domain, radius: f64, x: &[Vec2], candidates: C)
@@ -124,10 +156,10 @@ impl NeighborList {
             self.row_ptr[i + 1] += self.row_ptr[i];
         }
         let acc = self.row_ptr[n];
-        self.col.clear();
+        // every entry below is overwritten: resize without clearing (no memset)
         self.col.resize(acc, 0);
 
-        // Pass 2: fill and sort each row; count its entries j < i.
+        // Pass 2: fill and sort each row.
         for_each_row_mut(&mut self.col, &self.row_ptr, 0..n, &|i, row: &mut [u32]| {
             let mut k = 0;
             candidates(i, &mut |j| {
@@ -138,32 +170,37 @@ impl NeighborList {
             });
             row.sort_unstable();
         });
-        self.lower.clear();
+        self.number_pairs(n);
+    }
+
+    /// From sorted rows: the count of entries j < i per row, the pairs (i, j > i) in row order
+    /// and every entry's pair.
+    fn number_pairs(&mut self, n: usize) {
+        let acc = self.row_ptr[n];
         self.lower.resize(n, 0);
         let (row_ptr, col) = (&self.row_ptr, &self.col);
         self.lower.par_iter_mut().enumerate().for_each(|(i, low)| {
             *low = col[row_ptr[i]..row_ptr[i + 1]].partition_point(|&j| (j as usize) < i) as u32;
         });
 
-        // Pair numbering: pairs (i, j > i) in row order.
+        // Pair numbering: pairs (i, j > i) in row order; pair_start[i]..pair_start[i + 1] are i's.
         self.pair_start.clear();
+        self.pair_start.reserve(n + 1);
         let mut np = 0usize;
         for i in 0..n {
             self.pair_start.push(np);
             np += self.row_ptr[i + 1] - self.row_ptr[i] - self.lower[i] as usize;
         }
-        self.pairs.clear();
+        self.pair_start.push(np);
         self.pairs.resize(np, [0, 0]);
-        self.pair_of.clear();
         self.pair_of.resize(acc, 0);
         let (row_ptr, col, lower, pair_start) = (&self.row_ptr, &self.col, &self.lower, &self.pair_start);
-        for i in 0..n {
-            let r = row_ptr[i]..row_ptr[i + 1];
-            let lo = lower[i] as usize;
-            for (k, e) in (r.start + lo..r.end).enumerate() {
-                self.pairs[pair_start[i] + k] = [i as u32, col[e]];
+        for_each_row_mut(&mut self.pairs, pair_start, 0..n, &|i, out: &mut [[u32; 2]]| {
+            let upper = &col[row_ptr[i] + lower[i] as usize..row_ptr[i + 1]];
+            for (o, &j) in out.iter_mut().zip(upper) {
+                *o = [i as u32, j];
             }
-        }
+        });
         for_each_row_mut(&mut self.pair_of, row_ptr, 0..n, &|i, out: &mut [u32]| {
             let lo = lower[i] as usize;
             for (k, o) in out.iter_mut().enumerate() {

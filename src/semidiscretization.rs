@@ -121,6 +121,8 @@ pub struct SemiDiscretization {
     pub nl: NeighborList,
     pub aux: Aux,
     pub timers: PhaseTimers,
+    /// Right-hand sides evaluated so far (for `asphodel bench`).
+    pub evaluations: u64,
     /// Which rows of the state are fluid, inlet buffer and walls: the one copy of the layout
     /// (set by [`crate::simulation::Simulation`], replaced there at a re-layout).
     pub layout: RowLayout,
@@ -148,6 +150,7 @@ impl SemiDiscretization {
             nl: NeighborList::default(),
             aux: Aux::default(),
             timers: PhaseTimers::default(),
+            evaluations: 0,
             layout: RowLayout::default(),
             walls: None,
             inflow: None,
@@ -182,6 +185,7 @@ impl SemiDiscretization {
 
     /// Evaluates dU/dt = L(U) into `out`; fills `self.aux` for the state `s`.
     pub fn evaluate(&mut self, s: &State, out: &mut Rates) {
+        self.evaluations += 1;
         match self.scheme.riemann {
             RiemannKind::AcousticLimited => self.with_limiter(AcousticLimited, s, out),
             RiemannKind::AcousticFull => self.with_limiter(AcousticFull, s, out),
@@ -295,15 +299,19 @@ impl SemiDiscretization {
                     (*gr, *gv) = (Vec2::zeros(), Mat2::zeros());
                     return;
                 }
-                let binv = renormalisation_inverse(&renormalisation_matrix(nl, &pb.geo, &s.vol, i), det_ref);
-                let mut g_rho = Vec2::zeros();
-                let mut g_v = Mat2::zeros();
+                // B_i = Σ_j ω_j ∇W_ij ⊗ (x_j − x_i) (S-7a; with x_j − x_i = −x_ij and ∇W_ij =
+                // (W'/r) x_ij the entry does not depend on the pair's orientation) and the raw
+                // gradients, in one pass over the row, each sum in the row's order
+                let (mut b, mut g_rho, mut g_v) = (Mat2::zeros(), Vec2::zeros(), Mat2::zeros());
                 for e in nl.row(i) {
                     let j = nl.col[e] as usize;
+                    let p = nl.pair_of[e] as usize;
+                    b -= (pb.geo.x[p] * pb.geo.x[p].transpose()) * (pb.geo.fw[p] * s.vol[j]);
                     let gw_ij = pb.geo.grad_w(nl, i, e) * s.vol[j];
                     g_rho += gw_ij * (rho[j] - rho[i]);
                     g_v += (vel[j] - vel[i]) * gw_ij.transpose();
                 }
+                let binv = renormalisation_inverse(&b, det_ref);
                 *gr = binv * g_rho;
                 // row a of ∇v is B⁻¹ G(v_a):  ∇v = G_v B⁻ᵀ
                 *gv = g_v * binv.transpose();
@@ -428,19 +436,6 @@ pub fn lattice_det_b(kernel: &WendlandC2, dx: f64) -> f64 {
         }
     }
     b.determinant()
-}
-
-/// B_i = Σ_j ω_j ∇W_ij ⊗ (x_j − x_i) (S-7a). With x_j − x_i = −x_ij and ∇W_ij = (W'/r) x_ij the
-/// entry does not depend on the pair's orientation.
-#[inline]
-fn renormalisation_matrix(nl: &NeighborList, geo: &PairGeometry, vol: &[f64], i: usize) -> Mat2 {
-    let mut b = Mat2::zeros();
-    for e in nl.row(i) {
-        let p = nl.pair_of[e] as usize;
-        let j = nl.col[e] as usize;
-        b -= (geo.x[p] * geo.x[p].transpose()) * (geo.fw[p] * vol[j]);
-    }
-    b
 }
 
 /// The fluxes of one unordered pair (i, j), i the left state (S-5b–d, S-6, S-8, S-9).
