@@ -338,3 +338,37 @@ fn body_names_may_hold_any_character() {
     assert_eq!(&rec[0], "0", "step written as an integer");
     assert_eq!(&rec[2], name);
 }
+
+/// `asphodel bench` writes nothing, reports the case's particle count, exactly the integrator's
+/// three right-hand sides per SSP-RK3 step with explicit shifting (more with IIPS: one more
+/// after each activation), phase shares that add up to the wall time (the rest is "other"), and
+/// refuses zero counts with exit 2. No timing is asserted.
+#[test]
+fn bench_reports_consistent_counts_and_writes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    for (kind, exact) in [("explicit", true), ("iips-acs", false)] {
+        let set = format!("shifting.kind={kind}");
+        let o = asphodel(
+            &["bench", &case(), "--set", &set, "--rhs", "3", "--steps", "4", "--threads", "1", "--json"],
+            dir.path(),
+        );
+        assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+        let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        assert_eq!(r["particles"], 400);
+        assert_eq!(r["threads"], 1);
+        let per_step = r["rhs_per_step"].as_f64().unwrap();
+        match exact {
+            true => assert_eq!(per_step, 3.0),
+            false => assert!(per_step >= 3.0 && per_step <= 4.0, "{per_step}"),
+        }
+        for key in ["rhs_phases", "step_phases"] {
+            let sum: f64 = r[key].as_array().unwrap().iter().map(|p| p["share"].as_f64().unwrap()).sum();
+            assert!((sum - 1.0).abs() < 0.02, "{kind} {key}: shares add up to {sum}");
+        }
+        assert!(r["rhs_us_per_particle"].as_f64().unwrap() > 0.0 && r["particle_steps_per_s"].as_f64().unwrap() > 0.0);
+    }
+    assert!(std::fs::read_dir(dir.path()).unwrap().next().is_none(), "bench created something");
+    let o = asphodel(&["bench", &case(), "--rhs", "0"], dir.path());
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--rhs"));
+}
