@@ -187,6 +187,14 @@ fn at_least_one(key: &str, v: usize) -> Result<(), Error> {
     Ok(())
 }
 
+/// The worker pool of `--threads` (default: all cores).
+fn thread_pool(threads: Option<usize>) -> Result<rayon::ThreadPool, Error> {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads.unwrap_or(0))
+        .build()
+        .map_err(|e| Error::Input(format!("--threads: {e}")))
+}
+
 /// Runs the command; returns the process exit code.
 pub fn main_with(cli: Cli) -> i32 {
     crate::logging::init(crate::logging::level(cli.quiet, cli.verbose));
@@ -201,10 +209,7 @@ pub fn main_with(cli: Cli) -> i32 {
             at_least_one("--rhs", a.rhs)?;
             at_least_one("--steps", a.steps)?;
             let case = load(&a.case)?;
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(a.threads.unwrap_or(0))
-                .build()
-                .map_err(|e| Error::Input(format!("--threads: {e}")))?;
+            let pool = thread_pool(a.threads)?;
             let report = pool.install(|| crate::bench::bench(case, crate::bench::BenchOptions { rhs: a.rhs, steps: a.steps }));
             match a.json {
                 true => println!("{}", serde_json::to_string_pretty(&report).unwrap_or_default()),
@@ -271,10 +276,7 @@ pub fn main_with(cli: Cli) -> i32 {
                 }
             }
             let opts = RunOptions { quiet, restart: a.restart.clone(), interrupt: Some(interrupt_flag()?) };
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(a.threads.unwrap_or(0))
-                .build()
-                .map_err(|e| Error::Input(format!("--threads: {e}")))?;
+            let pool = thread_pool(a.threads)?;
             let report = pool.install(|| driver::run(case, &opts))?;
             let s = &report.summary;
             log::info!(

@@ -359,7 +359,7 @@ fn bench_reports_consistent_counts_and_writes_nothing() {
         let per_step = r["rhs_per_step"].as_f64().unwrap();
         match exact {
             true => assert_eq!(per_step, 3.0),
-            false => assert!(per_step >= 3.0 && per_step <= 4.0, "{per_step}"),
+            false => assert!((3.0..=4.0).contains(&per_step), "{per_step}"),
         }
         for key in ["rhs_phases", "step_phases"] {
             let sum: f64 = r[key].as_array().unwrap().iter().map(|p| p["share"].as_f64().unwrap()).sum();
