@@ -126,14 +126,17 @@ pub fn bench(case: Case, opts: BenchOptions) -> BenchReport {
 impl BenchReport {
     /// The report as a readable table.
     pub fn table(&self) -> String {
-        let mut s = format!(
-            "asphodel bench: case `{}`, {} particles, {} threads\n\n",
-            self.case, self.particles, self.threads
-        );
+        let mut s =
+            format!("asphodel bench: case `{}`, {} particles, {} threads\n\n", self.case, self.particles, self.threads);
         let block = |s: &mut String, title: String, total: f64, ph: &[PhaseCost]| {
             s.push_str(&format!("{title}\n  {:<16} {:>10.3} µs/particle\n", "total", total));
             for p in ph {
-                s.push_str(&format!("  {:<16} {:>10.3} µs/particle  {:>5.1} %\n", p.phase, p.us_per_particle, 100.0 * p.share));
+                s.push_str(&format!(
+                    "  {:<16} {:>10.3} µs/particle  {:>5.1} %\n",
+                    p.phase,
+                    p.us_per_particle,
+                    100.0 * p.share
+                ));
             }
         };
         block(
@@ -149,7 +152,10 @@ impl BenchReport {
             &self.step_phases,
         );
         s.push_str(&format!("\nparticle-steps per second  {:.4e}\n", self.particle_steps_per_s));
-        s.push_str(&format!("memory per particle        {:.0} bytes (growth of the peak resident set)\n", self.bytes_per_particle));
+        s.push_str(&format!(
+            "memory per particle        {:.0} bytes (growth of the peak resident set)\n",
+            self.bytes_per_particle
+        ));
         s
     }
 }

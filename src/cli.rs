@@ -1,5 +1,6 @@
-//! The command line: `asphodel run`, `check`, `bench`, `sweep`, `plot`, `report` and `completions`; each
-//! subcommand parses its arguments here and calls the module that does the work.
+//! The command line: `asphodel run`, `check`, `bench`, `sweep`, `plot`, `report` and
+//! `completions`; each subcommand parses its arguments here and calls the module that does the
+//! work.
 
 use crate::case::Case;
 use crate::driver::{self, RunOptions};
@@ -210,7 +211,8 @@ pub fn main_with(cli: Cli) -> i32 {
             at_least_one("--steps", a.steps)?;
             let case = load(&a.case)?;
             let pool = thread_pool(a.threads)?;
-            let report = pool.install(|| crate::bench::bench(case, crate::bench::BenchOptions { rhs: a.rhs, steps: a.steps }));
+            let report =
+                pool.install(|| crate::bench::bench(case, crate::bench::BenchOptions { rhs: a.rhs, steps: a.steps }));
             match a.json {
                 true => println!("{}", serde_json::to_string_pretty(&report).unwrap_or_default()),
                 false => print!("{}", report.table()),

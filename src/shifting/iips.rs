@@ -12,9 +12,9 @@
 //! ```
 //!
 //! S is assembled on the neighbour pattern (filtered from the shared
-//! [`NeighborSearch`]) in 2×2 symmetric blocks ([`BlockSym`]). The inner solver ([`krylov::solve`]) is MINRES
-//! from zero with a loose tolerance on the true residual (§8.4): the early stop regularises the
-//! ill-conditioned, indefinite system. faer's CG (S is indefinite: not safe), BiCGSTAB and LSMR
+//! [`NeighborSearch`]) in 2×2 symmetric blocks ([`BlockSym`]). The inner solver
+//! ([`krylov::solve`]) is MINRES from zero with a loose tolerance on the true residual (§8.4): the
+//! early stop regularises the ill-conditioned, indefinite system. faer's CG (S is indefinite: not safe), BiCGSTAB and LSMR
 //! are available for comparison (`shifting.solver`) and measured in examples/iips_solver_study.rs.
 //! Every global reduction (h·L∞ and L2 of ∇C, the mean and largest displacement, the solvers'
 //! dots) goes through [`Reductions`].
@@ -157,22 +157,15 @@ impl Iips {
         let mut rep = IipsReport::default();
         self.y.clear();
         self.y.extend_from_slice(x);
-        // Unknown numbering: active particles in index order.
-        let mut unk = vec![u32::MAX; n];
-        let mut na = 0usize;
-        for i in 0..n {
-            if active[i] {
-                unk[i] = na as u32;
-                na += 1;
-            }
-        }
+        let unk = self.number_unknowns(active);
+        let na = self.actives.len();
         self.update_grad_c(search, domain, vol);
         rep.before = self.h_linf(&self.g, active);
         let mut cur = rep.before;
         while cur >= p.stop && rep.outer < p.max_outer {
             rep.outer += 1;
             let t = Instant::now();
-            self.assemble(vol, active, &unk, na);
+            self.assemble(vol, active, &unk);
             rep.t_assemble += t.elapsed().as_secs_f64();
             // b = −ω∘g on the unknowns.
             self.rhs.clear();
@@ -225,10 +218,23 @@ impl Iips {
         (shift, rep)
     }
 
+    /// Numbers the unknowns: the active particles in index order. Returns the unknown of each
+    /// particle (u32::MAX for the others) and leaves the particle of each unknown in `actives`.
+    fn number_unknowns(&mut self, active: &[bool]) -> Vec<u32> {
+        self.actives.clear();
+        self.actives.extend((0..active.len()).filter(|&i| active[i]));
+        let mut unk = vec![u32::MAX; active.len()];
+        for (k, &i) in self.actives.iter().enumerate() {
+            unk[i] = k as u32;
+        }
+        unk
+    }
+
     /// Assembles S (S-13, row-scaled by ω) into `self.mat` on the neighbour pattern of the
-    /// current positions: block row k (unknown k = particle i) holds the blocks of i's active
-    /// neighbours and its diagonal block, block columns ascending.
-    fn assemble(&mut self, vol: &[f64], active: &[bool], unk: &[u32], na: usize) {
+    /// current positions: block row k (unknown k = particle `actives[k]`, numbered by
+    /// [`Iips::number_unknowns`]) holds the blocks of its active neighbours and its diagonal
+    /// block, block columns ascending.
+    fn assemble(&mut self, vol: &[f64], active: &[bool], unk: &[u32]) {
         let nl = &self.nl;
         let k = self.kernel;
         let geo = &self.geo;
@@ -238,11 +244,9 @@ impl Iips {
             .zip(geo.x.par_iter().zip(geo.r.par_iter()))
             .for_each(|(hp, (&x, &r))| *hp = hess_entries(&k, x, r));
         let hess = &self.hess;
-        self.actives.clear();
-        self.actives.extend((0..nl.len()).filter(|&i| active[i]));
-        debug_assert_eq!(self.actives.len(), na);
         let actives = &self.actives;
-        self.mat.set_layout(actives.iter().map(|&i| 1 + nl.col[nl.row(i)].iter().filter(|&&j| active[j as usize]).count()));
+        self.mat
+            .set_layout(actives.iter().map(|&i| 1 + nl.col[nl.row(i)].iter().filter(|&&j| active[j as usize]).count()));
         self.mat.fill_rows(&|kk, row: &mut [Block]| {
             let i = actives[kk];
             // Diagonal block ω_i Σ_j ω_j H_ij over all neighbours (active or not).
@@ -286,12 +290,12 @@ impl Iips {
 
     /// S at the positions `x`, every particle an unknown in index order (for tests and benches).
     pub fn matrix_at(&mut self, search: &mut NeighborSearch, x: &[Vec2], vol: &[f64], domain: &Domain) -> &BlockSym {
-        let n = x.len();
+        let active = vec![true; x.len()];
+        let unk = self.number_unknowns(&active);
         self.y.clear();
         self.y.extend_from_slice(x);
         self.update_grad_c(search, domain, vol);
-        let unk: Vec<u32> = (0..n as u32).collect();
-        self.assemble(vol, &vec![true; n], &unk, n);
+        self.assemble(vol, &active, &unk);
         &self.mat
     }
 
@@ -305,6 +309,7 @@ impl Iips {
 mod tests {
     use super::*;
     use crate::rng::SplitMix64;
+    use faer::sparse::SparseColMat;
 
     fn cloud(n: usize, jitter: f64, seed: u64) -> (Vec<Vec2>, Vec<f64>, Domain, f64) {
         let dx = 1.0 / n as f64;
@@ -338,8 +343,6 @@ mod tests {
         };
         Iips::new(params, WendlandC2::new(hdx * dx))
     }
-
-    use faer::sparse::SparseColMat;
 
     fn dense_apply(s: &SparseColMat<u32, f64>, x: &[f64]) -> Vec<f64> {
         let mut out = vec![0.0; x.len()];

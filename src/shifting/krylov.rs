@@ -12,10 +12,11 @@
 //! systems, from a zero initial guess.
 //!
 //! faer 0.24 ships conjugate gradients, BiCGSTAB and LSMR but no MINRES; this one is written on
-//! a [`LinearOperator`] (IIPS passes the block product of [`BlockSym`]). It stops on the **true relative residual** ‖b − S y‖ ≤ rtol ‖b‖ (the
-//! MINRES recurrence gives ‖r_k‖ = |η_k| exactly in exact arithmetic), not on SciPy's backward-error
-//! test, which stopped the prototype's inner solves with the residual barely reduced
-//! (method.md §9.1b). The true residual is recomputed once at exit and reported.
+//! a [`LinearOperator`] (IIPS passes the block product of [`BlockSym`]). It stops on the **true
+//! relative residual** ‖b − S y‖ ≤ rtol ‖b‖ (the MINRES recurrence gives ‖r_k‖ = |η_k| exactly in
+//! exact arithmetic), not on SciPy's backward-error test, which stopped the prototype's inner
+//! solves with the residual barely reduced (method.md §9.1b). The true residual is recomputed once
+//! at exit and reported.
 
 use super::blockmat::BlockSym;
 use crate::Vec2;

@@ -317,8 +317,7 @@ impl ShiftingPass {
                 // the old neighbours within R of x̄_i are within R + max|δx| of x_i
                 let radius = crate::kernel::Kernel::support(&kernel) + report.max_shift * (1.0 + 1e-9);
                 cx.rhs.search.update(&st.x, &dom, radius, &mut sp.mls_nl);
-                let moved = if localised { &sp.unknowns } else { &sp.active };
-                let (rho, vel, rep) = mls::remap(&cloud, &x_new, moved, &sp.mls_nl, sp.mls_form, &dom, &kernel);
+                let (rho, vel, rep) = mls::remap(&cloud, &x_new, unknowns, &sp.mls_nl, sp.mls_form, &dom, &kernel);
                 let n = acs::substeps(&shift, cx.cfl, cx.dx);
                 sp.acs.apply(&mut cx.rhs.search, st, nf, &shift, n, AcsLines::VolumeOnly, &dom, &kernel);
                 let before: f64 = st.mass[..n_free].iter().sum();
