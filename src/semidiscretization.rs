@@ -136,6 +136,9 @@ pub struct SemiDiscretization {
     pub t: f64,
     pairs: PairBuffers,
     det_b_ref: f64,
+    /// Set by [`SemiDiscretization::evaluate_prepared`]: the next evaluation's state is the one
+    /// [`SemiDiscretization::prepare`] last saw, so passes 1–4a are not repeated.
+    reuse_prepared: bool,
 }
 
 impl SemiDiscretization {
@@ -158,6 +161,7 @@ impl SemiDiscretization {
             t: 0.0,
             pairs: PairBuffers::default(),
             det_b_ref: lattice_det_b(&kernel, dx),
+            reuse_prepared: false,
         }
     }
 
@@ -191,6 +195,22 @@ impl SemiDiscretization {
             RiemannKind::AcousticFull => self.with_limiter(AcousticFull, s, out),
             RiemannKind::Exact => self.with_limiter(ExactTait::default(), s, out),
         }
+    }
+
+    /// [`SemiDiscretization::evaluate`] of the state `s` that [`SemiDiscretization::prepare`]
+    /// has just seen, unchanged since (positions, volumes, masses, momenta, layout and `t`): the
+    /// neighbours, pair geometry, primitives and ∇C are kept, so the result is the same to the
+    /// bit as `evaluate(s)`. The IIPS pass ends with such a prepare of the regularised state.
+    pub fn evaluate_prepared(&mut self, s: &State, out: &mut Rates) {
+        debug_assert_eq!(self.aux.rho.len(), s.len(), "evaluate_prepared without a prepare of this state");
+        self.reuse_prepared = true;
+        self.evaluate(s, out);
+    }
+
+    /// The neighbour service, with the list, pair geometry and auxiliary fields (∇C among them)
+    /// of the state last prepared, borrowed together.
+    pub fn prepared_parts(&mut self) -> (&mut NeighborSearch, &NeighborList, &PairGeometry, &Aux) {
+        (&mut self.search, &self.nl, &self.pairs.geo, &self.aux)
     }
 
     fn with_limiter<R: RiemannSolver>(&mut self, r: R, s: &State, out: &mut Rates) {
@@ -278,7 +298,9 @@ impl SemiDiscretization {
         out: &mut Rates,
     ) {
         let n = s.len();
-        self.prepare(s);
+        if !std::mem::take(&mut self.reuse_prepared) {
+            self.prepare(s);
+        }
         let RowLayout { n_free, n_fluid: nf, .. } = self.layout;
 
         // Renormalised gradients (S-7), only for MUSCL.

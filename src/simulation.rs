@@ -207,7 +207,8 @@ impl Simulation {
         };
         let act = sp.regularise(&mut cx)?;
         self.last_activation_step = Some(self.step);
-        self.evaluate();
+        // the pass ends with a prepare of the regularised state: reuse it
+        self.rhs.evaluate_prepared(&self.fluid.state, &mut self.k0);
         Some(act)
     }
 

@@ -78,6 +78,15 @@ pub struct IipsReport {
     pub t_solve: f64,
 }
 
+/// What the right-hand side has computed for the positions IIPS starts from (see
+/// [`Iips::solve_from`]).
+#[derive(Clone, Copy)]
+pub struct Start<'a> {
+    pub nl: &'a NeighborList,
+    pub geo: &'a PairGeometry,
+    pub grad_c: &'a [Vec2],
+}
+
 /// IIPS with its workspace.
 pub struct Iips {
     pub params: IipsParams,
@@ -152,6 +161,24 @@ impl Iips {
         domain: &Domain,
         remove_mean: bool,
     ) -> (Vec<Vec2>, IipsReport) {
+        self.solve_from(search, x, vol, active, domain, remove_mean, None)
+    }
+
+    /// [`Iips::solve`], starting from `start` when given: the neighbour list, pair geometry and
+    /// ∇C of `x` with the volumes `vol` for this kernel's support, as the right-hand side has just
+    /// computed them (the first outer iteration then copies them instead of computing them
+    /// again; the same bits either way).
+    #[allow(clippy::too_many_arguments)]
+    pub fn solve_from(
+        &mut self,
+        search: &mut NeighborSearch,
+        x: &[Vec2],
+        vol: &[f64],
+        active: &[bool],
+        domain: &Domain,
+        remove_mean: bool,
+        start: Option<Start>,
+    ) -> (Vec<Vec2>, IipsReport) {
         let p = self.params;
         let n = x.len();
         let mut rep = IipsReport::default();
@@ -159,7 +186,16 @@ impl Iips {
         self.y.extend_from_slice(x);
         let unk = self.number_unknowns(active);
         let na = self.actives.len();
-        self.update_grad_c(search, domain, vol);
+        match start {
+            Some(s) => {
+                debug_assert_eq!(s.grad_c.len(), n);
+                self.nl.clone_from(s.nl);
+                self.geo.clone_from(s.geo);
+                self.g.clear();
+                self.g.extend_from_slice(s.grad_c);
+            }
+            None => self.update_grad_c(search, domain, vol),
+        }
         rep.before = self.h_linf(&self.g, active);
         let mut cur = rep.before;
         while cur >= p.stop && rep.outer < p.max_outer {

@@ -263,7 +263,11 @@ impl ShiftingPass {
         let (n_unknowns, eligible) = (count(unknowns), count(&sp.active));
         // the translation null space of a periodic box exists only when nothing is frozen
         let remove_mean = sp.remove_mean && n_unknowns == eligible;
-        let (mut shift, report) = sp.iips.solve(&mut cx.rhs.search, &st.x, &st.vol, unknowns, &dom, remove_mean);
+        // the right-hand side has just prepared this state (the step's evaluation, or the last
+        // round's prepare): IIPS starts from its list, geometry and ∇C
+        let (search, nl, geo, aux) = cx.rhs.prepared_parts();
+        let start = crate::shifting::iips::Start { nl, geo, grad_c: &aux.grad_c };
+        let (mut shift, report) = sp.iips.solve_from(search, &st.x, &st.vol, unknowns, &dom, remove_mean, Some(start));
         let mut clipped = 0;
         if let Some(w) = &cx.rhs.walls {
             // the rhs neighbour list is that of the current positions (evaluated before)
