@@ -2,7 +2,8 @@
 # The cost of IIPS against explicit shifting on Taylor–Green, in one script run (issue 19):
 #   scripts/iips_cost.sh DX [OUT] [VARIANT ...]
 # runs explicit shifting and each variant (a name and its --set overrides, "name:key=v,key=v")
-# with the recommended fine setting (c0 = 20, the second-moment correction) at resolution DX, one
+# with the setting that converges at fine Δ (cases/taylor_green_iips.toml: c0 = 20, the
+# second-moment correction) at resolution DX, one
 # after another on 2 threads, then prints l2_vx, the wall time and its ratio to explicit, and the
 # IIPS statistics. Default variants: iips-acs and iips-mls as shipped.
 set -euo pipefail
@@ -13,12 +14,12 @@ variants=("$@")
 [ ${#variants[@]} -eq 0 ] && variants=("iips-acs:shifting.kind=iips-acs" "iips-mls:shifting.kind=iips-mls")
 root=$(cd "$(dirname "$0")/.." && pwd)
 bin=${ASPHODEL:-$root/target/release/asphodel}
-fine=(--set fluid.c0=20.0 --set viscosity.second_moment_correction=true --set resolution.dx=$dx)
+fine=(--set resolution.dx=$dx)
 mkdir -p "$out"
 run() { # name, overrides...
   local name=$1; shift
   [ -f "$out/$name/summary.json" ] && return 0
-  "$bin" -q run "$root/cases/taylor_green.toml" "${fine[@]}" "$@" --threads 2 --out "$out/$name"
+  "$bin" -q run "$root/cases/taylor_green_iips.toml" "${fine[@]}" "$@" --threads 2 --out "$out/$name"
 }
 run explicit --set shifting.kind=explicit
 for v in "${variants[@]}"; do

@@ -18,10 +18,15 @@ struct Outcome {
 }
 
 fn run(kind: &str, dx: f64, extra: &[&str]) -> Outcome {
+    run_file("taylor_green.toml", kind, dx, extra)
+}
+
+/// [`run`] of another shipped Taylor–Green case file.
+fn run_file(file: &str, kind: &str, dx: f64, extra: &[&str]) -> Outcome {
     let mut o = vec![format!("shifting.kind={kind}"), format!("resolution.dx={dx}")];
     o.extend(extra.iter().map(|s| s.to_string()));
-    let o: Vec<&str> = o.iter().map(|s| s.as_str()).collect();
-    let case = common::tgv(&o);
+    let o: Vec<String> = o.iter().map(|s| s.to_string()).collect();
+    let case = asphodel::case::Case::load(&common::case_path(file), &o).expect("shipped case loads");
     let threshold = case.iips.unwrap().0.threshold;
     let t_end = case.t_end;
     let mut sim = Simulation::new(case);
@@ -159,11 +164,15 @@ fn iips_mls() {
 /// is what would move them).
 #[test]
 fn recommended_fine_setting() {
-    let set = ["viscosity.second_moment_correction=true", "fluid.c0=20.0"];
+    // cases/taylor_green_iips.toml is that setting (c0 = 20, the corrected sum); its own kind is
+    // iips-mls, and iips-acs is the same file with the kind overridden
+    let case = asphodel::case::Case::load(&common::case_path("taylor_green_iips.toml"), &[]).unwrap();
+    assert_eq!(case.material.c0, 20.0);
+    assert!(case.scheme.viscosity.unwrap().second_moment_correction);
     for (kind, paper) in [("iips-acs", [0.1111, 0.0189]), ("iips-mls", [0.1062, 0.0218])] {
-        let a = run(kind, 0.05, &set);
+        let a = run_file("taylor_green_iips.toml", kind, 0.05, &[]);
         check(&format!("{kind} c0 = 20, corrected, 0.05"), &a, paper[0]);
-        let b = run(kind, 0.025, &set);
+        let b = run_file("taylor_green_iips.toml", kind, 0.025, &[]);
         check(&format!("{kind} c0 = 20, corrected, 0.025"), &b, paper[1]);
         let th = order(a.l2, b.l2);
         eprintln!("{kind} c0 = 20, corrected, order 0.05→0.025: {th:.2}");
