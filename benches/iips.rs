@@ -19,7 +19,7 @@ fn iips(c: &mut Criterion) {
         let active = vec![true; st.len()];
         g.throughput(Throughput::Elements(st.len() as u64));
         let (mut it, mut search) = (Iips::new(params, s.rhs.kernel), NeighborSearch::default());
-        g.bench_function("activation", |b| b.iter(|| it.solve(&mut search, &st.x, &st.vol, &active, &dom, true)));
+        g.bench_function("activation", |b| b.iter(|| it.solve(&mut search, &st.x, &st.vol, &active, &dom, true, None)));
         // One product S x (the inner solve's cost per iteration is this and a few vector updates).
         let m = it.matrix_at(&mut search, &st.x, &st.vol, &dom).clone();
         let v: Vec<f64> = (0..m.dim()).map(|k| (k as f64 * 0.37).sin()).collect();

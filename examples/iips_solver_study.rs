@@ -93,6 +93,7 @@ fn main() {
                 &vec![true; x.len()],
                 &dom,
                 true,
+                None,
             );
             println!(
                 "| {label} | {hdx} | {solver:?} | {rtol} | {polish} | {} | {} | {:.2e} | {:.2} | {} |",

@@ -27,5 +27,6 @@ pub fn iips_shift(s: &Simulation) -> (Vec<asphodel::Vec2>, asphodel::shifting::i
         &vec![true; st.len()],
         &s.rhs.domain,
         true,
+        None,
     )
 }

@@ -79,7 +79,7 @@ pub struct IipsReport {
 }
 
 /// What the right-hand side has computed for the positions IIPS starts from (see
-/// [`Iips::solve_from`]).
+/// [`Iips::solve`]).
 #[derive(Clone, Copy)]
 pub struct Start<'a> {
     pub nl: &'a NeighborList,
@@ -152,24 +152,11 @@ impl Iips {
     /// unknowns (the others are neighbours with δx = 0). Returns the total displacement (minimum
     /// image, zero for inactive particles) and the report. `remove_mean` removes the translation
     /// null space (periodic box, no frozen particles). Neighbours come from `search`.
-    pub fn solve(
-        &mut self,
-        search: &mut NeighborSearch,
-        x: &[Vec2],
-        vol: &[f64],
-        active: &[bool],
-        domain: &Domain,
-        remove_mean: bool,
-    ) -> (Vec<Vec2>, IipsReport) {
-        self.solve_from(search, x, vol, active, domain, remove_mean, None)
-    }
-
-    /// [`Iips::solve`], starting from `start` when given: the neighbour list, pair geometry and
-    /// ∇C of `x` with the volumes `vol` for this kernel's support, as the right-hand side has just
-    /// computed them (the first outer iteration then copies them instead of computing them
-    /// again; the same bits either way).
+    /// `start`, when given, holds the neighbour list, pair geometry and ∇C of `x` with the
+    /// volumes `vol` for this kernel's support, as the right-hand side has just computed them: the
+    /// first outer iteration copies them instead of computing them again (the same bits).
     #[allow(clippy::too_many_arguments)]
-    pub fn solve_from(
+    pub fn solve(
         &mut self,
         search: &mut NeighborSearch,
         x: &[Vec2],
@@ -488,7 +475,7 @@ mod tests {
     fn perfect_lattice_gives_zero_shift() {
         let (x, vol, dom, dx) = cloud(16, 0.0, 1);
         let mut it = iips(dx, 2.0);
-        let (shift, rep) = it.solve(&mut NeighborSearch::default(), &x, &vol, &vec![true; x.len()], &dom, true);
+        let (shift, rep) = it.solve(&mut NeighborSearch::default(), &x, &vol, &vec![true; x.len()], &dom, true, None);
         assert!(rep.before < 1e-12, "h|∇C| = {}", rep.before);
         assert_eq!(rep.outer, 0);
         assert!(shift.iter().all(|v| v.norm() == 0.0));
@@ -505,7 +492,8 @@ mod tests {
                 let (x, vol, dom, dx) = cloud(24, 0.2, 7);
                 let mut it = iips(dx, hdx);
                 it.params.polish = polish;
-                let (shift, rep) = it.solve(&mut NeighborSearch::default(), &x, &vol, &vec![true; x.len()], &dom, true);
+                let (shift, rep) =
+                    it.solve(&mut NeighborSearch::default(), &x, &vol, &vec![true; x.len()], &dom, true, None);
                 eprintln!("h/dx {hdx} polish {polish}: {rep:?}, max shift {:.3} dx", rep.max_shift / dx);
                 assert!(rep.converged && rep.after < 5e-4, "{rep:?}");
                 assert!(rep.outer <= 20);

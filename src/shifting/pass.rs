@@ -267,7 +267,7 @@ impl ShiftingPass {
         // round's prepare): IIPS starts from its list, geometry and ∇C
         let (search, nl, geo, aux) = cx.rhs.prepared_parts();
         let start = crate::shifting::iips::Start { nl, geo, grad_c: &aux.grad_c };
-        let (mut shift, report) = sp.iips.solve_from(search, &st.x, &st.vol, unknowns, &dom, remove_mean, Some(start));
+        let (mut shift, report) = sp.iips.solve(search, &st.x, &st.vol, unknowns, &dom, remove_mean, Some(start));
         let mut clipped = 0;
         if let Some(w) = &cx.rhs.walls {
             // the rhs neighbour list is that of the current positions (evaluated before)
