@@ -1,5 +1,6 @@
 //! A run gives the same numbers with 1 and 2 threads: rows are sorted, pair fluxes are computed
-//! independently, gathers and reductions run in a fixed order.
+//! independently, gathers and reductions run in a fixed order. And what an IIPS activation reuses
+//! from the right-hand side gives the same bits as recomputing it.
 mod common;
 use asphodel::simulation::Simulation;
 
@@ -71,4 +72,62 @@ fn jet_one_and_two_threads_bitwise_equal() {
     let (a, b) = (run(1), run(2));
     assert!(a.3 > 0, "IIPS never fired");
     assert!(a.0 == b.0 && a.1 == b.1 && a.2 == b.2, "jet: states, ids or surface flags differ between 1 and 2 threads");
+}
+
+fn rate_bits(r: &asphodel::particles::Rates) -> Vec<u64> {
+    let v2 = |v: &[asphodel::Vec2]| v.iter().flat_map(|a| [a[0].to_bits(), a[1].to_bits()]).collect::<Vec<_>>();
+    let s = |v: &[f64]| v.iter().map(|a| a.to_bits()).collect::<Vec<_>>();
+    [v2(&r.x), s(&r.vol), s(&r.mass), v2(&r.mom)].concat()
+}
+
+/// The work an IIPS activation takes from the right-hand side is the same to the bit as the work
+/// it replaces: the evaluation after an activation reuses the pass's last prepare
+/// (`evaluate_prepared`), and IIPS starts from the right-hand side's list, geometry and ∇C
+/// (`Iips::solve` with a `Start`). Checked on Taylor–Green (periodic) and the jet (walls,
+/// inflow, free surface), with ACS and with MLS, at the first activation.
+#[test]
+fn activation_reuse_equals_recomputation() {
+    for (file, sets) in [
+        ("taylor_green.toml", ["resolution.dx=0.05", "setup.perturbation=0.2"]),
+        ("impinging_jet.toml", ["resolution.dx=0.2", "time.t_end=0.15"]),
+    ] {
+        for kind in ["iips-acs", "iips-mls"] {
+            let k = format!("shifting.kind={kind}");
+            let o: Vec<String> = sets.iter().map(|s| s.to_string()).chain([k]).collect();
+            let case = asphodel::case::Case::load(&common::case_path(file), &o).unwrap();
+            let mut sim = Simulation::new(case);
+            let mut fired = false;
+            for _ in 0..50 {
+                if sim.evaluate_and_regularise().is_some() {
+                    fired = true;
+                    break;
+                }
+                let dt = sim.stable_dt();
+                sim.advance(dt);
+            }
+            assert!(fired, "{file} {kind}: no activation in 50 steps");
+            let reused = rate_bits(&sim.k0);
+            sim.evaluate();
+            assert!(rate_bits(&sim.k0) == reused, "{file} {kind}: the evaluation after the activation differs");
+
+            // IIPS from the right-hand side's start against IIPS from scratch, on this state
+            let sp = sim.shifting.as_ref().unwrap();
+            let active = sp.unknowns().to_vec();
+            let (mut params, kernel, dom) = (sp.iips.params, sim.rhs.kernel, sim.rhs.domain);
+            // the state is regularised already: two outer iterations whatever its ∇C
+            (params.stop, params.max_outer) = (0.0, 2);
+            let st = sim.fluid.state.clone();
+            let mut a = asphodel::shifting::iips::Iips::new(params, kernel);
+            let mut b = asphodel::shifting::iips::Iips::new(params, kernel);
+            let mut fresh = asphodel::neighbors::NeighborSearch::default();
+            let (shift_b, rep_b) = b.solve(&mut fresh, &st.x, &st.vol, &active, &dom, false, None);
+            let (search, nl, geo, aux) = sim.rhs.prepared_parts();
+            let start = asphodel::shifting::iips::Start { nl, geo, grad_c: &aux.grad_c };
+            let (shift_a, rep_a) = a.solve(search, &st.x, &st.vol, &active, &dom, false, Some(start));
+            let bits =
+                |s: &[asphodel::Vec2]| s.iter().flat_map(|v| [v[0].to_bits(), v[1].to_bits()]).collect::<Vec<_>>();
+            assert!(rep_a.outer == 2 && (rep_a.outer, rep_a.inner) == (rep_b.outer, rep_b.inner), "{file} {kind}");
+            assert!(bits(&shift_a) == bits(&shift_b), "{file} {kind}: IIPS from the start differs");
+        }
+    }
 }
