@@ -3,8 +3,7 @@
 #   scripts/iips_cost.sh DX [OUT] [VARIANT ...]
 # runs explicit shifting and each variant (a name and its --set overrides, "name:key=v,key=v")
 # with the setting that converges at fine Δ (cases/taylor_green_iips.toml: c0 = 20, the
-# second-moment correction) at resolution DX, one
-# after another on 2 threads, then prints l2_vx, the wall time and its ratio to explicit, and the
+# second-moment correction) at resolution DX, one after another on 2 threads, then prints l2_vx, the wall time and its ratio to explicit, and the
 # IIPS statistics. Default variants: iips-acs and iips-mls as shipped.
 set -euo pipefail
 dx=${1:?usage: scripts/iips_cost.sh DX [OUT] [VARIANT ...]}

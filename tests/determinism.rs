@@ -74,10 +74,13 @@ fn jet_one_and_two_threads_bitwise_equal() {
     assert!(a.0 == b.0 && a.1 == b.1 && a.2 == b.2, "jet: states, ids or surface flags differ between 1 and 2 threads");
 }
 
+fn vec2_bits(v: &[asphodel::Vec2]) -> Vec<u64> {
+    v.iter().flat_map(|a| [a[0].to_bits(), a[1].to_bits()]).collect()
+}
+
 fn rate_bits(r: &asphodel::particles::Rates) -> Vec<u64> {
-    let v2 = |v: &[asphodel::Vec2]| v.iter().flat_map(|a| [a[0].to_bits(), a[1].to_bits()]).collect::<Vec<_>>();
     let s = |v: &[f64]| v.iter().map(|a| a.to_bits()).collect::<Vec<_>>();
-    [v2(&r.x), s(&r.vol), s(&r.mass), v2(&r.mom)].concat()
+    [vec2_bits(&r.x), s(&r.vol), s(&r.mass), vec2_bits(&r.mom)].concat()
 }
 
 /// The work an IIPS activation takes from the right-hand side is the same to the bit as the work
@@ -93,9 +96,8 @@ fn activation_reuse_equals_recomputation() {
     ] {
         for kind in ["iips-acs", "iips-mls"] {
             let k = format!("shifting.kind={kind}");
-            let o: Vec<String> = sets.iter().map(|s| s.to_string()).chain([k]).collect();
-            let case = asphodel::case::Case::load(&common::case_path(file), &o).unwrap();
-            let mut sim = Simulation::new(case);
+            let o: Vec<&str> = sets.iter().copied().chain([k.as_str()]).collect();
+            let mut sim = Simulation::new(common::load(file, &o));
             let mut fired = false;
             for _ in 0..50 {
                 if sim.evaluate_and_regularise().is_some() {
@@ -124,10 +126,8 @@ fn activation_reuse_equals_recomputation() {
             let (search, nl, geo, aux) = sim.rhs.prepared_parts();
             let start = asphodel::shifting::iips::Start { nl, geo, grad_c: &aux.grad_c };
             let (shift_a, rep_a) = a.solve(search, &st.x, &st.vol, &active, &dom, false, Some(start));
-            let bits =
-                |s: &[asphodel::Vec2]| s.iter().flat_map(|v| [v[0].to_bits(), v[1].to_bits()]).collect::<Vec<_>>();
             assert!(rep_a.outer == 2 && (rep_a.outer, rep_a.inner) == (rep_b.outer, rep_b.inner), "{file} {kind}");
-            assert!(bits(&shift_a) == bits(&shift_b), "{file} {kind}: IIPS from the start differs");
+            assert!(vec2_bits(&shift_a) == vec2_bits(&shift_b), "{file} {kind}: IIPS from the start differs");
         }
     }
 }

@@ -25,8 +25,8 @@ fn run(kind: &str, dx: f64, extra: &[&str]) -> Outcome {
 fn run_file(file: &str, kind: &str, dx: f64, extra: &[&str]) -> Outcome {
     let mut o = vec![format!("shifting.kind={kind}"), format!("resolution.dx={dx}")];
     o.extend(extra.iter().map(|s| s.to_string()));
-    let o: Vec<String> = o.iter().map(|s| s.to_string()).collect();
-    let case = asphodel::case::Case::load(&common::case_path(file), &o).expect("shipped case loads");
+    let o: Vec<&str> = o.iter().map(|s| s.as_str()).collect();
+    let case = common::load(file, &o);
     let threshold = case.iips.unwrap().0.threshold;
     let t_end = case.t_end;
     let mut sim = Simulation::new(case);
@@ -166,7 +166,7 @@ fn iips_mls() {
 fn recommended_fine_setting() {
     // cases/taylor_green_iips.toml is that setting (c0 = 20, the corrected sum); its own kind is
     // iips-mls, and iips-acs is the same file with the kind overridden
-    let case = asphodel::case::Case::load(&common::case_path("taylor_green_iips.toml"), &[]).unwrap();
+    let case = common::load("taylor_green_iips.toml", &[]);
     assert_eq!(case.material.c0, 20.0);
     assert!(case.scheme.viscosity.unwrap().second_moment_correction);
     for (kind, paper) in [("iips-acs", [0.1111, 0.0189]), ("iips-mls", [0.1062, 0.0218])] {

@@ -1,14 +1,10 @@
 //! Walls and moving bodies (method.md §10.2, §8.6, §9.1, §11.2), from the shipped cases
 //! `hydrostatic.toml` and `moving_box.toml` with overrides.
 mod common;
-use asphodel::case::Case;
 use asphodel::simulation::Simulation;
 use serde_json::json;
 
-fn load(name: &str, overrides: &[&str]) -> Case {
-    let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
-    Case::load(&common::case_path(name), &o).expect("shipped case loads")
-}
+use common::load;
 
 /// Still water under gravity (Adami et al. 2012 §4.1): after 1 s the fluid is at rest to
 /// 1e-3·sqrt(g d) (the bound; measured 2.9e-4 m/s against 2.2e-3), the pressure is the

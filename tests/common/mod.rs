@@ -7,10 +7,15 @@ pub fn case_path(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("cases").join(name)
 }
 
-/// The shipped Taylor–Green case with overrides (never a copied case).
-pub fn tgv(overrides: &[&str]) -> Case {
+/// The shipped case `name` (a file in cases/) with overrides (never a copied case).
+pub fn load(name: &str, overrides: &[&str]) -> Case {
     let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
-    Case::load(&case_path("taylor_green.toml"), &o).expect("shipped case loads")
+    Case::load(&case_path(name), &o).expect("shipped case loads")
+}
+
+/// The shipped Taylor–Green case with overrides.
+pub fn tgv(overrides: &[&str]) -> Case {
+    load("taylor_green.toml", overrides)
 }
 
 /// Runs a simulation in memory to t_end (no output), returning it.
