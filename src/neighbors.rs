@@ -33,9 +33,10 @@ pub struct NeighborList {
     lower: Vec<u32>,
     /// Per particle: index of its first pair (i, j > i) (scratch of the pair numbering).
     pair_start: Vec<usize>,
-    /// Scratch of `filter_from`: kept columns in the candidates' layout, and its row pointers.
-    kept: Vec<u32>,
-    kept_ptr: Vec<usize>,
+    /// Scratch of `filter_from`: per candidate pair, its index here (`DROPPED` if it is not
+    /// kept); the kept pairs before each chunk of `FILTER_CHUNK` candidate pairs.
+    pair_new: Vec<u32>,
+    chunk_ptr: Vec<usize>,
     cells: CellGrid,
 }
 
@@ -60,18 +61,42 @@ pub(crate) fn for_each_row_mut<T: Send>(
     rows: std::ops::Range<usize>,
     f: &(impl Fn(usize, &mut [T]) + Sync),
 ) {
-    const GRAIN: usize = 512;
-    if rows.len() <= GRAIN {
+    // a slice of () is free: one splitting routine serves one array and two
+    let mut none = vec![(); data.len()];
+    for_each_row_mut2(data, &mut none, ptr, rows, 512, &|i, a: &mut [T], _: &mut [()]| f(i, a));
+}
+
+/// [`for_each_row_mut`] over two arrays of the same layout at once, `f(i, row_a, row_b)`, with at
+/// most `grain` rows run in sequence.
+pub(crate) fn for_each_row_mut2<A: Send, B: Send>(
+    a: &mut [A],
+    b: &mut [B],
+    ptr: &[usize],
+    rows: std::ops::Range<usize>,
+    grain: usize,
+    f: &(impl Fn(usize, &mut [A], &mut [B]) + Sync),
+) {
+    if rows.len() <= grain {
         let base = ptr[rows.start];
         for i in rows {
-            f(i, &mut data[ptr[i] - base..ptr[i + 1] - base]);
+            let r = ptr[i] - base..ptr[i + 1] - base;
+            f(i, &mut a[r.clone()], &mut b[r]);
         }
     } else {
         let mid = rows.start + rows.len() / 2;
-        let (a, b) = data.split_at_mut(ptr[mid] - ptr[rows.start]);
-        rayon::join(|| for_each_row_mut(a, ptr, rows.start..mid, f), || for_each_row_mut(b, ptr, mid..rows.end, f));
+        let at = ptr[mid] - ptr[rows.start];
+        let ((a0, a1), (b0, b1)) = (a.split_at_mut(at), b.split_at_mut(at));
+        rayon::join(
+            || for_each_row_mut2(a0, b0, ptr, rows.start..mid, grain, f),
+            || for_each_row_mut2(a1, b1, ptr, mid..rows.end, grain, f),
+        );
     }
 }
+
+/// Candidate pairs per parallel task of [`NeighborList::filter_from`].
+const FILTER_CHUNK: usize = 4096;
+/// `pair_new` of a candidate pair that is not kept.
+const DROPPED: u32 = u32::MAX;
 
 impl NeighborList {
     pub fn len(&self) -> usize {
@@ -102,42 +127,79 @@ impl NeighborList {
         self.cells = grid;
     }
 
-    /// Rebuilds the list from the rows of `cand` (a list of a larger radius), with one distance
-    /// test per candidate: row i's kept columns go to its segment of `kept` (the candidates'
-    /// layout with one more slot per row, for the count), then into the CSR arrays. The same
-    /// list as a cell-list build, at less than half its cost (no cell stencil, one test).
+    /// Rebuilds the list from `cand`, a list of a larger radius: one distance test per candidate
+    /// pair, then the kept pairs in their order and each row's kept entries in theirs. A subset
+    /// keeps the order of the candidates' sorted rows and row-ordered pairs, so this is the list a
+    /// cell-list build gives, numbering included, at a fraction of its cost (no cell stencil,
+    /// half the tests, no search for the pair of an entry).
     pub fn filter_from(&mut self, cand: &NeighborList, x: &[Vec2], domain: &Domain, radius: f64) {
         let n = x.len();
+        debug_assert_eq!(cand.len(), n, "candidates of another layout");
         let r2 = radius * radius;
-        let sp = &mut self.kept_ptr;
-        sp.clear();
-        sp.extend((0..=n).map(|i| cand.row_ptr[i] + i));
-        self.kept.resize(sp[n], 0);
-        for_each_row_mut(&mut self.kept, sp, 0..n, &|i, seg: &mut [u32]| {
-            let mut k = 0;
-            for &j in &cand.col[cand.row(i)] {
-                if j as usize != i && domain.min_image(x[i] - x[j as usize]).norm_squared() < r2 {
-                    k += 1;
-                    seg[k] = j;
+        let cp = &cand.pairs;
+        let nch = cp.len().div_ceil(FILTER_CHUNK);
+        // 1. the test (1 kept, 0 not) and the kept count of each chunk, then the offsets
+        self.pair_new.resize(cp.len(), 0);
+        self.chunk_ptr.clear();
+        self.chunk_ptr.resize(nch + 1, 0);
+        self.pair_new.par_chunks_mut(FILTER_CHUNK).zip(self.chunk_ptr[1..].par_iter_mut()).enumerate().for_each(
+            |(c, (flags, count))| {
+                let mut k = 0;
+                for (o, &[i, j]) in flags.iter_mut().zip(&cp[c * FILTER_CHUNK..]) {
+                    let kept = domain.min_image(x[i as usize] - x[j as usize]).norm_squared() < r2;
+                    *o = kept as u32;
+                    k += kept as usize;
                 }
-            }
-            seg[0] = k as u32;
-        });
-        let (sp, kept) = (&self.kept_ptr, &self.kept);
-        self.row_ptr.clear();
-        self.row_ptr.push(0);
-        let mut acc = 0;
-        for i in 0..n {
-            acc += kept[sp[i]] as usize;
-            self.row_ptr.push(acc);
+                *count = k;
+            },
+        );
+        for c in 0..nch {
+            self.chunk_ptr[c + 1] += self.chunk_ptr[c];
         }
-        self.col.resize(acc, 0);
-        for_each_row_mut(&mut self.col, &self.row_ptr, 0..n, &|i, row: &mut [u32]| {
-            row.copy_from_slice(&kept[sp[i] + 1..sp[i] + 1 + row.len()]);
-            // candidate rows are sorted, except after a relabel that reorders
-            row.sort_unstable();
+        // 2. the new index of each candidate pair and the kept pairs, chunk by chunk
+        self.pairs.resize(self.chunk_ptr[nch], [0, 0]);
+        let chunk_ptr = &self.chunk_ptr;
+        self.pair_new.par_chunks_mut(FILTER_CHUNK).enumerate().for_each(|(c, ids)| {
+            let mut next = chunk_ptr[c] as u32;
+            for id in ids.iter_mut() {
+                *id = if *id == 1 {
+                    next += 1;
+                    next - 1
+                } else {
+                    DROPPED
+                };
+            }
         });
-        self.number_pairs(n);
+        let pn = &self.pair_new;
+        // the kept pairs of chunk c fill its segment chunk_ptr[c]..chunk_ptr[c + 1]
+        let mut none = vec![(); self.pairs.len()];
+        for_each_row_mut2(&mut self.pairs, &mut none, chunk_ptr, 0..nch, 1, &|c, out, _| {
+            let chunk = c * FILTER_CHUNK..((c + 1) * FILTER_CHUNK).min(cp.len());
+            for (o, p) in out.iter_mut().zip(chunk.filter(|&p| pn[p] != DROPPED)) {
+                *o = cp[p];
+            }
+        });
+        // 3. rows: the candidate entries whose pair is kept
+        self.row_ptr.clear();
+        self.row_ptr.resize(n + 1, 0);
+        self.row_ptr[1..].par_iter_mut().enumerate().for_each(|(i, count)| {
+            *count = cand.pair_of[cand.row(i)].iter().filter(|&&p| pn[p as usize] != DROPPED).count();
+        });
+        for i in 0..n {
+            self.row_ptr[i + 1] += self.row_ptr[i];
+        }
+        let acc = self.row_ptr[n];
+        // every entry below is overwritten: resize without clearing (no memset)
+        self.col.resize(acc, 0);
+        self.pair_of.resize(acc, 0);
+        for_each_row_mut2(&mut self.col, &mut self.pair_of, &self.row_ptr, 0..n, 512, &|i, col, pair_of| {
+            let e = cand.row(i);
+            let kept = cand.col[e.clone()].iter().zip(&cand.pair_of[e]).filter(|(_, &p)| pn[p as usize] != DROPPED);
+            for ((c, q), (&j, &p)) in col.iter_mut().zip(pair_of.iter_mut()).zip(kept) {
+                *c = j;
+                *q = pn[p as usize];
+            }
+        });
     }
 
     fn fill<C>(&mut self, n: usize, domain: &Domain, radius: f64, x: &[Vec2], candidates: C)
@@ -382,11 +444,13 @@ impl NeighborSearch {
         }
         s.x.clear();
         s.x.extend(old_of_new.iter().map(|&o| self.x_ref[o]));
-        // only rows and columns are read from a candidate list (`filter_from`); the swap keeps
-        // every buffer for the next build
+        // a reordering map leaves rows unsorted; `filter_from` reads sorted rows and their pairs
+        for_each_row_mut(&mut s.col, &s.row_ptr, 0..old_of_new.len(), &|_, row: &mut [u32]| row.sort_unstable());
+        // the swap keeps every buffer for the next build
         std::mem::swap(&mut self.candidates.row_ptr, &mut s.row_ptr);
         std::mem::swap(&mut self.candidates.col, &mut s.col);
         std::mem::swap(&mut self.x_ref, &mut s.x);
+        self.candidates.number_pairs(old_of_new.len());
     }
 }
 
