@@ -51,6 +51,7 @@ pub fn summary(sim: &Simulation, run: &RunFacts) -> Value {
         "wall_time_s": run.wall_s,
         "particle_steps_per_s": (sim.particles() as f64) * (sim.step as f64) / run.wall_s,
         "phases": phases,
+        "neighbour_rebuilds": sim.rhs.search.rebuilds,
         "effects": sim.effects(),
         "conservation": {
             "mass": red.mass,
