@@ -35,6 +35,7 @@
 pub mod bench;
 pub mod case;
 pub mod cli;
+pub mod decomposition;
 pub mod driver;
 pub mod eos;
 pub mod error;

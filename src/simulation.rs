@@ -63,8 +63,14 @@ pub struct Reduced {
 
 impl Simulation {
     pub fn new(case: Case) -> Self {
+        let particles = case.particles(&case.eos());
+        Self::with_particles(case, particles)
+    }
+
+    /// The case set up with the given particles instead of its own initial ones.
+    pub fn with_particles(case: Case, particles: crate::case::Particles) -> Self {
         let eos = case.eos();
-        let crate::case::Particles { fluid, layout, walls, open } = case.particles(&eos);
+        let crate::case::Particles { fluid, layout, walls, open } = particles;
         let kernel = WendlandC2::new(case.h);
         let mut rhs = SemiDiscretization::new(kernel, eos, case.domain(), case.scheme, case.dx);
         rhs.layout = layout;
@@ -147,8 +153,45 @@ impl Simulation {
 
     /// The stable Δt and the particle that limits it most.
     pub fn stable_dt_limit(&self) -> (f64, usize) {
+        self.stable_dt_of(0..self.n_free())
+    }
+
+    /// The stable Δt of the given rows and the one that limits it most (a rank's own rows).
+    pub fn stable_dt_of(&self, rows: impl Iterator<Item = usize>) -> (f64, usize) {
         let nu = self.case.material.nu;
-        time::stable_dt(self.case.cfl, self.case.h, nu, &self.rhs.aux, &self.k0, &self.fluid.state, self.n_free())
+        time::stable_dt(self.case.cfl, self.case.h, nu, &self.rhs.aux, &self.k0, &self.fluid.state, rows)
+    }
+
+    /// Replaces the rows of this periodic all-fluid simulation (a rank's rows after an exchange):
+    /// the neighbour candidates are forgotten, everything else is sized at the next evaluation.
+    pub fn replace_fluid(&mut self, fluid: Fluid) {
+        debug_assert!(self.rhs.walls.is_none() && self.open.is_none(), "only all-fluid cases are replaced");
+        self.rhs.layout = RowLayout::fluid(fluid.state.len());
+        self.fluid = fluid;
+        self.rhs.search.invalidate();
+    }
+
+    /// A copy of this periodic all-fluid simulation's clock and case holding only the fluid
+    /// `rows` (ascending), with fresh buffers: a rank's part of the state
+    /// ([`crate::decomposition`]).
+    pub fn restricted(&self, rows: &[usize]) -> Simulation {
+        debug_assert!(self.rhs.walls.is_none() && self.open.is_none(), "only all-fluid cases are restricted");
+        debug_assert!(rows.windows(2).all(|w| w[0] < w[1]), "rows must ascend");
+        let s = &self.fluid.state;
+        let fluid = Fluid {
+            state: crate::particles::State {
+                x: rows.iter().map(|&i| s.x[i]).collect(),
+                vol: rows.iter().map(|&i| s.vol[i]).collect(),
+                mass: rows.iter().map(|&i| s.mass[i]).collect(),
+                mom: rows.iter().map(|&i| s.mom[i]).collect(),
+            },
+            id: rows.iter().map(|&i| self.fluid.id[i]).collect(),
+        };
+        let particles = crate::case::Particles { fluid, layout: RowLayout::fluid(rows.len()), walls: None, open: None };
+        let mut local = Simulation::with_particles(self.case.clone(), particles);
+        local.t = self.t;
+        local.step = self.step;
+        local
     }
 
     /// One step of size dt from the evaluated state; positions wrapped afterwards.

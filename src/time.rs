@@ -49,10 +49,18 @@ pub struct RkWorkspace {
 /// Δt of (S-10): min(C_a min_i h/(c_i + |v_i − v0_i|), 0.125 h²/ν, 0.25 sqrt(h/max|a_i|)), with
 /// a_i = (dq/dt)_i/m_i from the rates of the current state; and the particle whose own bound
 /// (acoustic or acceleration) is the smallest, for the guard's messages.
-/// Only the first `n_fluid` particles (the fluid rows) count.
-pub fn stable_dt(cfl: f64, h: f64, nu: f64, aux: &Aux, k0: &Rates, u0: &State, n_fluid: usize) -> (f64, usize) {
+/// Only the rows `rows` count (the fluid rows; a rank's own).
+pub fn stable_dt(
+    cfl: f64,
+    h: f64,
+    nu: f64,
+    aux: &Aux,
+    k0: &Rates,
+    u0: &State,
+    rows: impl Iterator<Item = usize>,
+) -> (f64, usize) {
     let (mut dt_p, mut limiting) = (f64::INFINITY, 0);
-    for i in 0..n_fluid {
+    for i in rows {
         let s = aux.c[i] + (aux.vel[i] - aux.v0[i]).norm();
         let a = (k0.mom[i] / u0.mass[i]).norm();
         let bound = (cfl * (h / s)).min(0.25 * (h / a).sqrt());

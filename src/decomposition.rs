@@ -1,0 +1,273 @@
+//! Domain decomposition for runs over several ranks (issue 21; the first part, in one process).
+//!
+//! Each rank owns the particles of one slab along x, the slabs holding about the same number of
+//! particles ([`Slabs::balanced`]). A rank holds its own rows and a halo of the other ranks'
+//! particles near its slab, and steps them with the unchanged engine: a [`Simulation`] over its
+//! rows. Its rows keep the global row order (the order of the ids), so every neighbour row, pair
+//! orientation and row sum of an owned particle is the serial run's restricted to what it reads,
+//! and the owned rows advance exactly as in the serial run, to the bit.
+//!
+//! The halo is deep enough for a whole time step ([`halo_depth`]): an evaluation of particle i
+//! reads the state within two supports (its neighbours' MUSCL gradients, ∇C and transport
+//! velocities reach one support further), so after the `stages` evaluations of a step the rows
+//! within 2R·stages of the halo's outer edge are the only ones that differ from the serial run.
+//! One exchange per step therefore suffices (the owned rows to whoever holds them next; their
+//! new owners by position) at the price of a wide halo; a halo of one support plus the Verlet
+//! skin with an exchange per stage is the next step for strong scaling.
+//!
+//! [`Decomposed`] runs K ranks in turn in one process with exactly that data flow — persistent
+//! ranks, a Δt offered by each and the smallest taken, messages of particles between them — the
+//! reference the MPI transport must reproduce (its messages become one all-to-all per step), and
+//! what tests/decomposition.rs checks against the serial run. Periodic all-fluid cases without
+//! IIPS only, so far; the others are refused.
+
+use crate::case::Case;
+use crate::error::{Error, Result};
+use crate::geometry::Domain;
+use crate::simulation::Simulation;
+use crate::Vec2;
+
+/// Slabs along x: rank r owns lo ≤ x < hi of `bounds[r]..bounds[r + 1]` (positions wrapped).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Slabs {
+    bounds: Vec<f64>,
+    /// Length of a periodic x axis (None when x is bounded).
+    period: Option<f64>,
+}
+
+impl Slabs {
+    /// `k` slabs over the domain's x extent, cut at the particle-count quantiles of `x`.
+    pub fn balanced(x: &[Vec2], k: usize, domain: &Domain) -> Self {
+        assert!(k >= 1 && x.len() >= k, "{} particles cannot fill {k} slabs", x.len());
+        let mut xs: Vec<f64> = x.iter().map(|p| domain.wrap(*p)[0]).collect();
+        xs.sort_by(f64::total_cmp);
+        let (lo, hi) =
+            if domain.periodic[0] { (domain.lo[0], domain.hi[0]) } else { (f64::NEG_INFINITY, f64::INFINITY) };
+        let mut bounds = vec![lo];
+        for r in 1..k {
+            // between two particles, so that none sits on a cut
+            let q = r * xs.len() / k;
+            bounds.push(0.5 * (xs[q - 1] + xs[q]));
+        }
+        bounds.push(hi);
+        let period = domain.periodic[0].then(|| domain.hi[0] - domain.lo[0]);
+        Slabs { bounds, period }
+    }
+
+    pub fn ranks(&self) -> usize {
+        self.bounds.len() - 1
+    }
+
+    /// The rank that owns a particle at the (wrapped) position `p`.
+    pub fn owner(&self, p: Vec2) -> usize {
+        let k = self.ranks();
+        self.bounds[1..k].partition_point(|&b| b <= p[0])
+    }
+
+    /// Distance along x from `p` to slab `r` (0 inside), across the period when x is periodic.
+    pub fn gap(&self, r: usize, p: Vec2) -> f64 {
+        let (a, b) = (self.bounds[r], self.bounds[r + 1]);
+        let direct = |x: f64| {
+            if x < a {
+                a - x
+            } else if x >= b {
+                x - b
+            } else {
+                0.0
+            }
+        };
+        match self.period {
+            Some(l) => direct(p[0]).min(direct(p[0] - l)).min(direct(p[0] + l)),
+            None => direct(p[0]),
+        }
+    }
+
+    /// The rows rank `r` holds for the positions `x`: its own and every particle within `depth`
+    /// of its slab, ascending, with which of them it owns.
+    pub fn rank_rows(&self, r: usize, x: &[Vec2], depth: f64) -> RankRows {
+        let mut rows = Vec::new();
+        let mut owned = Vec::new();
+        for (i, p) in x.iter().enumerate() {
+            let own = self.owner(*p) == r;
+            if own || self.gap(r, *p) < depth {
+                rows.push(i);
+                owned.push(own);
+            }
+        }
+        RankRows { rows, owned }
+    }
+
+    /// Largest slab population over the mean (1 when balanced).
+    pub fn imbalance(&self, x: &[Vec2]) -> f64 {
+        self.imbalance_of(x.iter().copied())
+    }
+
+    /// [`Slabs::imbalance`] of the positions of an iterator.
+    pub fn imbalance_of(&self, x: impl Iterator<Item = Vec2>) -> f64 {
+        let mut count = vec![0usize; self.ranks()];
+        x.for_each(|p| count[self.owner(p)] += 1);
+        let total: usize = count.iter().sum();
+        let most = *count.iter().max().unwrap_or(&0) as f64;
+        most * self.ranks() as f64 / total.max(1) as f64
+    }
+}
+
+/// The rows of one rank: global row indices, ascending, and whether it owns each.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct RankRows {
+    pub rows: Vec<usize>,
+    pub owned: Vec<bool>,
+}
+
+/// Depth of a halo that keeps the owned rows exact through one step of `stages` evaluations of
+/// a kernel of support `support` in which no particle moves further than `travel`.
+pub fn halo_depth(support: f64, stages: usize, travel: f64) -> f64 {
+    2.0 * support * stages as f64 + travel
+}
+
+/// One particle in a message between ranks: its id and integrated state.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Particle {
+    pub id: u64,
+    pub x: Vec2,
+    pub vol: f64,
+    pub mass: f64,
+    pub mom: Vec2,
+}
+
+/// One rank: a simulation over its rows (ascending ids) and which of them it owns.
+pub struct Rank {
+    pub sim: Simulation,
+    pub owned: Vec<bool>,
+}
+
+impl Rank {
+    fn owned_rows(&self) -> impl Iterator<Item = usize> + '_ {
+        self.owned.iter().enumerate().filter(|(_, &o)| o).map(|(i, _)| i)
+    }
+
+    /// The owned particles that rank `to` needs for its next step: those it will own and those
+    /// within `depth` of its slab.
+    fn message(&self, to: usize, slabs: &Slabs, depth: f64) -> Vec<Particle> {
+        let (s, id) = (&self.sim.fluid.state, &self.sim.fluid.id);
+        self.owned_rows()
+            .filter(|&i| slabs.owner(s.x[i]) == to || slabs.gap(to, s.x[i]) < depth)
+            .map(|i| Particle { id: id[i], x: s.x[i], vol: s.vol[i], mass: s.mass[i], mom: s.mom[i] })
+            .collect()
+    }
+}
+
+/// K ranks stepped in turn in one process, with the data flow of a distributed run. Each step,
+/// every rank evaluates its rows, offers the stable Δt of the rows it owns, advances by the
+/// smallest offer, and sends each rank the owned particles that rank will own or needs for its
+/// halo ([`Rank::message`]); a rank's rows are then what it received, in id order (the global
+/// row order of the periodic cases). The slabs are cut again when the population of one exceeds
+/// the mean by more than `max_imbalance`.
+pub struct Decomposed {
+    pub ranks: Vec<Rank>,
+    pub slabs: Slabs,
+    /// Halo depth [m].
+    pub depth: f64,
+    /// The largest slab population over the mean that is kept (default 1.1).
+    pub max_imbalance: f64,
+    /// Times the slabs were cut again.
+    pub rebalances: usize,
+    pub t: f64,
+    pub step: u64,
+}
+
+impl Decomposed {
+    /// `case` over `k` ranks. Refused for what the decomposition does not handle yet: walls and
+    /// bodies, open boundaries and IIPS.
+    pub fn new(case: Case, k: usize) -> Result<Self> {
+        let global = Simulation::new(case);
+        let refuse =
+            |what: &str| Err(Error::Input(format!("decomposition over {k} ranks: {what} is not supported yet")));
+        if global.rhs.walls.is_some() || global.open.is_some() {
+            return refuse("a case with walls or open boundaries");
+        }
+        if global.shifting.is_some() {
+            return refuse("IIPS");
+        }
+        let c = &global.case;
+        // the fastest particle moves by u_max Δt ≤ cfl·h per step; 2 × that is a bound with room
+        let travel = 2.0 * c.cfl * c.h;
+        let depth = halo_depth(crate::kernel::Kernel::support(&global.rhs.kernel), c.integrator.stages(), travel);
+        let x = &global.fluid.state.x;
+        let slabs = Slabs::balanced(x, k, &global.rhs.domain);
+        let ranks = (0..k)
+            .map(|r| {
+                let rows = slabs.rank_rows(r, x, depth);
+                Rank { sim: global.restricted(&rows.rows), owned: rows.owned }
+            })
+            .collect();
+        Ok(Decomposed { ranks, slabs, depth, max_imbalance: 1.1, rebalances: 0, t: global.t, step: global.step })
+    }
+
+    /// Rows held by all ranks over the rows owned (the halo overhead + 1).
+    pub fn held_over_owned(&self) -> f64 {
+        let held: usize = self.ranks.iter().map(|r| r.owned.len()).sum();
+        let owned: usize = self.ranks.iter().map(|r| r.owned_rows().count()).sum();
+        held as f64 / owned as f64
+    }
+
+    /// The owned particles of every rank, in id order: the global state.
+    pub fn gather(&self) -> Vec<Particle> {
+        let mut all: Vec<Particle> = (0..self.ranks.len())
+            .flat_map(|r| {
+                let rank = &self.ranks[r];
+                let (s, id) = (&rank.sim.fluid.state, &rank.sim.fluid.id);
+                rank.owned_rows()
+                    .map(|i| Particle { id: id[i], x: s.x[i], vol: s.vol[i], mass: s.mass[i], mom: s.mom[i] })
+                    .collect::<Vec<_>>()
+            })
+            .collect();
+        all.sort_by_key(|p| p.id);
+        all
+    }
+
+    /// One step of every rank, then the exchange. Returns Δt.
+    pub fn step(&mut self) -> f64 {
+        // what a rank offers: the stable Δt of its own rows (the halo's outer rows read a
+        // truncated support); the minimum of the offers is the global one, exactly
+        let mut dt = f64::INFINITY;
+        for rank in &mut self.ranks {
+            rank.sim.evaluate_and_regularise();
+            dt = dt.min(rank.sim.stable_dt_of(rank.owned_rows()).0);
+        }
+        for rank in &mut self.ranks {
+            rank.sim.advance(dt);
+        }
+        self.t += dt;
+        self.step += 1;
+        let k = self.ranks.len();
+        let domain = self.ranks[0].sim.rhs.domain;
+        let owned_x = self.ranks.iter().flat_map(|r| r.owned_rows().map(|i| r.sim.fluid.state.x[i]));
+        if self.slabs.imbalance_of(owned_x) > self.max_imbalance {
+            let x: Vec<Vec2> = self.gather().iter().map(|p| p.x).collect();
+            self.slabs = Slabs::balanced(&x, k, &domain);
+            self.rebalances += 1;
+        }
+        // messages[from][to], then each rank's new rows from what it received
+        let messages: Vec<Vec<Vec<Particle>>> = self
+            .ranks
+            .iter()
+            .map(|rank| (0..k).map(|to| rank.message(to, &self.slabs, self.depth)).collect())
+            .collect();
+        for (to, rank) in self.ranks.iter_mut().enumerate() {
+            let mut got: Vec<Particle> = messages.iter().flat_map(|m| m[to].iter().copied()).collect();
+            got.sort_by_key(|p| p.id);
+            rank.owned = got.iter().map(|p| self.slabs.owner(p.x) == to).collect();
+            let st = crate::particles::State {
+                x: got.iter().map(|p| p.x).collect(),
+                vol: got.iter().map(|p| p.vol).collect(),
+                mass: got.iter().map(|p| p.mass).collect(),
+                mom: got.iter().map(|p| p.mom).collect(),
+            };
+            rank.sim.replace_fluid(crate::particles::Fluid { state: st, id: got.iter().map(|p| p.id).collect() });
+            rank.sim.t = self.t;
+            rank.sim.step = self.step;
+        }
+        dt
+    }
+}

@@ -1,0 +1,100 @@
+//! The domain decomposition (src/decomposition.rs) against the serial run: K ranks stepped in
+//! one process, each holding its slab and a halo deep enough for a whole step, must advance the
+//! state exactly as the serial run does — the same Δt at every step and the same positions,
+//! volumes, masses and momenta to the bit — because every owned row reads the same rows in the
+//! same order. The tolerance is zero: any difference means a rank read something the serial run
+//! did not (a truncated halo) or summed in another order. A halo one stage too thin must break
+//! the agreement, which shows that the comparison can fail and that the depth is needed.
+mod common;
+use asphodel::decomposition::{halo_depth, Decomposed, Slabs};
+use asphodel::kernel::Kernel;
+use asphodel::simulation::Simulation;
+
+/// Taylor–Green at Δ/L = 0.00625 (25 600 particles; the support is 0.025 L, the halo 0.16 L
+/// deep, so 3 or 4 ranks each hold 57–65 % of the particles), explicit shifting.
+fn case() -> asphodel::case::Case {
+    common::tgv(&["resolution.dx=0.00625", "shifting.kind=explicit"])
+}
+
+fn bits(sim: &Simulation) -> Vec<u64> {
+    let s = &sim.fluid.state;
+    let mut v = Vec::new();
+    for i in 0..s.len() {
+        v.push(sim.fluid.id[i]);
+        v.extend([s.x[i][0], s.x[i][1], s.vol[i], s.mass[i], s.mom[i][0], s.mom[i][1]].map(f64::to_bits));
+    }
+    v
+}
+
+fn gathered_bits(d: &Decomposed) -> Vec<u64> {
+    let mut v = Vec::new();
+    for p in d.gather() {
+        v.push(p.id);
+        v.extend([p.x[0], p.x[1], p.vol, p.mass, p.mom[0], p.mom[1]].map(f64::to_bits));
+    }
+    v
+}
+
+/// Steps the serial run and the decomposed one side by side; returns the step after which the
+/// states first differ (None if never) and the largest held-over-owned ratio.
+fn compare(k: usize, steps: usize, thinner: bool, max_imbalance: f64) -> (Option<usize>, f64, usize) {
+    let mut serial = Simulation::new(case());
+    let mut d = Decomposed::new(case(), k).unwrap();
+    d.max_imbalance = max_imbalance;
+    if thinner {
+        let c = &d.ranks[0].sim.case;
+        let support = d.ranks[0].sim.rhs.kernel.support();
+        // from the first exchange on (the first step's rows were cut with the full depth)
+        d.depth = halo_depth(support, c.integrator.stages() - 1, 2.0 * c.cfl * c.h);
+    }
+    let mut held: f64 = 0.0;
+    for n in 1..=steps {
+        let dt = serial.step_once();
+        let dt_k = d.step();
+        held = held.max(d.held_over_owned());
+        if dt.to_bits() != dt_k.to_bits() || bits(&serial) != gathered_bits(&d) {
+            return (Some(n), held, d.rebalances);
+        }
+    }
+    (None, held, d.rebalances)
+}
+
+#[test]
+fn ranks_advance_the_serial_state_to_the_bit() {
+    for k in [3, 4] {
+        let (diff, held, _) = compare(k, 5, false, 1.1);
+        assert_eq!(diff, None, "{k} ranks: the state differs from the serial run after step {diff:?}");
+        // each rank holds less than everything, so the halo's edge is inside the box
+        assert!(held < k as f64 * 0.9, "{k} ranks hold {held:.2} × the particles: the test would be vacuous");
+    }
+    // cutting the slabs again at every step (any imbalance) changes who owns what, not the bits
+    let (diff, _, rebalances) = compare(3, 3, false, 1.0);
+    assert_eq!(diff, None, "rebalanced at every step: the state differs after step {diff:?}");
+    assert!(rebalances >= 2, "only {rebalances} rebalances");
+}
+
+#[test]
+fn a_halo_one_stage_thinner_breaks_the_agreement() {
+    let (diff, _, _) = compare(3, 3, true, 1.1);
+    assert!(diff.is_some(), "a halo of 2R × (stages − 1) still agreed: the depth test cannot fail");
+}
+
+#[test]
+fn slabs_balance_and_wrap() {
+    let sim = Simulation::new(case());
+    let x = &sim.fluid.state.x;
+    let s = Slabs::balanced(x, 3, &sim.rhs.domain);
+    // 25 600 lattice particles in 160 columns: 3 slabs hold 53 or 54 columns
+    assert!(s.imbalance(x) < 54.0 * 3.0 / 160.0 + 1e-12, "imbalance {}", s.imbalance(x));
+    // rank 0's halo reaches across the periodic boundary to the last columns
+    let rows = s.rank_rows(0, x, 0.05);
+    assert!(rows.rows.iter().any(|&i| x[i][0] > 0.95), "the halo does not wrap");
+    assert!(rows.rows.iter().zip(&rows.owned).all(|(&i, &o)| o == (s.owner(x[i]) == 0)));
+}
+
+#[test]
+fn unsupported_cases_are_refused() {
+    let err = Decomposed::new(common::tgv(&["shifting.kind=iips-acs"]), 2).err().expect("IIPS refused");
+    assert!(err.to_string().contains("IIPS"), "{err}");
+    assert!(Decomposed::new(common::load("moving_box.toml", &["resolution.dx=0.1"]), 2).is_err());
+}
