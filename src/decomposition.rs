@@ -142,19 +142,89 @@ pub struct Rank {
 }
 
 impl Rank {
+    /// Rank `r`'s rows of the state of `global` (its slab of `slabs` and the halo `depth` deep).
+    pub fn new(global: &Simulation, slabs: &Slabs, r: usize, depth: f64) -> Self {
+        let rows = slabs.rank_rows(r, &global.fluid.state.x, depth);
+        Rank { sim: global.restricted(&rows.rows), owned: rows.owned }
+    }
+
     fn owned_rows(&self) -> impl Iterator<Item = usize> + '_ {
         self.owned.iter().enumerate().filter(|(_, &o)| o).map(|(i, _)| i)
     }
 
-    /// The owned particles that rank `to` needs for its next step: those it will own and those
+    fn particle(&self, i: usize) -> Particle {
+        let s = &self.sim.fluid.state;
+        Particle { id: self.sim.fluid.id[i], x: s.x[i], vol: s.vol[i], mass: s.mass[i], mom: s.mom[i] }
+    }
+
+    /// The particles this rank owns, in id order.
+    pub fn owned_particles(&self) -> Vec<Particle> {
+        self.owned_rows().map(|i| self.particle(i)).collect()
+    }
+
+    /// Evaluates the rows and returns the stable Δt of the owned ones (the halo's outer rows read
+    /// a truncated support); the minimum over the ranks is the serial run's Δt, exactly.
+    pub fn evaluate_and_offer(&mut self) -> f64 {
+        self.sim.evaluate_and_regularise();
+        self.sim.stable_dt_of(self.owned_rows()).0
+    }
+
+    /// The owned particles each rank needs for its next step: those it will own and those
     /// within `depth` of its slab.
-    fn message(&self, to: usize, slabs: &Slabs, depth: f64) -> Vec<Particle> {
-        let (s, id) = (&self.sim.fluid.state, &self.sim.fluid.id);
-        self.owned_rows()
-            .filter(|&i| slabs.owner(s.x[i]) == to || slabs.gap(to, s.x[i]) < depth)
-            .map(|i| Particle { id: id[i], x: s.x[i], vol: s.vol[i], mass: s.mass[i], mom: s.mom[i] })
+    pub fn outgoing(&self, slabs: &Slabs, depth: f64) -> Vec<Vec<Particle>> {
+        let x = &self.sim.fluid.state.x;
+        (0..slabs.ranks())
+            .map(|to| {
+                self.owned_rows()
+                    .filter(|&i| slabs.owner(x[i]) == to || slabs.gap(to, x[i]) < depth)
+                    .map(|i| self.particle(i))
+                    .collect()
+            })
             .collect()
     }
+
+    /// Takes the particles received (from every rank) as this rank's rows, in id order, at
+    /// time `t` and step `step`; `me` is this rank.
+    pub fn incoming(&mut self, me: usize, mut got: Vec<Particle>, slabs: &Slabs, t: f64, step: u64) {
+        got.sort_by_key(|p| p.id);
+        self.owned = got.iter().map(|p| slabs.owner(p.x) == me).collect();
+        self.sim.replace_fluid(fluid_of(&got));
+        self.sim.t = t;
+        self.sim.step = step;
+    }
+}
+
+/// The rows of a list of particles, in its order.
+pub fn fluid_of(p: &[Particle]) -> crate::particles::Fluid {
+    crate::particles::Fluid {
+        state: crate::particles::State {
+            x: p.iter().map(|p| p.x).collect(),
+            vol: p.iter().map(|p| p.vol).collect(),
+            mass: p.iter().map(|p| p.mass).collect(),
+            mom: p.iter().map(|p| p.mom).collect(),
+        },
+        id: p.iter().map(|p| p.id).collect(),
+    }
+}
+
+/// The global simulation of a decomposed run, its slabs and its halo depth: what every rank
+/// starts from. Refused for what the decomposition does not handle yet: walls and bodies, open
+/// boundaries and IIPS.
+pub fn plan(case: Case, k: usize) -> Result<(Simulation, Slabs, f64)> {
+    let global = Simulation::new(case);
+    let refuse = |what: &str| Err(Error::Input(format!("decomposition over {k} ranks: {what} is not supported yet")));
+    if global.rhs.walls.is_some() || global.open.is_some() {
+        return refuse("a case with walls or open boundaries");
+    }
+    if global.shifting.is_some() {
+        return refuse("IIPS");
+    }
+    let c = &global.case;
+    // the fastest particle moves by u_max Δt ≤ cfl·h per step; 2 × that is a bound with room
+    let travel = 2.0 * c.cfl * c.h;
+    let depth = halo_depth(crate::kernel::Kernel::support(&global.rhs.kernel), c.integrator.stages(), travel);
+    let slabs = Slabs::balanced(&global.fluid.state.x, k, &global.rhs.domain);
+    Ok((global, slabs, depth))
 }
 
 /// K ranks stepped in turn in one process, with the data flow of a distributed run. Each step,
@@ -177,30 +247,10 @@ pub struct Decomposed {
 }
 
 impl Decomposed {
-    /// `case` over `k` ranks. Refused for what the decomposition does not handle yet: walls and
-    /// bodies, open boundaries and IIPS.
+    /// `case` over `k` ranks (see [`plan`] for what is refused).
     pub fn new(case: Case, k: usize) -> Result<Self> {
-        let global = Simulation::new(case);
-        let refuse =
-            |what: &str| Err(Error::Input(format!("decomposition over {k} ranks: {what} is not supported yet")));
-        if global.rhs.walls.is_some() || global.open.is_some() {
-            return refuse("a case with walls or open boundaries");
-        }
-        if global.shifting.is_some() {
-            return refuse("IIPS");
-        }
-        let c = &global.case;
-        // the fastest particle moves by u_max Δt ≤ cfl·h per step; 2 × that is a bound with room
-        let travel = 2.0 * c.cfl * c.h;
-        let depth = halo_depth(crate::kernel::Kernel::support(&global.rhs.kernel), c.integrator.stages(), travel);
-        let x = &global.fluid.state.x;
-        let slabs = Slabs::balanced(x, k, &global.rhs.domain);
-        let ranks = (0..k)
-            .map(|r| {
-                let rows = slabs.rank_rows(r, x, depth);
-                Rank { sim: global.restricted(&rows.rows), owned: rows.owned }
-            })
-            .collect();
+        let (global, slabs, depth) = plan(case, k)?;
+        let ranks = (0..k).map(|r| Rank::new(&global, &slabs, r, depth)).collect();
         Ok(Decomposed { ranks, slabs, depth, max_imbalance: 1.1, rebalances: 0, t: global.t, step: global.step })
     }
 
@@ -213,60 +263,31 @@ impl Decomposed {
 
     /// The owned particles of every rank, in id order: the global state.
     pub fn gather(&self) -> Vec<Particle> {
-        let mut all: Vec<Particle> = (0..self.ranks.len())
-            .flat_map(|r| {
-                let rank = &self.ranks[r];
-                let (s, id) = (&rank.sim.fluid.state, &rank.sim.fluid.id);
-                rank.owned_rows()
-                    .map(|i| Particle { id: id[i], x: s.x[i], vol: s.vol[i], mass: s.mass[i], mom: s.mom[i] })
-                    .collect::<Vec<_>>()
-            })
-            .collect();
+        let mut all: Vec<Particle> = self.ranks.iter().flat_map(|r| r.owned_particles()).collect();
         all.sort_by_key(|p| p.id);
         all
     }
 
     /// One step of every rank, then the exchange. Returns Δt.
     pub fn step(&mut self) -> f64 {
-        // what a rank offers: the stable Δt of its own rows (the halo's outer rows read a
-        // truncated support); the minimum of the offers is the global one, exactly
-        let mut dt = f64::INFINITY;
-        for rank in &mut self.ranks {
-            rank.sim.evaluate_and_regularise();
-            dt = dt.min(rank.sim.stable_dt_of(rank.owned_rows()).0);
-        }
+        let dt = self.ranks.iter_mut().map(|r| r.evaluate_and_offer()).fold(f64::INFINITY, f64::min);
         for rank in &mut self.ranks {
             rank.sim.advance(dt);
         }
         self.t += dt;
         self.step += 1;
-        let k = self.ranks.len();
-        let domain = self.ranks[0].sim.rhs.domain;
         let owned_x = self.ranks.iter().flat_map(|r| r.owned_rows().map(|i| r.sim.fluid.state.x[i]));
         if self.slabs.imbalance_of(owned_x) > self.max_imbalance {
             let x: Vec<Vec2> = self.gather().iter().map(|p| p.x).collect();
-            self.slabs = Slabs::balanced(&x, k, &domain);
+            self.slabs = Slabs::balanced(&x, self.ranks.len(), &self.ranks[0].sim.rhs.domain);
             self.rebalances += 1;
         }
         // messages[from][to], then each rank's new rows from what it received
-        let messages: Vec<Vec<Vec<Particle>>> = self
-            .ranks
-            .iter()
-            .map(|rank| (0..k).map(|to| rank.message(to, &self.slabs, self.depth)).collect())
-            .collect();
+        let messages: Vec<Vec<Vec<Particle>>> =
+            self.ranks.iter().map(|r| r.outgoing(&self.slabs, self.depth)).collect();
         for (to, rank) in self.ranks.iter_mut().enumerate() {
-            let mut got: Vec<Particle> = messages.iter().flat_map(|m| m[to].iter().copied()).collect();
-            got.sort_by_key(|p| p.id);
-            rank.owned = got.iter().map(|p| self.slabs.owner(p.x) == to).collect();
-            let st = crate::particles::State {
-                x: got.iter().map(|p| p.x).collect(),
-                vol: got.iter().map(|p| p.vol).collect(),
-                mass: got.iter().map(|p| p.mass).collect(),
-                mom: got.iter().map(|p| p.mom).collect(),
-            };
-            rank.sim.replace_fluid(crate::particles::Fluid { state: st, id: got.iter().map(|p| p.id).collect() });
-            rank.sim.t = self.t;
-            rank.sim.step = self.step;
+            let got: Vec<Particle> = messages.iter().flat_map(|m| m[to].iter().copied()).collect();
+            rank.incoming(to, got, &self.slabs, self.t, self.step);
         }
         dt
     }
