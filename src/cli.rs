@@ -198,8 +198,20 @@ fn thread_pool(threads: Option<usize>) -> Result<rayon::ThreadPool, Error> {
 
 /// Runs the command; returns the process exit code.
 pub fn main_with(cli: Cli) -> i32 {
-    crate::logging::init(crate::logging::level(cli.quiet, cli.verbose));
-    let quiet = cli.quiet > 0;
+    // under mpirun every rank runs this; only rank 0 speaks (built with `--features mpi`)
+    #[cfg(feature = "mpi")]
+    let universe = mpi::initialize();
+    #[cfg(feature = "mpi")]
+    let world = universe.as_ref().map(|u| mpi::topology::Communicator::duplicate(&u.world()));
+    #[cfg(feature = "mpi")]
+    let silent = world.as_ref().is_some_and(|w| mpi::traits::Communicator::rank(w) != 0);
+    #[cfg(not(feature = "mpi"))]
+    let silent = false;
+    crate::logging::init(match silent {
+        true => log::LevelFilter::Off,
+        false => crate::logging::level(cli.quiet, cli.verbose),
+    });
+    let quiet = cli.quiet > 0 || silent;
     let res = match cli.command {
         Command::Check(a) => load(&a).map(|case| {
             let mut sim = Simulation::new(case);
@@ -278,6 +290,18 @@ pub fn main_with(cli: Cli) -> i32 {
                 }
             }
             let opts = RunOptions { quiet, restart: a.restart.clone(), interrupt: Some(interrupt_flag()?) };
+            #[cfg(feature = "mpi")]
+            if let Some(w) = world.as_ref().filter(|w| mpi::traits::Communicator::size(*w) > 1) {
+                // MPI is called from this thread only: the rank's threads are rayon's global pool
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(a.threads.unwrap_or(0))
+                    .build_global()
+                    .map_err(|e| Error::Input(format!("--threads: {e}")))?;
+                let Some(report) = crate::distributed::run(case, &opts, w)? else { return Ok(()) };
+                let s = &report.summary;
+                log::info!("done: {} steps on {} ranks → {}", s["steps"], s["ranks"], report.out_dir.display());
+                return Ok(());
+            }
             let pool = thread_pool(a.threads)?;
             let report = pool.install(|| driver::run(case, &opts))?;
             let s = &report.summary;

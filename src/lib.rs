@@ -36,6 +36,8 @@ pub mod bench;
 pub mod case;
 pub mod cli;
 pub mod decomposition;
+#[cfg(feature = "mpi")]
+pub mod distributed;
 pub mod driver;
 pub mod eos;
 pub mod error;

@@ -424,6 +424,11 @@ impl Snapshots {
         self.next += 1;
         Ok(path)
     }
+    /// Moves to the next output time without writing (the ranks of a distributed run other
+    /// than the one that writes keep the schedule).
+    pub fn skip(&mut self) {
+        self.next += 1;
+    }
     /// Snapshots in the index.
     pub fn count(&self) -> usize {
         self.xmf.len()

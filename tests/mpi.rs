@@ -1,0 +1,127 @@
+//! `mpirun -np K asphodel run` against the serial run of the same build (cargo feature `mpi`;
+//! run by the README's test command as `cargo test --release --features mpi --test mpi`).
+//!
+//! Taylor–Green at Δ/L = 0.00625 (25 600 particles: 2 and 3 ranks each hold 65–80 % of them, so
+//! the halo's edge is inside the box), explicit shifting, 41 steps with a snapshot in between:
+//! every rank's owned rows read the rows the serial run reads, in the same order, so the
+//! tolerance is zero — the snapshots' state and ids, every diagnostics row and every summary
+//! value except the wall-clock and performance counters must be identical to the bit. The
+//! ranks are oversubscribed on a 2-core machine; OpenMPI refuses root unless told it is allowed
+//! (CI runs as root).
+#![cfg(feature = "mpi")]
+mod common;
+use asphodel::output::snapshot;
+use std::path::Path;
+use std::process::Command;
+
+const BIN: &str = env!("CARGO_BIN_EXE_asphodel");
+
+fn run(np: Option<usize>, out: &Path, extra: &[&str]) {
+    let case = common::case_path("taylor_green.toml");
+    let mut args: Vec<String> = vec![BIN.into(), "-q".into(), "run".into(), case.display().to_string()];
+    for s in
+        ["resolution.dx=0.00625", "shifting.kind=explicit", "time.t_end=0.01", "output.dt=0.005"].iter().chain(extra)
+    {
+        args.extend(["--set".into(), s.to_string()]);
+    }
+    args.extend(["--threads".into(), "1".into(), "--out".into(), out.display().to_string()]);
+    let mut cmd = match np {
+        Some(n) => {
+            let mut c = Command::new("mpirun");
+            c.args(["--oversubscribe", "-np", &n.to_string()]).args(&args);
+            c
+        }
+        None => {
+            let mut c = Command::new(&args[0]);
+            c.args(&args[1..]);
+            c
+        }
+    };
+    let st = cmd
+        .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
+        .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
+        .status()
+        .expect("mpirun runs (OpenMPI: scripts/deps.sh)");
+    assert!(st.success(), "{cmd:?} failed: {st}");
+}
+
+/// The summary without what the clock and the machine decide.
+fn summary(dir: &Path) -> serde_json::Value {
+    let mut s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    let o = s.as_object_mut().unwrap();
+    for k in ["wall_time_s", "particle_steps_per_s", "phases", "neighbour_rebuilds", "ranks", "git_commit"] {
+        o.remove(k);
+    }
+    s
+}
+
+fn same_run(a: &Path, b: &Path, what: &str) {
+    assert_eq!(summary(a), summary(b), "{what}: summary.json differs");
+    let csv = |d: &Path| std::fs::read_to_string(d.join("diagnostics.csv")).unwrap();
+    assert_eq!(csv(a), csv(b), "{what}: diagnostics.csv differs");
+    let snaps: Vec<_> = std::fs::read_dir(a.join("snapshots")).unwrap().map(|e| e.unwrap().file_name()).collect();
+    assert!(snaps.len() >= 3, "{what}: {} snapshots", snaps.len());
+    for name in snaps {
+        let (p, q) = (
+            snapshot::read(&a.join("snapshots").join(&name)).unwrap(),
+            snapshot::read(&b.join("snapshots").join(&name)).unwrap(),
+        );
+        let bits = |r: &snapshot::ReadBack| -> Vec<u64> {
+            let mut v = r.id.clone();
+            for i in 0..r.id.len() {
+                v.extend(
+                    [r.position[i][0], r.position[i][1], r.volume[i], r.mass[i], r.momentum[i][0], r.momentum[i][1]]
+                        .map(f64::to_bits),
+                );
+            }
+            v.extend([r.time.to_bits(), r.step]);
+            v
+        };
+        assert!(bits(&p) == bits(&q), "{what}: {name:?} differs");
+    }
+    let xmf = |d: &Path| std::fs::read_to_string(d.join("snapshots.xmf")).unwrap();
+    assert_eq!(xmf(a), xmf(b), "{what}: snapshots.xmf differs");
+}
+
+#[test]
+fn two_and_three_ranks_equal_the_serial_run_to_the_bit() {
+    let tmp = tempfile::tempdir().unwrap();
+    let serial = tmp.path().join("serial");
+    run(None, &serial, &[]);
+    for np in [2, 3] {
+        let d = tmp.path().join(format!("np{np}"));
+        run(Some(np), &d, &[]);
+        same_run(&serial, &d, &format!("{np} ranks"));
+        let s: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(d.join("summary.json")).unwrap()).unwrap();
+        assert_eq!(s["ranks"], np, "the summary names the rank count");
+    }
+}
+
+#[test]
+fn one_rank_under_mpirun_is_the_serial_run() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (serial, one) = (tmp.path().join("serial"), tmp.path().join("np1"));
+    run(None, &serial, &[]);
+    run(Some(1), &one, &[]);
+    same_run(&serial, &one, "1 rank");
+}
+
+#[test]
+fn unsupported_cases_are_refused_on_every_rank() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("iips");
+    let st = Command::new("mpirun")
+        .args(["--oversubscribe", "-np", "2", BIN, "-q", "run"])
+        .arg(common::case_path("taylor_green.toml"))
+        .args(["--set", "shifting.kind=iips-acs", "--out"])
+        .arg(&out)
+        .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
+        .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
+        .output()
+        .unwrap();
+    assert!(!st.status.success(), "IIPS over 2 ranks was accepted");
+    assert!(String::from_utf8_lossy(&st.stderr).contains("IIPS"), "{}", String::from_utf8_lossy(&st.stderr));
+    assert!(!out.exists(), "a refused run created its output folder");
+}
