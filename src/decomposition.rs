@@ -207,11 +207,16 @@ pub fn fluid_of(p: &[Particle]) -> crate::particles::Fluid {
     }
 }
 
-/// The global simulation of a decomposed run, its slabs and its halo depth: what every rank
-/// starts from. Refused for what the decomposition does not handle yet: walls and bodies, open
-/// boundaries and IIPS.
-pub fn plan(case: Case, k: usize) -> Result<(Simulation, Slabs, f64)> {
-    let global = Simulation::new(case);
+/// The global simulation of a decomposed run (from `restart` when given, see
+/// [`Simulation::restart_from`]), its slabs and its halo depth: what every rank starts from.
+/// Refused for what the decomposition does not handle yet: walls and bodies, open boundaries
+/// and IIPS. Returns the restart's output index too.
+pub fn plan(
+    case: Case,
+    k: usize,
+    restart: Option<&std::path::Path>,
+) -> Result<(Simulation, Slabs, f64, Option<usize>)> {
+    let mut global = Simulation::new(case);
     let refuse = |what: &str| Err(Error::Input(format!("decomposition over {k} ranks: {what} is not supported yet")));
     if global.rhs.walls.is_some() || global.open.is_some() {
         return refuse("a case with walls or open boundaries");
@@ -223,8 +228,12 @@ pub fn plan(case: Case, k: usize) -> Result<(Simulation, Slabs, f64)> {
     // the fastest particle moves by u_max Δt ≤ cfl·h per step; 2 × that is a bound with room
     let travel = 2.0 * c.cfl * c.h;
     let depth = halo_depth(crate::kernel::Kernel::support(&global.rhs.kernel), c.integrator.stages(), travel);
+    let index = match restart {
+        Some(p) => Some(global.restart_from(p)?),
+        None => None,
+    };
     let slabs = Slabs::balanced(&global.fluid.state.x, k, &global.rhs.domain);
-    Ok((global, slabs, depth))
+    Ok((global, slabs, depth, index))
 }
 
 /// K ranks stepped in turn in one process, with the data flow of a distributed run. Each step,
@@ -249,7 +258,7 @@ pub struct Decomposed {
 impl Decomposed {
     /// `case` over `k` ranks (see [`plan`] for what is refused).
     pub fn new(case: Case, k: usize) -> Result<Self> {
-        let (global, slabs, depth) = plan(case, k)?;
+        let (global, slabs, depth, _) = plan(case, k, None)?;
         let ranks = (0..k).map(|r| Rank::new(&global, &slabs, r, depth)).collect();
         Ok(Decomposed { ranks, slabs, depth, max_imbalance: 1.1, rebalances: 0, t: global.t, step: global.step })
     }

@@ -16,8 +16,9 @@
 //! few hundred ranks' worth of particles, and the first thing to replace (by observers that
 //! reduce over ranks) for large runs.
 //!
-//! Not yet: IIPS, walls and bodies, open boundaries (refused with exit 2 by
-//! [`crate::decomposition::plan`]), and `--restart`.
+//! `--restart` reads the snapshot on every rank, which keeps its rows of it, so a run restarts
+//! on any rank count. Not yet: IIPS, walls and bodies, open boundaries (refused with exit 2 by
+//! [`crate::decomposition::plan`]).
 
 use crate::case::Case;
 use crate::decomposition::{self, Particle, Rank};
@@ -96,18 +97,17 @@ pub fn run<C: Communicator>(case: Case, opts: &RunOptions, world: &C) -> Result<
     let wall = Instant::now();
     let comm = Comm { world };
     let (k, me) = (comm.size(), comm.rank());
-    if opts.restart.is_some() {
-        return Err(Error::Input(format!("--restart under mpirun ({k} ranks) is not supported yet")));
-    }
     let out_dir = case.output_dir.clone();
-    let (mut global, mut slabs, depth) = decomposition::plan(case, k)?;
+    // every rank reads the restart snapshot and keeps its rows of it
+    let (mut global, mut slabs, depth, restart_index) = decomposition::plan(case, k, opts.restart.as_deref())?;
     let mut rank = Rank::new(&global, &slabs, me, depth);
     let particles_initial = global.particles();
     let t_end = global.case.t_end;
     let eps = 1e-12 * t_end;
     let every = global.case.diagnostics_every.max(1);
     // the schedule of the output times is every rank's; only rank 0 writes
-    let mut snapshots = Snapshots::new(&global, &out_dir, None);
+    let mut snapshots = Snapshots::new(&global, &out_dir, restart_index);
+    let restart_step = restart_index.map(|_| global.step);
     let mut observers = Vec::new();
     if me == 0 {
         if out_dir.exists() && !out_dir.is_dir() {
@@ -122,7 +122,10 @@ pub fn run<C: Communicator>(case: Case, opts: &RunOptions, world: &C) -> Result<
             .map_err(|e| Error::Input(format!("output.dir: cannot create {}: {e}", out_dir.display())))?;
         let resolved = crate::case::resolved::resolved_toml(&global.case)?;
         output::write_atomic(&out_dir.join("case.resolved.toml"), resolved.as_bytes())?;
-        observers = observers::observers(&global, &out_dir, None, opts.quiet)?;
+        if let Some(p) = &opts.restart {
+            log::info!("restarted from {} at t = {} s, step {}", p.display(), global.t, global.step);
+        }
+        observers = observers::observers(&global, &out_dir, restart_step, opts.quiet)?;
     }
     let (mut t, mut step, mut last_dt) = (global.t, global.step, 0.0);
     let mut min_dt: Option<f64> = None;
@@ -241,10 +244,10 @@ pub fn run<C: Communicator>(case: Case, opts: &RunOptions, world: &C) -> Result<
     };
     let run = summary::RunFacts {
         status,
-        wall_s: wall.elapsed().as_secs_f64(),
+        wall_s: global.prior_wall_s + wall.elapsed().as_secs_f64(),
         particles_initial,
         snapshots: snapshots.count(),
-        restart: None,
+        restart: opts.restart.as_deref(),
         failure: failure.as_ref().map(|f| f.to_string()),
     };
     // the stepping's phases are rank 0's; the output evaluations are in global's own timers

@@ -5,7 +5,8 @@
 //! the halo's edge is inside the box), explicit shifting, 41 steps with a snapshot in between:
 //! every rank's owned rows read the rows the serial run reads, in the same order, so the
 //! tolerance is zero — the snapshots' state and ids, every diagnostics row and every summary
-//! value except the wall-clock and performance counters must be identical to the bit. The
+//! value except the wall-clock and performance counters must be identical to the bit; so must a
+//! run interrupted on 2 ranks and restarted from its snapshot on 3. The
 //! ranks are oversubscribed on a 2-core machine; OpenMPI refuses root unless told it is allowed
 //! (CI runs as root).
 #![cfg(feature = "mpi")]
@@ -97,6 +98,59 @@ fn two_and_three_ranks_equal_the_serial_run_to_the_bit() {
             serde_json::from_str(&std::fs::read_to_string(d.join("summary.json")).unwrap()).unwrap();
         assert_eq!(s["ranks"], np, "the summary names the rank count");
     }
+}
+
+#[test]
+fn a_restart_on_another_rank_count_continues_the_serial_run() {
+    let tmp = tempfile::tempdir().unwrap();
+    let serial = tmp.path().join("serial");
+    run(None, &serial, &[]);
+    // the first half on 2 ranks, the second from its snapshot at t = 0.005 on 3, in one folder
+    let d = tmp.path().join("np2_np3");
+    run(Some(2), &d, &["time.t_end=0.005"]);
+    let snap = d.join("snapshots").join("snap_000001.h5");
+    let case = common::case_path("taylor_green.toml");
+    let st = Command::new("mpirun")
+        .args(["--oversubscribe", "-np", "3", BIN, "-q", "run"])
+        .arg(&case)
+        .args(["--set", "resolution.dx=0.00625", "--set", "shifting.kind=explicit", "--set", "time.t_end=0.01"])
+        .args(["--set", "output.dt=0.005", "--threads", "1", "--out"])
+        .arg(&d)
+        .arg("--restart")
+        .arg(&snap)
+        .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
+        .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
+        .status()
+        .unwrap();
+    assert!(st.success(), "the restart on 3 ranks failed");
+    let mut a = summary(&serial);
+    let mut b = summary(&d);
+    for s in [&mut a, &mut b] {
+        let o = s.as_object_mut().unwrap();
+        o.remove("restart");
+        o.remove("wall_time_before_restart_s");
+    }
+    assert_eq!(a, b, "the restarted run's summary differs from the uninterrupted one");
+    // every row, except that the restart's first row has no step before it (dt = 0), as in a
+    // serial restart
+    let restart_step = snapshot::read(&snap).unwrap().step.to_string();
+    let csv = |d: &Path| -> Vec<String> {
+        let text = std::fs::read_to_string(d.join("diagnostics.csv")).unwrap();
+        text.lines()
+            .map(|l| {
+                let mut f: Vec<&str> = l.split(',').collect();
+                if f[2] == restart_step {
+                    f[1] = "";
+                }
+                f.join(",")
+            })
+            .collect()
+    };
+    assert_eq!(csv(&serial), csv(&d), "diagnostics.csv differs");
+    let last = |d: &Path| snapshot::read(&d.join("snapshots").join("snap_000002.h5")).unwrap();
+    let (p, q) = (last(&serial), last(&d));
+    assert!(p.position == q.position && p.mass == q.mass && p.momentum == q.momentum && p.volume == q.volume);
+    assert_eq!(p.id, q.id);
 }
 
 #[test]
