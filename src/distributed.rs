@@ -139,7 +139,7 @@ pub fn run<C: Communicator>(case: Case, opts: &RunOptions, world: &C) -> Result<
         let due = snapshots.due(t);
         let last = done || interrupted || bad;
         // the owned particles to rank 0 where the serial run's observers or output look
-        if last || due || step % every as u64 == 0 {
+        if last || due || step % every == 0 {
             let out: Vec<Vec<Particle>> =
                 (0..k).map(|r| if r == 0 { rank.owned_particles() } else { Vec::new() }).collect();
             let mut got = comm.exchange(&out);
