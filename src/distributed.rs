@@ -46,9 +46,11 @@ fn unpack(w: &[u64]) -> Particle {
     Particle { id: w[0], x: Vec2::new(f(1), f(2)), vol: f(3), mass: f(4), mom: Vec2::new(f(5), f(6)) }
 }
 
-/// The collectives a decomposed run needs, over one communicator.
+/// The collectives a decomposed run needs, over one communicator, and the wall time spent in
+/// them (waiting for the other ranks included).
 pub struct Comm<'a, C: Communicator> {
     pub world: &'a C,
+    pub spent: std::cell::Cell<f64>,
 }
 
 impl<C: Communicator> Comm<'_, C> {
@@ -59,22 +61,32 @@ impl<C: Communicator> Comm<'_, C> {
         self.world.size() as usize
     }
     pub fn min(&self, x: f64) -> f64 {
+        let t = Instant::now();
         let mut y = 0.0;
         self.world.all_reduce_into(&x, &mut y, SystemOperation::min());
+        self.count(t);
         y
     }
     pub fn max(&self, x: f64) -> f64 {
+        let t = Instant::now();
         let mut y = 0.0;
         self.world.all_reduce_into(&x, &mut y, SystemOperation::max());
+        self.count(t);
         y
     }
     pub fn any(&self, b: bool) -> bool {
+        let t = Instant::now();
         let mut y = 0u32;
         self.world.all_reduce_into(&(b as u32), &mut y, SystemOperation::max());
+        self.count(t);
         y > 0
+    }
+    fn count(&self, since: Instant) {
+        self.spent.set(self.spent.get() + since.elapsed().as_secs_f64());
     }
     /// Sends `out[r]` to rank r and returns what every rank sent here, rank by rank.
     pub fn exchange(&self, out: &[Vec<Particle>]) -> Vec<Particle> {
+        let t = Instant::now();
         let mut send = Vec::with_capacity(out.iter().map(|m| m.len() * WORDS).sum());
         out.iter().flatten().for_each(|p| pack(p, &mut send));
         let counts: Vec<Count> = out.iter().map(|m| (m.len() * WORDS) as Count).collect();
@@ -88,14 +100,16 @@ impl<C: Communicator> Comm<'_, C> {
             let mut rp = PartitionMut::new(&mut recv[..], &rcounts[..], &rd[..]);
             self.world.all_to_all_varcount_into(&sp, &mut rp);
         }
-        recv.chunks_exact(WORDS).map(unpack).collect()
+        let got = recv.chunks_exact(WORDS).map(unpack).collect();
+        self.count(t);
+        got
     }
 }
 
 /// Runs `case` over the ranks of `world` with the serial run's output, written by rank 0.
 pub fn run<C: Communicator>(case: Case, opts: &RunOptions, world: &C) -> Result<Option<RunReport>> {
     let wall = Instant::now();
-    let comm = Comm { world };
+    let comm = Comm { world, spent: std::cell::Cell::new(0.0) };
     let (k, me) = (comm.size(), comm.rank());
     let out_dir = case.output_dir.clone();
     // every rank reads the restart snapshot and keeps its rows of it
@@ -130,6 +144,7 @@ pub fn run<C: Communicator>(case: Case, opts: &RunOptions, world: &C) -> Result<
     let (mut t, mut step, mut last_dt) = (global.t, global.step, 0.0);
     let mut min_dt: Option<f64> = None;
     let mut failure: Option<Error> = None;
+    let mut gathered_s = 0.0;
     loop {
         let stable = comm.min(rank.evaluate_and_offer());
         let done = t >= t_end - eps;
@@ -144,6 +159,7 @@ pub fn run<C: Communicator>(case: Case, opts: &RunOptions, world: &C) -> Result<
                 (0..k).map(|r| if r == 0 { rank.owned_particles() } else { Vec::new() }).collect();
             let mut got = comm.exchange(&out);
             if me == 0 {
+                let tg = Instant::now();
                 got.sort_by_key(|p| p.id);
                 global.replace_fluid(decomposition::fluid_of(&got));
                 (global.t, global.step) = (t, step);
@@ -170,6 +186,7 @@ pub fn run<C: Communicator>(case: Case, opts: &RunOptions, world: &C) -> Result<
                         },
                     });
                 }
+                gathered_s += tg.elapsed().as_secs_f64();
             }
         }
         if bad {
@@ -254,6 +271,10 @@ pub fn run<C: Communicator>(case: Case, opts: &RunOptions, world: &C) -> Result<
     global.timers = rank.sim.phase_timers();
     let mut summary = summary::summary(&global, &run);
     summary["ranks"] = serde_json::json!(k);
+    // rank 0's seconds in the collectives (with its waits for the others) and in the gathered
+    // evaluations of the output
+    summary["exchange_s"] = serde_json::json!(comm.spent.get());
+    summary["gathered_output_s"] = serde_json::json!(gathered_s);
     for o in observers.iter_mut() {
         o.finish(&global, &mut summary)?;
     }

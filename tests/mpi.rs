@@ -51,7 +51,16 @@ fn summary(dir: &Path) -> serde_json::Value {
     let mut s: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
     let o = s.as_object_mut().unwrap();
-    for k in ["wall_time_s", "particle_steps_per_s", "phases", "neighbour_rebuilds", "ranks", "git_commit"] {
+    for k in [
+        "wall_time_s",
+        "particle_steps_per_s",
+        "phases",
+        "neighbour_rebuilds",
+        "ranks",
+        "exchange_s",
+        "gathered_output_s",
+        "git_commit",
+    ] {
         o.remove(k);
     }
     s
