@@ -97,13 +97,8 @@ impl Slabs {
         RankRows { rows, owned }
     }
 
-    /// Largest slab population over the mean (1 when balanced).
-    pub fn imbalance(&self, x: &[Vec2]) -> f64 {
-        self.imbalance_of(x.iter().copied())
-    }
-
-    /// [`Slabs::imbalance`] of the positions of an iterator.
-    pub fn imbalance_of(&self, x: impl Iterator<Item = Vec2>) -> f64 {
+    /// Largest slab population of the positions `x` over the mean (1 when balanced).
+    pub fn imbalance(&self, x: impl Iterator<Item = Vec2>) -> f64 {
         let mut count = vec![0usize; self.ranks()];
         x.for_each(|p| count[self.owner(p)] += 1);
         let total: usize = count.iter().sum();
@@ -183,14 +178,12 @@ impl Rank {
             .collect()
     }
 
-    /// Takes the particles received (from every rank) as this rank's rows, in id order, at
-    /// time `t` and step `step`; `me` is this rank.
-    pub fn incoming(&mut self, me: usize, mut got: Vec<Particle>, slabs: &Slabs, t: f64, step: u64) {
+    /// Takes the particles received (from every rank) as this rank's rows, in id order; `me` is
+    /// this rank. The clock stays: every rank advanced it by the same Δt.
+    pub fn incoming(&mut self, me: usize, mut got: Vec<Particle>, slabs: &Slabs) {
         got.sort_by_key(|p| p.id);
         self.owned = got.iter().map(|p| slabs.owner(p.x) == me).collect();
         self.sim.replace_fluid(fluid_of(&got));
-        self.sim.t = t;
-        self.sim.step = step;
     }
 }
 
@@ -239,7 +232,7 @@ pub fn plan(
 /// K ranks stepped in turn in one process, with the data flow of a distributed run. Each step,
 /// every rank evaluates its rows, offers the stable Δt of the rows it owns, advances by the
 /// smallest offer, and sends each rank the owned particles that rank will own or needs for its
-/// halo ([`Rank::message`]); a rank's rows are then what it received, in id order (the global
+/// halo ([`Rank::outgoing`]); a rank's rows are then what it received, in id order (the global
 /// row order of the periodic cases). The slabs are cut again when the population of one exceeds
 /// the mean by more than `max_imbalance`.
 pub struct Decomposed {
@@ -251,8 +244,6 @@ pub struct Decomposed {
     pub max_imbalance: f64,
     /// Times the slabs were cut again.
     pub rebalances: usize,
-    pub t: f64,
-    pub step: u64,
 }
 
 impl Decomposed {
@@ -260,7 +251,7 @@ impl Decomposed {
     pub fn new(case: Case, k: usize) -> Result<Self> {
         let (global, slabs, depth, _) = plan(case, k, None)?;
         let ranks = (0..k).map(|r| Rank::new(&global, &slabs, r, depth)).collect();
-        Ok(Decomposed { ranks, slabs, depth, max_imbalance: 1.1, rebalances: 0, t: global.t, step: global.step })
+        Ok(Decomposed { ranks, slabs, depth, max_imbalance: 1.1, rebalances: 0 })
     }
 
     /// Rows held by all ranks over the rows owned (the halo overhead + 1).
@@ -283,10 +274,8 @@ impl Decomposed {
         for rank in &mut self.ranks {
             rank.sim.advance(dt);
         }
-        self.t += dt;
-        self.step += 1;
         let owned_x = self.ranks.iter().flat_map(|r| r.owned_rows().map(|i| r.sim.fluid.state.x[i]));
-        if self.slabs.imbalance_of(owned_x) > self.max_imbalance {
+        if self.slabs.imbalance(owned_x) > self.max_imbalance {
             let x: Vec<Vec2> = self.gather().iter().map(|p| p.x).collect();
             self.slabs = Slabs::balanced(&x, self.ranks.len(), &self.ranks[0].sim.rhs.domain);
             self.rebalances += 1;
@@ -296,7 +285,7 @@ impl Decomposed {
             self.ranks.iter().map(|r| r.outgoing(&self.slabs, self.depth)).collect();
         for (to, rank) in self.ranks.iter_mut().enumerate() {
             let got: Vec<Particle> = messages.iter().flat_map(|m| m[to].iter().copied()).collect();
-            rank.incoming(to, got, &self.slabs, self.t, self.step);
+            rank.incoming(to, got, &self.slabs);
         }
         dt
     }

@@ -22,10 +22,10 @@
 
 use crate::case::Case;
 use crate::decomposition::{self, Particle, Rank};
-use crate::driver::{RunOptions, RunReport};
+use crate::driver::{self, RunOptions, RunReport};
 use crate::error::{Error, Result};
-use crate::output::observers::{self, Snapshots, StepInfo};
-use crate::output::{self, summary};
+use crate::output::observers::{Snapshots, StepInfo};
+use crate::output::summary;
 use crate::Vec2;
 use mpi::collective::SystemOperation;
 use mpi::datatype::{Partition, PartitionMut};
@@ -60,26 +60,21 @@ impl<C: Communicator> Comm<'_, C> {
     pub fn size(&self) -> usize {
         self.world.size() as usize
     }
-    pub fn min(&self, x: f64) -> f64 {
+    fn all_reduce<T: Equivalence + Default>(&self, x: T, op: SystemOperation) -> T {
         let t = Instant::now();
-        let mut y = 0.0;
-        self.world.all_reduce_into(&x, &mut y, SystemOperation::min());
+        let mut y = T::default();
+        self.world.all_reduce_into(&x, &mut y, op);
         self.count(t);
         y
+    }
+    pub fn min(&self, x: f64) -> f64 {
+        self.all_reduce(x, SystemOperation::min())
     }
     pub fn max(&self, x: f64) -> f64 {
-        let t = Instant::now();
-        let mut y = 0.0;
-        self.world.all_reduce_into(&x, &mut y, SystemOperation::max());
-        self.count(t);
-        y
+        self.all_reduce(x, SystemOperation::max())
     }
     pub fn any(&self, b: bool) -> bool {
-        let t = Instant::now();
-        let mut y = 0u32;
-        self.world.all_reduce_into(&(b as u32), &mut y, SystemOperation::max());
-        self.count(t);
-        y > 0
+        self.all_reduce(b as u32, SystemOperation::max()) > 0
     }
     fn count(&self, since: Instant) {
         self.spent.set(self.spent.get() + since.elapsed().as_secs_f64());
@@ -106,12 +101,15 @@ impl<C: Communicator> Comm<'_, C> {
     }
 }
 
-/// Runs `case` over the ranks of `world` with the serial run's output, written by rank 0.
+/// Runs `case` over the ranks of `world` with the serial run's output, written by rank 0 through
+/// the serial driver's pieces. A failure of rank 0's output ends every rank (a rank alone would
+/// wait for the others in the next collective).
 pub fn run<C: Communicator>(case: Case, opts: &RunOptions, world: &C) -> Result<Option<RunReport>> {
     let wall = Instant::now();
     let comm = Comm { world, spent: std::cell::Cell::new(0.0) };
     let (k, me) = (comm.size(), comm.rank());
     let out_dir = case.output_dir.clone();
+    driver::check_out_dir(&out_dir)?;
     // every rank reads the restart snapshot and keeps its rows of it
     let (mut global, mut slabs, depth, restart_index) = decomposition::plan(case, k, opts.restart.as_deref())?;
     let mut rank = Rank::new(&global, &slabs, me, depth);
@@ -123,71 +121,73 @@ pub fn run<C: Communicator>(case: Case, opts: &RunOptions, world: &C) -> Result<
     let mut snapshots = Snapshots::new(&global, &out_dir, restart_index);
     let restart_step = restart_index.map(|_| global.step);
     let mut observers = Vec::new();
-    if me == 0 {
-        if out_dir.exists() && !out_dir.is_dir() {
-            return Err(Error::Input(format!("output.dir = {}: exists and is not a folder", out_dir.display())));
-        }
-        let header = output::describe::describe(&mut global);
-        if !opts.quiet {
-            log::info!("{header}");
-            log::info!("{k} MPI ranks, slabs along x, halo {depth:.4} m deep");
-        }
-        std::fs::create_dir_all(snapshots.dir())
-            .map_err(|e| Error::Input(format!("output.dir: cannot create {}: {e}", out_dir.display())))?;
-        let resolved = crate::case::resolved::resolved_toml(&global.case)?;
-        output::write_atomic(&out_dir.join("case.resolved.toml"), resolved.as_bytes())?;
-        if let Some(p) = &opts.restart {
-            log::info!("restarted from {} at t = {} s, step {}", p.display(), global.t, global.step);
-        }
-        observers = observers::observers(&global, &out_dir, restart_step, opts.quiet)?;
+    let started = match me {
+        0 => driver::start_output(&mut global, &snapshots, opts, restart_step).map(|o| observers = o),
+        _ => Ok(()),
+    };
+    if comm.any(started.is_err()) {
+        started?;
+        return Err(Error::Input("rank 0 could not start the output (see its message)".into()));
     }
-    let (mut t, mut step, mut last_dt) = (global.t, global.step, 0.0);
+    if me == 0 && !opts.quiet {
+        log::info!("{k} MPI ranks, slabs along x, halo {depth:.4} m deep");
+    }
+    let mut last_dt = 0.0;
     let mut min_dt: Option<f64> = None;
     let mut failure: Option<Error> = None;
     let mut gathered_s = 0.0;
     loop {
         let stable = comm.min(rank.evaluate_and_offer());
+        let (t, step) = (rank.sim.t, rank.sim.step);
         let done = t >= t_end - eps;
         let interrupted =
             comm.any(opts.interrupt.as_ref().is_some_and(|f| f.load(std::sync::atomic::Ordering::Relaxed)));
         let bad = comm.any(rank.sim.check().is_some());
         let due = snapshots.due(t);
         let last = done || interrupted || bad;
-        // the owned particles to rank 0 where the serial run's observers or output look
-        if last || due || step % every == 0 {
-            let out: Vec<Vec<Particle>> =
-                (0..k).map(|r| if r == 0 { rank.owned_particles() } else { Vec::new() }).collect();
-            let mut got = comm.exchange(&out);
-            if me == 0 {
-                let tg = Instant::now();
-                got.sort_by_key(|p| p.id);
-                global.replace_fluid(decomposition::fluid_of(&got));
-                (global.t, global.step) = (t, step);
-                global.evaluate();
-                let reduced = global.reduce();
-                let info = StepInfo { dt: last_dt, last, reduced: &reduced };
-                for o in observers.iter_mut() {
-                    o.state(&global, &info)?;
+        // rank 0's part: the observers where the serial run's look, the snapshot when due
+        let mut output = || -> Result<()> {
+            if last || due || step % every == 0 {
+                let out: Vec<Vec<Particle>> =
+                    (0..k).map(|r| if r == 0 { rank.owned_particles() } else { Vec::new() }).collect();
+                let mut got = comm.exchange(&out);
+                if me == 0 {
+                    let tg = Instant::now();
+                    got.sort_by_key(|p| p.id);
+                    global.replace_fluid(decomposition::fluid_of(&got));
+                    (global.t, global.step) = (t, step);
+                    global.evaluate();
+                    let reduced = global.reduce();
+                    let info = StepInfo { dt: last_dt, last, reduced: &reduced };
+                    for o in observers.iter_mut() {
+                        o.state(&global, &info)?;
+                    }
+                    if let Some(b) = global.check() {
+                        failure = Some(driver::state_failure(&global, b, snapshots.next_index(), "{}"));
+                    }
+                    gathered_s += tg.elapsed().as_secs_f64();
                 }
-                if let Some((i, q, v, why)) = global.check() {
-                    let path = out_dir.join("failed_state.h5");
-                    let written = global.write_snapshot(&path, snapshots.next_index(), "{}").is_ok();
-                    failure = Some(Error::Numerical {
-                        step,
-                        time: t,
-                        id: global.fluid.id[i],
-                        quantity: q.into(),
-                        value: v,
-                        why,
-                        snapshot: if written {
-                            format!("; failing state in {}", path.display())
-                        } else {
-                            String::new()
-                        },
-                    });
-                }
-                gathered_s += tg.elapsed().as_secs_f64();
             }
+            if (due || interrupted) && !bad {
+                if me == 0 {
+                    let path = snapshots.write(&global, &global.run_totals(wall.elapsed().as_secs_f64()))?;
+                    for o in observers.iter_mut() {
+                        o.flush()?;
+                    }
+                    if interrupted {
+                        failure = Some(Error::Interrupted { step, time: t, snapshot: path.display().to_string() });
+                    }
+                } else {
+                    snapshots.skip();
+                }
+            }
+            Ok(())
+        };
+        let written = output();
+        if comm.any(written.is_err()) {
+            written?;
+            failure = Some(Error::Input("rank 0's output failed (see its message)".into()));
+            break;
         }
         if bad {
             failure = failure.or(Some(Error::Numerical {
@@ -201,42 +201,20 @@ pub fn run<C: Communicator>(case: Case, opts: &RunOptions, world: &C) -> Result<
             }));
             break;
         }
-        if due || interrupted {
-            if me == 0 {
-                let path = snapshots.write(&global, &global.run_totals(wall.elapsed().as_secs_f64()))?;
-                for o in observers.iter_mut() {
-                    o.flush()?;
-                }
-                if interrupted {
-                    failure = Some(Error::Interrupted { step, time: t, snapshot: path.display().to_string() });
-                }
-            } else {
-                snapshots.skip();
-            }
-            if interrupted {
-                failure = failure.or(Some(Error::Interrupted { step, time: t, snapshot: String::new() }));
-                break;
-            }
+        if interrupted {
+            failure = failure.or(Some(Error::Interrupted { step, time: t, snapshot: String::new() }));
+            break;
         }
         if done {
             break;
         }
-        let min_dt = *min_dt.get_or_insert_with(|| global.case.min_dt.unwrap_or(1e-3 * stable));
-        if stable.is_nan() || stable < min_dt {
-            failure = Some(Error::Numerical {
-                step,
-                time: t,
-                id: 0,
-                quantity: "dt".into(),
-                value: stable,
-                why: format!("stable time step below guard.min_dt = {min_dt:e} s"),
-                snapshot: String::new(),
-            });
+        failure = driver::dt_failure(&global.case, stable, &mut min_dt, (step, t, 0));
+        if failure.is_some() {
             break;
         }
         let dt = stable.min(snapshots.next_time() - t).min(t_end - t);
         rank.sim.advance(dt);
-        (t, step, last_dt) = (t + dt, step + 1, dt);
+        last_dt = dt;
         // the slabs are cut again when one holds 10 % more than the mean (from the owned
         // counts); then every rank sees every owned position once
         let owned = rank.owned.iter().filter(|&&o| o).count() as f64;
@@ -246,7 +224,7 @@ pub fn run<C: Communicator>(case: Case, opts: &RunOptions, world: &C) -> Result<
             slabs = crate::decomposition::Slabs::balanced(&x, k, &global.rhs.domain);
         }
         let got = comm.exchange(&rank.outgoing(&slabs, depth));
-        rank.incoming(me, got, &slabs, t, step);
+        rank.incoming(me, got, &slabs);
     }
     if me != 0 {
         return match failure {
@@ -254,33 +232,22 @@ pub fn run<C: Communicator>(case: Case, opts: &RunOptions, world: &C) -> Result<
             None => Ok(None),
         };
     }
-    let status = match &failure {
-        None => "completed",
-        Some(Error::Interrupted { .. }) => "interrupted",
-        Some(_) => "failed",
-    };
     let run = summary::RunFacts {
-        status,
+        status: "",
         wall_s: global.prior_wall_s + wall.elapsed().as_secs_f64(),
         particles_initial,
         snapshots: snapshots.count(),
         restart: opts.restart.as_deref(),
-        failure: failure.as_ref().map(|f| f.to_string()),
+        failure: None,
     };
     // the stepping's phases are rank 0's; the output evaluations are in global's own timers
     global.timers = rank.sim.phase_timers();
-    let mut summary = summary::summary(&global, &run);
-    summary["ranks"] = serde_json::json!(k);
     // rank 0's seconds in the collectives (with its waits for the others) and in the gathered
     // evaluations of the output
-    summary["exchange_s"] = serde_json::json!(comm.spent.get());
-    summary["gathered_output_s"] = serde_json::json!(gathered_s);
-    for o in observers.iter_mut() {
-        o.finish(&global, &mut summary)?;
-    }
-    output::write_atomic(&out_dir.join("summary.json"), serde_json::to_string_pretty(&summary).unwrap().as_bytes())?;
-    match failure {
-        Some(f) => Err(f),
-        None => Ok(Some(RunReport { out_dir, summary })),
-    }
+    let extra = [
+        ("ranks", serde_json::json!(k)),
+        ("exchange_s", serde_json::json!(comm.spent.get())),
+        ("gathered_output_s", serde_json::json!(gathered_s)),
+    ];
+    driver::finish(&global, run, failure, &mut observers, &extra).map(Some)
 }

@@ -36,14 +36,114 @@ fn create_dir(p: &Path) -> Result<()> {
     std::fs::create_dir_all(p).map_err(|e| Error::Input(format!("output.dir: cannot create {}: {e}", p.display())))
 }
 
+/// `output.dir` is refused when it exists and is not a folder.
+pub(crate) fn check_out_dir(out_dir: &Path) -> Result<()> {
+    if out_dir.exists() && !out_dir.is_dir() {
+        return Err(Error::Input(format!("output.dir = {}: exists and is not a folder", out_dir.display())));
+    }
+    Ok(())
+}
+
+/// The start of a run's output: the start-up box (and the restart) logged, the snapshot folder
+/// and `case.resolved.toml` written, the observers opened (their logs cut at `restart_step`).
+pub(crate) fn start_output(
+    sim: &mut Simulation,
+    snapshots: &Snapshots,
+    opts: &RunOptions,
+    restart_step: Option<u64>,
+) -> Result<Vec<Box<dyn observers::Observer>>> {
+    let out_dir = sim.case.output_dir.clone();
+    let header = output::describe::describe(sim);
+    if !opts.quiet {
+        log::info!("{header}");
+        if let Some(p) = &opts.restart {
+            log::info!("restarted from {} at t = {} s, step {}", p.display(), sim.t, sim.step);
+        }
+    }
+    let resolved = crate::case::resolved::resolved_toml(&sim.case)?;
+    create_dir(&snapshots.dir())?;
+    output::write_atomic(&out_dir.join("case.resolved.toml"), resolved.as_bytes())?;
+    observers::observers(sim, &out_dir, restart_step, opts.quiet)
+}
+
+/// The failure of a state the guard rejected (see [`Simulation::check`]), with the failing
+/// state written to `failed_state.h5` beside the output (snapshot index `index`).
+pub(crate) fn state_failure(
+    sim: &Simulation,
+    (i, q, v, why): (usize, &'static str, f64, String),
+    index: u64,
+    run_totals: &str,
+) -> Error {
+    let path = sim.case.output_dir.join("failed_state.h5");
+    let written = sim.write_snapshot(&path, index, run_totals).is_ok();
+    Error::Numerical {
+        step: sim.step,
+        time: sim.t,
+        id: sim.fluid.id[i],
+        quantity: q.into(),
+        value: v,
+        why,
+        snapshot: if written { format!("; failing state in {}", path.display()) } else { String::new() },
+    }
+}
+
+/// The guard on the time step: the failure when `stable` is NaN or below `guard.min_dt`
+/// (by default 1e-3 × the first stable step, which `min_dt` keeps). `id` limits the step.
+pub(crate) fn dt_failure(
+    case: &Case,
+    stable: f64,
+    min_dt: &mut Option<f64>,
+    (step, time, id): (u64, f64, u64),
+) -> Option<Error> {
+    let min_dt = *min_dt.get_or_insert_with(|| case.min_dt.unwrap_or(1e-3 * stable));
+    (stable.is_nan() || stable < min_dt).then(|| Error::Numerical {
+        step,
+        time,
+        id,
+        quantity: "dt".into(),
+        value: stable,
+        why: format!("stable time step below guard.min_dt = {min_dt:e} s"),
+        snapshot: String::new(),
+    })
+}
+
+/// The end of a run: the summary of `sim` (with `extra` keys; `run`'s status and failure message
+/// are set here from `failure`), completed by the observers and written to summary.json; the
+/// run's failure, if any, is returned after that.
+pub(crate) fn finish(
+    sim: &Simulation,
+    mut run: summary::RunFacts,
+    failure: Option<Error>,
+    observers: &mut [Box<dyn observers::Observer>],
+    extra: &[(&str, serde_json::Value)],
+) -> Result<RunReport> {
+    run.status = match &failure {
+        None => "completed",
+        Some(Error::Interrupted { .. }) => "interrupted",
+        Some(_) => "failed",
+    };
+    run.failure = failure.as_ref().map(|f| f.to_string());
+    let mut summary = summary::summary(sim, &run);
+    for (k, v) in extra {
+        summary[*k] = v.clone();
+    }
+    for o in observers.iter_mut() {
+        o.finish(sim, &mut summary)?;
+    }
+    let out_dir = sim.case.output_dir.clone();
+    output::write_atomic(&out_dir.join("summary.json"), serde_json::to_string_pretty(&summary).unwrap().as_bytes())?;
+    match failure {
+        Some(f) => Err(f),
+        None => Ok(RunReport { out_dir, summary }),
+    }
+}
+
 /// Runs a validated case to t_end with full output under `case.output_dir`: build, then step
 /// and observe (see [`crate::output::observers`]) until t_end, an interrupt or a failure.
 pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
     let wall = Instant::now();
     let out_dir = case.output_dir.clone();
-    if out_dir.exists() && !out_dir.is_dir() {
-        return Err(Error::Input(format!("output.dir = {}: exists and is not a folder", out_dir.display())));
-    }
+    check_out_dir(&out_dir)?;
     let mut sim = Simulation::new(case);
     let particles_initial = sim.particles();
     let t_end = sim.case.t_end;
@@ -53,18 +153,9 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
         Some(p) => Some(sim.restart_from(p)?),
         None => None,
     };
-    let header = output::describe::describe(&mut sim);
-    if !opts.quiet {
-        log::info!("{header}");
-        if let Some(p) = &opts.restart {
-            log::info!("restarted from {} at t = {} s, step {}", p.display(), sim.t, sim.step);
-        }
-    }
-    let resolved = crate::case::resolved::resolved_toml(&sim.case)?;
     let mut snapshots = Snapshots::new(&sim, &out_dir, restart_index);
-    create_dir(&snapshots.dir())?;
-    output::write_atomic(&out_dir.join("case.resolved.toml"), resolved.as_bytes())?;
-    let mut observers = observers::observers(&sim, &out_dir, restart_index.map(|_| sim.step), opts.quiet)?;
+    let restart_step = restart_index.map(|_| sim.step);
+    let mut observers = start_output(&mut sim, &snapshots, opts, restart_step)?;
 
     let mut last_dt = 0.0;
     let mut failure: Option<Error> = None;
@@ -84,19 +175,9 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
         for o in observers.iter_mut() {
             o.state(&sim, &info)?;
         }
-        if let Some((i, q, v, why)) = bad {
-            let path = out_dir.join("failed_state.h5");
+        if let Some(bad) = bad {
             let totals = sim.run_totals(wall.elapsed().as_secs_f64());
-            let written = sim.write_snapshot(&path, snapshots.next_index(), &totals).is_ok();
-            failure = Some(Error::Numerical {
-                step: sim.step,
-                time: sim.t,
-                id: sim.fluid.id[i],
-                quantity: q.into(),
-                value: v,
-                why,
-                snapshot: if written { format!("; failing state in {}", path.display()) } else { String::new() },
-            });
+            failure = Some(state_failure(&sim, bad, snapshots.next_index(), &totals));
             break;
         }
         sim.timers.stop(Phase::Diagnostics, td);
@@ -117,44 +198,21 @@ pub fn run(case: Case, opts: &RunOptions) -> Result<RunReport> {
             break;
         }
         let (stable, limiting) = sim.stable_dt_limit();
-        let min_dt = *min_dt.get_or_insert_with(|| sim.case.min_dt.unwrap_or(1e-3 * stable));
-        if stable.is_nan() || stable < min_dt {
-            failure = Some(Error::Numerical {
-                step: sim.step,
-                time: sim.t,
-                id: sim.fluid.id[limiting],
-                quantity: "dt".into(),
-                value: stable,
-                why: format!("stable time step below guard.min_dt = {min_dt:e} s"),
-                snapshot: String::new(),
-            });
+        failure = dt_failure(&sim.case, stable, &mut min_dt, (sim.step, sim.t, sim.fluid.id[limiting]));
+        if failure.is_some() {
             break;
         }
         let dt = stable.min(snapshots.next_time() - sim.t).min(t_end - sim.t);
         sim.advance(dt);
         last_dt = dt;
     }
-    let status = match &failure {
-        None => "completed",
-        Some(Error::Interrupted { .. }) => "interrupted",
-        Some(_) => "failed",
-    };
-    let wall_s = sim.prior_wall_s + wall.elapsed().as_secs_f64();
     let run = summary::RunFacts {
-        status,
-        wall_s,
+        status: "",
+        wall_s: sim.prior_wall_s + wall.elapsed().as_secs_f64(),
         particles_initial,
         snapshots: snapshots.count(),
         restart: opts.restart.as_deref(),
-        failure: failure.as_ref().map(|f| f.to_string()),
+        failure: None,
     };
-    let mut summary = summary::summary(&sim, &run);
-    for o in observers.iter_mut() {
-        o.finish(&sim, &mut summary)?;
-    }
-    output::write_atomic(&out_dir.join("summary.json"), serde_json::to_string_pretty(&summary).unwrap().as_bytes())?;
-    match failure {
-        Some(f) => Err(f),
-        None => Ok(RunReport { out_dir, summary }),
-    }
+    finish(&sim, run, failure, &mut observers, &[])
 }

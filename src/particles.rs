@@ -119,6 +119,22 @@ pub struct Fluid {
     pub id: Vec<u64>,
 }
 
+impl Fluid {
+    /// The rows `rows` of this set, in that order.
+    pub fn select(&self, rows: &[usize]) -> Fluid {
+        let s = &self.state;
+        Fluid {
+            state: State {
+                x: rows.iter().map(|&i| s.x[i]).collect(),
+                vol: rows.iter().map(|&i| s.vol[i]).collect(),
+                mass: rows.iter().map(|&i| s.mass[i]).collect(),
+                mom: rows.iter().map(|&i| s.mom[i]).collect(),
+            },
+            id: rows.iter().map(|&i| self.id[i]).collect(),
+        }
+    }
+}
+
 /// Per-particle quantities derived during an evaluation; valid for the state last evaluated.
 #[derive(Clone, Debug, Default)]
 pub struct Aux {

@@ -177,16 +177,7 @@ impl Simulation {
     pub fn restricted(&self, rows: &[usize]) -> Simulation {
         debug_assert!(self.rhs.walls.is_none() && self.open.is_none(), "only all-fluid cases are restricted");
         debug_assert!(rows.windows(2).all(|w| w[0] < w[1]), "rows must ascend");
-        let s = &self.fluid.state;
-        let fluid = Fluid {
-            state: crate::particles::State {
-                x: rows.iter().map(|&i| s.x[i]).collect(),
-                vol: rows.iter().map(|&i| s.vol[i]).collect(),
-                mass: rows.iter().map(|&i| s.mass[i]).collect(),
-                mom: rows.iter().map(|&i| s.mom[i]).collect(),
-            },
-            id: rows.iter().map(|&i| self.fluid.id[i]).collect(),
-        };
+        let fluid = self.fluid.select(rows);
         let particles = crate::case::Particles { fluid, layout: RowLayout::fluid(rows.len()), walls: None, open: None };
         let mut local = Simulation::with_particles(self.case.clone(), particles);
         local.t = self.t;

@@ -6,8 +6,9 @@
 //! did not (a truncated halo) or summed in another order. A halo one stage too thin must break
 //! the agreement, which shows that the comparison can fail and that the depth is needed.
 mod common;
-use asphodel::decomposition::{halo_depth, Decomposed, Slabs};
+use asphodel::decomposition::{fluid_of, halo_depth, Decomposed, Slabs};
 use asphodel::kernel::Kernel;
+use asphodel::particles::Fluid;
 use asphodel::simulation::Simulation;
 
 /// Taylor–Green at Δ/L = 0.00625 (25 600 particles; the support is 0.025 L, the halo 0.16 L
@@ -16,21 +17,12 @@ fn case() -> asphodel::case::Case {
     common::tgv(&["resolution.dx=0.00625", "shifting.kind=explicit"])
 }
 
-fn bits(sim: &Simulation) -> Vec<u64> {
-    let s = &sim.fluid.state;
+fn bits(f: &Fluid) -> Vec<u64> {
+    let s = &f.state;
     let mut v = Vec::new();
     for i in 0..s.len() {
-        v.push(sim.fluid.id[i]);
+        v.push(f.id[i]);
         v.extend([s.x[i][0], s.x[i][1], s.vol[i], s.mass[i], s.mom[i][0], s.mom[i][1]].map(f64::to_bits));
-    }
-    v
-}
-
-fn gathered_bits(d: &Decomposed) -> Vec<u64> {
-    let mut v = Vec::new();
-    for p in d.gather() {
-        v.push(p.id);
-        v.extend([p.x[0], p.x[1], p.vol, p.mass, p.mom[0], p.mom[1]].map(f64::to_bits));
     }
     v
 }
@@ -52,7 +44,7 @@ fn compare(k: usize, steps: usize, thinner: bool, max_imbalance: f64) -> (Option
         let dt = serial.step_once();
         let dt_k = d.step();
         held = held.max(d.held_over_owned());
-        if dt.to_bits() != dt_k.to_bits() || bits(&serial) != gathered_bits(&d) {
+        if dt.to_bits() != dt_k.to_bits() || bits(&serial.fluid) != bits(&fluid_of(&d.gather())) {
             return (Some(n), held, d.rebalances);
         }
     }
@@ -85,7 +77,11 @@ fn slabs_balance_and_wrap() {
     let x = &sim.fluid.state.x;
     let s = Slabs::balanced(x, 3, &sim.rhs.domain);
     // 25 600 lattice particles in 160 columns: 3 slabs hold 53 or 54 columns
-    assert!(s.imbalance(x) < 54.0 * 3.0 / 160.0 + 1e-12, "imbalance {}", s.imbalance(x));
+    assert!(
+        s.imbalance(x.iter().copied()) < 54.0 * 3.0 / 160.0 + 1e-12,
+        "imbalance {}",
+        s.imbalance(x.iter().copied())
+    );
     // rank 0's halo reaches across the periodic boundary to the last columns
     let rows = s.rank_rows(0, x, 0.05);
     assert!(rows.rows.iter().any(|&i| x[i][0] > 0.95), "the halo does not wrap");
