@@ -32,9 +32,14 @@ fn run_jet(kind: &str, dir: &std::path::Path) -> Value {
 /// * particles did enter and leave (the inlet and the outlet worked);
 /// * P(0)/ρU², averaged over tU/L ∈ [2, 3], within 5 % of Taylor's 0.5 for iips-acs and iips-mls
 ///   (the bound);
-/// * the averaged plate profile at x/H ∈ [−2, 2] matches the stored reference within 0.01
-///   (2 % of the stagnation value: a change of the scheme moves it by more, thread count and
-///   round-off do not). `ASPHODEL_BLESS=1` rewrites the reference.
+/// * the averaged plate profile at x/H ∈ [−2, 2] matches the stored reference within 0.025
+///   (5 % of the stagnation value). Measured on 2026-12-17: a round-off change (ρ(p*) by its
+///   own series-and-Newton root instead of `powf`, within 1 ulp; tried and not kept) moved the profile by up to
+///   0.011 (iips-acs at x/H = −1.75, the film's edge; explicit 0.003, iips-mls 0.004), because
+///   the run passes through thresholds that amplify round-off (inlet creation, outlet removal,
+///   free-surface detection, the IIPS trigger); the plain acoustic dissipation instead of the
+///   limited one, a change of the scheme, moves it by up to 0.051. Thread counts do not move it
+///   at all (the run is bitwise the same). `ASPHODEL_BLESS=1` rewrites the reference.
 #[test]
 fn impinging_jet_coarse() {
     let tmp = tempfile::tempdir().unwrap();
@@ -70,7 +75,7 @@ fn impinging_jet_coarse() {
         let r: Vec<(f64, f64)> = serde_json::from_value(reference[*k].clone()).unwrap();
         assert_eq!(r.len(), p.len());
         for ((x, a), (_, b)) in p.iter().zip(&r) {
-            assert!((a - b).abs() <= 0.01, "{k}: p/(ρU²) at x/H = {x}: {a} against the reference {b}");
+            assert!((a - b).abs() <= 0.025, "{k}: p/(ρU²) at x/H = {x}: {a} against the reference {b}");
         }
     }
 }

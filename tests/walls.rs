@@ -132,9 +132,15 @@ const REFERENCE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/moving_
 /// for the IIPS variants h·L∞(∇C) stays at or below the 0.08 threshold at every step after the
 /// first activation; explicit shifting conserves the fluid mass to round-off (no mass crosses a
 /// wall), IIPS-ACS to 1e-3 (its wall term, §9.1) and IIPS-MLS to 1e-2 (MLS II is not
-/// conservative; measured 2.1e-4 and 1.6e-3); and the 0.1 s window
-/// means of C_D(t) match the stored reference within 2 % + 0.02 (a change of the scheme moves
-/// them by more; round-off and thread count do not). `ASPHODEL_BLESS=1` rewrites the reference.
+/// conservative; measured 2.1e-4 and 1.6e-3); and the window means of C_D(t) match the stored
+/// reference within 2 % + 0.02: over each 0.1 s for explicit shifting, over each 0.4 s for the
+/// IIPS kinds. Measured on 2026-12-17: a round-off change (ρ(p*) by a series-and-Newton root
+/// within 1 ulp of `powf`, tried and not kept) left the explicit windows within 1e-3 but moved the 0.1 s windows of
+/// the IIPS kinds by up to 0.21 (8.6 %, iips-acs at t = 1.4 s): the IIPS trigger is a threshold,
+/// so round-off shifts the activations and the force spikes they make; their 0.4 s means moved
+/// by at most 0.019 (0.8 %). Scheme changes move them by more (explicit against iips-acs: up to
+/// 0.68 over 0.4 s). Thread counts move nothing (the runs are bitwise the same).
+/// `ASPHODEL_BLESS=1` rewrites the reference (the 0.1 s windows of every kind).
 #[test]
 fn moving_box_coarse() {
     let t_end = 2.0;
@@ -173,8 +179,16 @@ fn moving_box_coarse() {
     for (k, w) in kinds.iter().zip(&windows) {
         let r: Vec<f64> = serde_json::from_value(reference[*k].clone()).unwrap();
         assert_eq!(r.len(), w.len());
-        for (n, (a, b)) in w.iter().zip(&r).enumerate() {
-            assert!((a - b).abs() <= 0.02 * b.abs() + 0.02, "{k}: C_D window {n}: {a} against the reference {b}");
+        // windows of 0.1 s (explicit) or 0.4 s (IIPS), see the doc above
+        let m = if *k == "explicit" { 1 } else { 4 };
+        let means = |v: &[f64]| -> Vec<f64> { v.chunks(m).map(|c| c.iter().sum::<f64>() / c.len() as f64).collect() };
+        for (n, (a, b)) in means(w).iter().zip(&means(&r)).enumerate() {
+            assert!(
+                (a - b).abs() <= 0.02 * b.abs() + 0.02,
+                "{k}: C_D over [{:.1}, {:.1}) s: {a} against the reference {b}",
+                n as f64 * 0.1 * m as f64,
+                (n + 1) as f64 * 0.1 * m as f64
+            );
         }
     }
 }
