@@ -9,8 +9,11 @@
 //!
 //! The halo is deep enough for a whole time step ([`halo_depth`]): an evaluation of particle i
 //! reads the state within two supports (its neighbours' MUSCL gradients, ∇C and transport
-//! velocities reach one support further), so after the `stages` evaluations of a step the rows
-//! within 2R·stages of the halo's outer edge are the only ones that differ from the serial run.
+//! velocities reach one support further), three with the free surface (a neighbour's flag
+//! depends on whether a particle within its band, itself within one support, is on the surface,
+//! which reads that particle's kernel sum and ∇C: one support more), so after the `stages`
+//! evaluations of a step the rows within reach·R·stages of the halo's outer edge are the only
+//! ones that differ from the serial run.
 //! One exchange per step therefore suffices (the owned rows to whoever holds them next; their
 //! new owners by position) at the price of a wide halo; a halo of one support plus the Verlet
 //! skin with an exchange per stage is the next step for strong scaling.
@@ -18,8 +21,9 @@
 //! [`Decomposed`] runs K ranks in turn in one process with exactly that data flow — persistent
 //! ranks, a Δt offered by each and the smallest taken, messages of particles between them — the
 //! reference the MPI transport must reproduce (its messages become one all-to-all per step), and
-//! what tests/decomposition.rs checks against the serial run. Periodic all-fluid cases without
-//! IIPS only, so far; the others are refused.
+//! what tests/decomposition.rs checks against the serial run. Walls and bodies are held whole by
+//! every rank (their ghost values read the fluid within one support, so the halo's depth is
+//! unchanged). Not yet: open boundaries and IIPS; they are refused.
 
 use crate::case::Case;
 use crate::error::{Error, Result};
@@ -114,10 +118,21 @@ pub struct RankRows {
     pub owned: Vec<bool>,
 }
 
-/// Depth of a halo that keeps the owned rows exact through one step of `stages` evaluations of
-/// a kernel of support `support` in which no particle moves further than `travel`.
-pub fn halo_depth(support: f64, stages: usize, travel: f64) -> f64 {
-    2.0 * support * stages as f64 + travel
+/// Depth of a halo that keeps the owned rows exact through one step of `stages` evaluations,
+/// each reading the state within `reach` supports of size `support`, in which no particle moves
+/// further than `travel`.
+pub fn halo_depth(support: f64, reach: usize, stages: usize, travel: f64) -> f64 {
+    support * (reach * stages) as f64 + travel
+}
+
+/// How many supports one evaluation of `sim` reads (see the module doc): 2, or 3 with the free
+/// surface.
+pub fn evaluation_reach(sim: &Simulation) -> usize {
+    if sim.rhs.free_surface.is_some() {
+        3
+    } else {
+        2
+    }
 }
 
 /// One particle in a message between ranks: its id and integrated state.
@@ -130,16 +145,19 @@ pub struct Particle {
     pub mom: Vec2,
 }
 
-/// One rank: a simulation over its rows (ascending ids) and which of them it owns.
+/// One rank: a simulation over its rows (ascending ids) and which of its fluid rows it owns.
+/// Every rank holds every wall row: walls are few, move by their law and carry no integrated
+/// state, so they are never sent.
 pub struct Rank {
     pub sim: Simulation,
+    /// For each fluid row (rows `0..sim.n_fluid()`), whether this rank owns it.
     pub owned: Vec<bool>,
 }
 
 impl Rank {
     /// Rank `r`'s rows of the state of `global` (its slab of `slabs` and the halo `depth` deep).
     pub fn new(global: &Simulation, slabs: &Slabs, r: usize, depth: f64) -> Self {
-        let rows = slabs.rank_rows(r, &global.fluid.state.x, depth);
+        let rows = slabs.rank_rows(r, &global.fluid.state.x[..global.n_fluid()], depth);
         Rank { sim: global.restricted(&rows.rows), owned: rows.owned }
     }
 
@@ -202,31 +220,51 @@ pub fn fluid_of(p: &[Particle]) -> crate::particles::Fluid {
 
 /// The global simulation of a decomposed run (from `restart` when given, see
 /// [`Simulation::restart_from`]), its slabs and its halo depth: what every rank starts from.
-/// Refused for what the decomposition does not handle yet: walls and bodies, open boundaries
-/// and IIPS. Returns the restart's output index too.
+/// Refused, before any snapshot is read, for what the decomposition does not handle yet
+/// ([`supported`]). Returns the restart's output index too.
 pub fn plan(
     case: Case,
     k: usize,
     restart: Option<&std::path::Path>,
 ) -> Result<(Simulation, Slabs, f64, Option<usize>)> {
     let mut global = Simulation::new(case);
-    let refuse = |what: &str| Err(Error::Input(format!("decomposition over {k} ranks: {what} is not supported yet")));
-    if global.rhs.walls.is_some() || global.open.is_some() {
-        return refuse("a case with walls or open boundaries");
-    }
-    if global.shifting.is_some() {
-        return refuse("IIPS");
-    }
-    let c = &global.case;
-    // the fastest particle moves by u_max Δt ≤ cfl·h per step; 2 × that is a bound with room
-    let travel = 2.0 * c.cfl * c.h;
-    let depth = halo_depth(crate::kernel::Kernel::support(&global.rhs.kernel), c.integrator.stages(), travel);
+    supported(&global, k)?;
     let index = match restart {
         Some(p) => Some(global.restart_from(p)?),
         None => None,
     };
-    let slabs = Slabs::balanced(&global.fluid.state.x, k, &global.rhs.domain);
+    let (slabs, depth) = slabs_and_depth(&global, k);
     Ok((global, slabs, depth, index))
+}
+
+/// The slabs of `k` ranks over the fluid of `global` and the halo depth, or the refusal of
+/// [`supported`].
+pub fn cut(global: &Simulation, k: usize) -> Result<(Slabs, f64)> {
+    supported(global, k)?;
+    Ok(slabs_and_depth(global, k))
+}
+
+/// Refuses what the decomposition does not handle yet: open boundaries and IIPS.
+fn supported(global: &Simulation, k: usize) -> Result<()> {
+    let refuse = |what: &str| Err(Error::Input(format!("decomposition over {k} ranks: {what} is not supported yet")));
+    if global.open.is_some() {
+        return refuse("a case with open boundaries");
+    }
+    if global.shifting.is_some() {
+        return refuse("IIPS");
+    }
+    Ok(())
+}
+
+fn slabs_and_depth(global: &Simulation, k: usize) -> (Slabs, f64) {
+    let c = &global.case;
+    // the fastest particle moves by u_max Δt ≤ cfl·h per step; 2 × that is a bound with room
+    let travel = 2.0 * c.cfl * c.h;
+    let support = crate::kernel::Kernel::support(&global.rhs.kernel);
+    let depth = halo_depth(support, evaluation_reach(global), c.integrator.stages(), travel);
+    // the rank rows keep the global order, which is the ids' (tests/decomposition.rs)
+    debug_assert!(global.fluid.id.windows(2).all(|w| w[0] < w[1]), "rows out of id order");
+    (Slabs::balanced(&global.fluid.state.x[..global.n_fluid()], k, &global.rhs.domain), depth)
 }
 
 /// K ranks stepped in turn in one process, with the data flow of a distributed run. Each step,
@@ -249,8 +287,13 @@ pub struct Decomposed {
 impl Decomposed {
     /// `case` over `k` ranks (see [`plan`] for what is refused).
     pub fn new(case: Case, k: usize) -> Result<Self> {
-        let (global, slabs, depth, _) = plan(case, k, None)?;
-        let ranks = (0..k).map(|r| Rank::new(&global, &slabs, r, depth)).collect();
+        Self::split(&Simulation::new(case), k)
+    }
+
+    /// The state and clock of `global` over `k` ranks (see [`cut`] for what is refused).
+    pub fn split(global: &Simulation, k: usize) -> Result<Self> {
+        let (slabs, depth) = cut(global, k)?;
+        let ranks = (0..k).map(|r| Rank::new(global, &slabs, r, depth)).collect();
         Ok(Decomposed { ranks, slabs, depth, max_imbalance: 1.1, rebalances: 0 })
     }
 

@@ -17,8 +17,9 @@
 //! reduce over ranks) for large runs.
 //!
 //! `--restart` reads the snapshot on every rank, which keeps its rows of it, so a run restarts
-//! on any rank count. Not yet: IIPS, walls and bodies, open boundaries (refused with exit 2 by
-//! [`crate::decomposition::plan`]).
+//! on any rank count. Walls and bodies are held by every rank; the force on a body is the
+//! gathered state's, as in a serial run. Not yet: IIPS and open boundaries (refused with exit 2
+//! by [`crate::decomposition::plan`]).
 
 use crate::case::Case;
 use crate::decomposition::{self, Particle, Rank};
@@ -114,6 +115,7 @@ pub fn run<C: Communicator>(case: Case, opts: &RunOptions, world: &C) -> Result<
     let (mut global, mut slabs, depth, restart_index) = decomposition::plan(case, k, opts.restart.as_deref())?;
     let mut rank = Rank::new(&global, &slabs, me, depth);
     let particles_initial = global.particles();
+    let fluid_initial = global.n_fluid();
     let t_end = global.case.t_end;
     let eps = 1e-12 * t_end;
     let every = global.case.diagnostics_every.max(1);
@@ -155,7 +157,7 @@ pub fn run<C: Communicator>(case: Case, opts: &RunOptions, world: &C) -> Result<
                     let tg = Instant::now();
                     got.sort_by_key(|p| p.id);
                     global.replace_fluid(decomposition::fluid_of(&got));
-                    (global.t, global.step) = (t, step);
+                    global.set_clock(t, step);
                     global.evaluate();
                     let reduced = global.reduce();
                     let info = StepInfo { dt: last_dt, last, reduced: &reduced };
@@ -218,7 +220,7 @@ pub fn run<C: Communicator>(case: Case, opts: &RunOptions, world: &C) -> Result<
         // the slabs are cut again when one holds 10 % more than the mean (from the owned
         // counts); then every rank sees every owned position once
         let owned = rank.owned.iter().filter(|&&o| o).count() as f64;
-        if comm.max(owned) > 1.1 * particles_initial as f64 / k as f64 {
+        if comm.max(owned) > 1.1 * fluid_initial as f64 / k as f64 {
             let mine: Vec<Particle> = rank.owned_particles();
             let x: Vec<Vec2> = comm.exchange(&vec![mine; k]).iter().map(|p| p.x).collect();
             slabs = crate::decomposition::Slabs::balanced(&x, k, &global.rhs.domain);

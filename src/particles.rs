@@ -133,6 +133,16 @@ impl Fluid {
             id: rows.iter().map(|&i| self.id[i]).collect(),
         }
     }
+
+    /// Appends the rows of `other`, in its order.
+    pub fn extend(&mut self, other: Fluid) {
+        let (s, o) = (&mut self.state, other.state);
+        s.x.extend(o.x);
+        s.vol.extend(o.vol);
+        s.mass.extend(o.mass);
+        s.mom.extend(o.mom);
+        self.id.extend(other.id);
+    }
 }
 
 /// Per-particle quantities derived during an evaluation; valid for the state last evaluated.

@@ -162,23 +162,41 @@ impl Simulation {
         time::stable_dt(self.case.cfl, self.case.h, nu, &self.rhs.aux, &self.k0, &self.fluid.state, rows)
     }
 
-    /// Replaces the rows of this periodic all-fluid simulation (a rank's rows after an exchange):
-    /// the neighbour candidates are forgotten, everything else is sized at the next evaluation.
-    pub fn replace_fluid(&mut self, fluid: Fluid) {
-        debug_assert!(self.rhs.walls.is_none() && self.open.is_none(), "only all-fluid cases are replaced");
-        self.rhs.layout = RowLayout::fluid(fluid.state.len());
+    /// Replaces the fluid rows of this simulation without open boundaries (a rank's rows after an
+    /// exchange, or rank 0's gathered state); the wall rows stay as they are. The neighbour
+    /// candidates are forgotten, everything else is sized at the next evaluation.
+    pub fn replace_fluid(&mut self, mut fluid: Fluid) {
+        debug_assert!(self.open.is_none(), "a simulation with open boundaries is not replaced");
+        let walls: Vec<usize> = self.rhs.layout.walls().collect();
+        let n = fluid.state.len();
+        fluid.extend(self.fluid.select(&walls));
+        self.rhs.layout = RowLayout::with_walls(n, walls.len());
         self.fluid = fluid;
         self.rhs.search.invalidate();
     }
 
-    /// A copy of this periodic all-fluid simulation's clock and case holding only the fluid
-    /// `rows` (ascending), with fresh buffers: a rank's part of the state
-    /// ([`crate::decomposition`]).
+    /// Sets the clock (after a step, or for a decomposed run's gathered state) and places the
+    /// walls where their motion laws put them at that time.
+    pub fn set_clock(&mut self, t: f64, step: u64) {
+        (self.t, self.step) = (t, step);
+        if let Some(w) = &self.rhs.walls {
+            w.place(t, &mut self.fluid.state.x[self.rhs.layout.walls()]);
+        }
+    }
+
+    /// A copy of this simulation's clock and case, without open boundaries, holding only the
+    /// fluid `rows` (ascending) and every wall row, with fresh buffers: a rank's part of the
+    /// state ([`crate::decomposition`]). The rows keep their global order: the fluid's, then
+    /// the walls'.
     pub fn restricted(&self, rows: &[usize]) -> Simulation {
-        debug_assert!(self.rhs.walls.is_none() && self.open.is_none(), "only all-fluid cases are restricted");
+        let layout = self.rhs.layout;
+        debug_assert!(self.open.is_none(), "a simulation with open boundaries is not restricted");
         debug_assert!(rows.windows(2).all(|w| w[0] < w[1]), "rows must ascend");
-        let fluid = self.fluid.select(rows);
-        let particles = crate::case::Particles { fluid, layout: RowLayout::fluid(rows.len()), walls: None, open: None };
+        debug_assert!(rows.last().is_none_or(|&r| r < layout.n_fluid), "only fluid rows are chosen");
+        let all: Vec<usize> = rows.iter().copied().chain(layout.walls()).collect();
+        let fluid = self.fluid.select(&all);
+        let layout = RowLayout::with_walls(rows.len(), layout.walls().len());
+        let particles = crate::case::Particles { fluid, layout, walls: self.rhs.walls.clone(), open: None };
         let mut local = Simulation::with_particles(self.case.clone(), particles);
         local.t = self.t;
         local.step = self.step;
@@ -194,10 +212,9 @@ impl Simulation {
         for x in &mut self.fluid.state.x {
             *x = dom.wrap(*x);
         }
-        if let Some(w) = &self.rhs.walls {
-            // exactly where the motion laws put them (the stages integrated them to O(dt⁴))
-            w.place(self.t + dt, &mut self.fluid.state.x[self.rhs.layout.walls()]);
-        }
+        // the clock moves on, and the walls go exactly where their motion laws put them (the
+        // stages integrated them to O(dt⁴))
+        self.set_clock(self.t + dt, self.step + 1);
         if let Some(ob) = &mut self.open {
             ob.restore(&mut self.fluid.state, &self.rhs.layout, true);
             if let Some(r) = ob.update(&mut self.fluid, &self.rhs.layout) {
@@ -216,8 +233,6 @@ impl Simulation {
         self.timers.stop(Phase::Integration, t0);
         // Only the part outside the right-hand side counts as integration.
         self.timers.add_seconds(Phase::Integration, -inner.min(total));
-        self.t += dt;
-        self.step += 1;
     }
 
     /// Evaluates L(U) and, when IIPS is on and h·L∞(∇C) over its active particles exceeds the

@@ -27,24 +27,59 @@ fn bits(f: &Fluid) -> Vec<u64> {
     v
 }
 
+/// The moving square at Δ/L = 0.1, explicit shifting, with `extra` overrides, stepped to
+/// t ≈ 0.45 s, when the square moves at 0.3 U and accelerates.
+fn square_at_045(extra: &[&str]) -> Simulation {
+    let sets = [&["resolution.dx=0.1", "shifting.kind=explicit"][..], extra].concat();
+    let mut s = Simulation::new(common::load("moving_box.toml", &sets));
+    while s.t < 0.45 {
+        s.step_once();
+    }
+    s
+}
+
+/// 2 and 3 ranks split from `started()` follow the serial run to the bit for 6 steps, each
+/// holding less than 90 % of the fluid; a halo of 2R × (stages − 1) differs within 4.
+fn agrees_on_ranks(started: impl Fn() -> Simulation, what: &str) {
+    for k in [2, 3] {
+        let (diff, held, _) = compare_from(started(), k, 6, false, 1.1);
+        assert_eq!(diff, None, "{what}, {k} ranks: the state differs from the serial run after step {diff:?}");
+        assert!(held < k as f64 * 0.9, "{what}, {k} ranks hold {held:.2} × the fluid: the test would be vacuous");
+    }
+    let (diff, _, _) = compare_from(started(), 3, 4, true, 1.1);
+    assert!(diff.is_some(), "{what}: a halo of 2R × (stages − 1) still agreed");
+}
+
 /// Steps the serial run and the decomposed one side by side; returns the step after which the
-/// states first differ (None if never) and the largest held-over-owned ratio.
+/// fluid states first differ (None if never), the largest held-over-owned ratio and the
+/// number of rebalances.
 fn compare(k: usize, steps: usize, thinner: bool, max_imbalance: f64) -> (Option<usize>, f64, usize) {
-    let mut serial = Simulation::new(case());
-    let mut d = Decomposed::new(case(), k).unwrap();
+    compare_from(Simulation::new(case()), k, steps, thinner, max_imbalance)
+}
+
+/// [`compare`] from the state of `serial`.
+fn compare_from(
+    mut serial: Simulation,
+    k: usize,
+    steps: usize,
+    thinner: bool,
+    max_imbalance: f64,
+) -> (Option<usize>, f64, usize) {
+    let fluid_rows: Vec<usize> = (0..serial.n_fluid()).collect();
+    let mut d = Decomposed::split(&serial, k).unwrap();
     d.max_imbalance = max_imbalance;
     if thinner {
         let c = &d.ranks[0].sim.case;
         let support = d.ranks[0].sim.rhs.kernel.support();
         // from the first exchange on (the first step's rows were cut with the full depth)
-        d.depth = halo_depth(support, c.integrator.stages() - 1, 2.0 * c.cfl * c.h);
+        d.depth = halo_depth(support, 2, c.integrator.stages() - 1, 2.0 * c.cfl * c.h);
     }
     let mut held: f64 = 0.0;
     for n in 1..=steps {
         let dt = serial.step_once();
         let dt_k = d.step();
         held = held.max(d.held_over_owned());
-        if dt.to_bits() != dt_k.to_bits() || bits(&serial.fluid) != bits(&fluid_of(&d.gather())) {
+        if dt.to_bits() != dt_k.to_bits() || bits(&serial.fluid.select(&fluid_rows)) != bits(&fluid_of(&d.gather())) {
             return (Some(n), held, d.rebalances);
         }
     }
@@ -63,6 +98,25 @@ fn ranks_advance_the_serial_state_to_the_bit() {
     let (diff, _, rebalances) = compare(3, 3, false, 1.0);
     assert_eq!(diff, None, "rebalanced at every step: the state differs after step {diff:?}");
     assert!(rebalances >= 2, "only {rebalances} rebalances");
+}
+
+/// Walls and a moving body: every rank holds all of them, the fluid is split as before. The
+/// moving square at Δ/L = 0.1 (4 900 fluid and 1 236 wall particles; the halo is 1.9 m deep in
+/// the 10 m box) split from its state at t ≈ 0.45 s.
+#[test]
+fn ranks_with_walls_and_a_moving_body_advance_the_serial_state_to_the_bit() {
+    agrees_on_ranks(|| square_at_045(&[]), "walls and a body");
+}
+
+/// The free surface: the moving square at Δ/L = 0.1 under a free surface 1 m above it (the tank
+/// filled to 4 m, `free_surface.enabled`), split from its state at t ≈ 0.45 s. Its halo is three
+/// supports per evaluation deep. (Two supports for three stages, the halo without the free
+/// surface, also agreed here and on still water: the flags a truncated support falsifies lie
+/// within about 0.7 R of the halo's edge, C < 0.85 or h|∇C| > 0.15 plus the band, so the third
+/// support is the dependency chain's bound, not a measured need.)
+#[test]
+fn ranks_with_a_free_surface_advance_the_serial_state_to_the_bit() {
+    agrees_on_ranks(|| square_at_045(&["setup.fill_height=4.0", "free_surface.enabled=true"]), "free surface");
 }
 
 #[test]
@@ -92,5 +146,7 @@ fn slabs_balance_and_wrap() {
 fn unsupported_cases_are_refused() {
     let err = Decomposed::new(common::tgv(&["shifting.kind=iips-acs"]), 2).err().expect("IIPS refused");
     assert!(err.to_string().contains("IIPS"), "{err}");
-    assert!(Decomposed::new(common::load("moving_box.toml", &["resolution.dx=0.1"]), 2).is_err());
+    let jet =
+        Decomposed::new(common::load("impinging_jet.toml", &["resolution.dx=0.2"]), 2).err().expect("jet refused");
+    assert!(jet.to_string().contains("open boundaries"), "{jet}");
 }

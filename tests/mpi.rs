@@ -6,7 +6,8 @@
 //! every rank's owned rows read the rows the serial run reads, in the same order, so the
 //! tolerance is zero — the snapshots' state and ids, every diagnostics row and every summary
 //! value except the wall-clock and performance counters must be identical to the bit; so must a
-//! run interrupted on 2 ranks and restarted from its snapshot on 3. The
+//! run interrupted on 2 ranks and restarted from its snapshot on 3, and the moving square (walls
+//! and a moving body) on 2 and 3 ranks. The
 //! ranks are oversubscribed on a 2-core machine; OpenMPI refuses root unless told it is allowed
 //! (CI runs as root).
 #![cfg(feature = "mpi")]
@@ -18,11 +19,15 @@ use std::process::Command;
 const BIN: &str = env!("CARGO_BIN_EXE_asphodel");
 
 fn run(np: Option<usize>, out: &Path, extra: &[&str]) {
-    let case = common::case_path("taylor_green.toml");
+    let tg = ["resolution.dx=0.00625", "shifting.kind=explicit", "time.t_end=0.01", "output.dt=0.005"];
+    run_case("taylor_green.toml", &[&tg[..], extra].concat(), np, out);
+}
+
+/// `asphodel run CASE --set SETS…` on one thread per rank, under `mpirun -np` when `np` is given.
+fn run_case(case: &str, sets: &[&str], np: Option<usize>, out: &Path) {
+    let case = common::case_path(case);
     let mut args: Vec<String> = vec![BIN.into(), "-q".into(), "run".into(), case.display().to_string()];
-    for s in
-        ["resolution.dx=0.00625", "shifting.kind=explicit", "time.t_end=0.01", "output.dt=0.005"].iter().chain(extra)
-    {
+    for s in sets {
         args.extend(["--set".into(), s.to_string()]);
     }
     args.extend(["--threads".into(), "1".into(), "--out".into(), out.display().to_string()]);
@@ -68,8 +73,11 @@ fn summary(dir: &Path) -> serde_json::Value {
 
 fn same_run(a: &Path, b: &Path, what: &str) {
     assert_eq!(summary(a), summary(b), "{what}: summary.json differs");
-    let csv = |d: &Path| std::fs::read_to_string(d.join("diagnostics.csv")).unwrap();
-    assert_eq!(csv(a), csv(b), "{what}: diagnostics.csv differs");
+    let csv = |d: &Path, f: &str| std::fs::read_to_string(d.join(f)).ok();
+    assert!(csv(a, "diagnostics.csv").is_some(), "{what}: no diagnostics.csv");
+    for f in ["diagnostics.csv", "forces.csv"] {
+        assert_eq!(csv(a, f), csv(b, f), "{what}: {f} differs");
+    }
     let snaps: Vec<_> = std::fs::read_dir(a.join("snapshots")).unwrap().map(|e| e.unwrap().file_name()).collect();
     assert!(snaps.len() >= 3, "{what}: {} snapshots", snaps.len());
     for name in snaps {
@@ -106,6 +114,23 @@ fn two_and_three_ranks_equal_the_serial_run_to_the_bit() {
         let s: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(d.join("summary.json")).unwrap()).unwrap();
         assert_eq!(s["ranks"], np, "the summary names the rank count");
+    }
+}
+
+/// Walls and a moving body (every rank holds them all): the moving square at Δ/L = 0.1 to
+/// t = 1 s (4 900 fluid particles, 206 steps; the square travels 0.47 m and reaches U),
+/// explicit shifting, with its force history in forces.csv and C_D in the summary.
+#[test]
+fn the_moving_square_on_two_and_three_ranks_equals_the_serial_run_to_the_bit() {
+    let tmp = tempfile::tempdir().unwrap();
+    let sets = ["resolution.dx=0.1", "shifting.kind=explicit", "time.t_end=1.0", "output.dt=0.5"];
+    let serial = tmp.path().join("serial");
+    run_case("moving_box.toml", &sets, None, &serial);
+    assert!(serial.join("forces.csv").exists(), "the serial run wrote no forces.csv");
+    for np in [2, 3] {
+        let d = tmp.path().join(format!("np{np}"));
+        run_case("moving_box.toml", &sets, Some(np), &d);
+        same_run(&serial, &d, &format!("moving square, {np} ranks"));
     }
 }
 
