@@ -23,11 +23,16 @@
 //! reference the MPI transport must reproduce (its messages become one all-to-all per step), and
 //! what tests/decomposition.rs checks against the serial run. Walls and bodies are held whole by
 //! every rank (their ghost values read the fluid within one support, so the halo's depth is
-//! unchanged). Not yet: open boundaries and IIPS; they are refused.
+//! unchanged), and so is the jet's inlet buffer: its rows move with the inflow and are put back
+//! to the inflow state after every step, so every rank has them to the bit, converts the same
+//! ones into fluid and creates the same new rows with the same ids; only the rank that owns a
+//! buffer row by position books the mass it gave the fluid, and only the owner of a removed
+//! particle books its removal ([`Rank::advance`], [`settle`]). Not yet: IIPS; it is refused.
 
 use crate::case::Case;
 use crate::error::{Error, Result};
 use crate::geometry::Domain;
+use crate::open_boundary::Ledger;
 use crate::simulation::Simulation;
 use crate::Vec2;
 
@@ -145,20 +150,57 @@ pub struct Particle {
     pub mom: Vec2,
 }
 
-/// One rank: a simulation over its rows (ascending ids) and which of its fluid rows it owns.
-/// Every rank holds every wall row: walls are few, move by their law and carry no integrated
-/// state, so they are never sent.
+/// One rank: a simulation over its rows (ascending ids) and which of its free fluid rows it
+/// owns. Every rank holds every inlet-buffer and wall row: they are few, move by their law and
+/// carry no integrated state, so they are never sent.
 pub struct Rank {
     pub sim: Simulation,
-    /// For each fluid row (rows `0..sim.n_fluid()`), whether this rank owns it.
+    /// For each free fluid row (rows `0..sim.n_free()`), whether this rank owns it.
     pub owned: Vec<bool>,
+    /// This rank's number.
+    pub me: usize,
 }
 
 impl Rank {
     /// Rank `r`'s rows of the state of `global` (its slab of `slabs` and the halo `depth` deep).
     pub fn new(global: &Simulation, slabs: &Slabs, r: usize, depth: f64) -> Self {
-        let rows = slabs.rank_rows(r, &global.fluid.state.x[..global.n_fluid()], depth);
-        Rank { sim: global.restricted(&rows.rows), owned: rows.owned }
+        let rows = slabs.rank_rows(r, &global.fluid.state.x[..global.n_free()], depth);
+        Rank { sim: global.restricted(&rows.rows), owned: rows.owned, me: r }
+    }
+
+    /// Advances the rows by `dt` ([`Simulation::advance`]) and, with open boundaries, returns
+    /// this rank's share of the step's [`Ledger`]: the mass given by the buffer rows in its slab
+    /// (zero for the others) and the removal of the particles it owned. The particles converted
+    /// from the buffer are owned by position.
+    pub fn advance(&mut self, dt: f64, slabs: &Slabs) -> Option<Ledger> {
+        let ids_before: Vec<u64> = self.sim.fluid.id[..self.sim.n_free()].to_vec();
+        debug_assert!(ids_before.windows(2).all(|w| w[0] < w[1]), "free rows out of id order");
+        self.sim.advance(dt);
+        let ob = self.sim.open.as_mut()?;
+        let mut share = std::mem::take(&mut ob.ledger);
+        let me = self.me;
+        for (x, g) in &mut share.given {
+            if slabs.owner(*x) != me {
+                *g = 0.0;
+            }
+        }
+        share.removed.retain(|&(row, _, _)| self.owned[row]);
+        let (id, x) = (&self.sim.fluid.id, &self.sim.fluid.state.x);
+        let owned: Vec<bool> = (0..self.sim.rhs.layout.n_free)
+            .map(|i| match ids_before.binary_search(&id[i]) {
+                Ok(k) => self.owned[k],
+                Err(_) => slabs.owner(x[i]) == me,
+            })
+            .collect();
+        self.owned = owned;
+        Some(share)
+    }
+
+    /// Books the step's ledger settled over all ranks (the serial run's, [`settle`]).
+    pub fn book(&mut self, settled: &Ledger) {
+        if let Some(ob) = &mut self.sim.open {
+            ob.book(settled);
+        }
     }
 
     fn owned_rows(&self) -> impl Iterator<Item = usize> + '_ {
@@ -196,13 +238,30 @@ impl Rank {
             .collect()
     }
 
-    /// Takes the particles received (from every rank) as this rank's rows, in id order; `me` is
-    /// this rank. The clock stays: every rank advanced it by the same Δt.
-    pub fn incoming(&mut self, me: usize, mut got: Vec<Particle>, slabs: &Slabs) {
+    /// Takes the particles received (from every rank) as this rank's free rows, in id order.
+    /// The clock stays: every rank advanced it by the same Δt.
+    pub fn incoming(&mut self, mut got: Vec<Particle>, slabs: &Slabs) {
         got.sort_by_key(|p| p.id);
-        self.owned = got.iter().map(|p| slabs.owner(p.x) == me).collect();
-        self.sim.replace_fluid(fluid_of(&got));
+        self.owned = got.iter().map(|p| slabs.owner(p.x) == self.me).collect();
+        self.sim.replace_free(fluid_of(&got));
     }
+}
+
+/// The serial run's ledger of a step from the ranks' shares ([`Rank::advance`]): each buffer
+/// row's mass given is its owner's (the other ranks' are zero, so the sum over ranks is exact),
+/// the removals in id order (the free rows' order in the serial run), the conversions from any
+/// rank (they are the same on every rank).
+pub fn settle(shares: &[Ledger]) -> Ledger {
+    let mut l = shares[0].clone();
+    for s in &shares[1..] {
+        debug_assert_eq!(s.given.len(), l.given.len());
+        for ((_, a), (_, b)) in l.given.iter_mut().zip(&s.given) {
+            *a += b;
+        }
+        l.removed.extend_from_slice(&s.removed);
+    }
+    l.removed.sort_by_key(|&(_, id, _)| id);
+    l
 }
 
 /// The rows of a list of particles, in its order.
@@ -244,14 +303,10 @@ pub fn cut(global: &Simulation, k: usize) -> Result<(Slabs, f64)> {
     Ok(slabs_and_depth(global, k))
 }
 
-/// Refuses what the decomposition does not handle yet: open boundaries and IIPS.
+/// Refuses what the decomposition does not handle yet: IIPS.
 fn supported(global: &Simulation, k: usize) -> Result<()> {
-    let refuse = |what: &str| Err(Error::Input(format!("decomposition over {k} ranks: {what} is not supported yet")));
-    if global.open.is_some() {
-        return refuse("a case with open boundaries");
-    }
     if global.shifting.is_some() {
-        return refuse("IIPS");
+        return Err(Error::Input(format!("decomposition over {k} ranks: IIPS is not supported yet")));
     }
     Ok(())
 }
@@ -262,9 +317,11 @@ fn slabs_and_depth(global: &Simulation, k: usize) -> (Slabs, f64) {
     let travel = 2.0 * c.cfl * c.h;
     let support = crate::kernel::Kernel::support(&global.rhs.kernel);
     let depth = halo_depth(support, evaluation_reach(global), c.integrator.stages(), travel);
-    // the rank rows keep the global order, which is the ids' (tests/decomposition.rs)
-    debug_assert!(global.fluid.id.windows(2).all(|w| w[0] < w[1]), "rows out of id order");
-    (Slabs::balanced(&global.fluid.state.x[..global.n_fluid()], k, &global.rhs.domain), depth)
+    // the rank rows keep the global order, which is the ids' for the free rows
+    // (tests/decomposition.rs)
+    let n_free = global.n_free();
+    debug_assert!(global.fluid.id[..n_free].windows(2).all(|w| w[0] < w[1]), "rows out of id order");
+    (Slabs::balanced(&global.fluid.state.x[..n_free], k, &global.rhs.domain), depth)
 }
 
 /// K ranks stepped in turn in one process, with the data flow of a distributed run. Each step,
@@ -314,8 +371,11 @@ impl Decomposed {
     /// One step of every rank, then the exchange. Returns Δt.
     pub fn step(&mut self) -> f64 {
         let dt = self.ranks.iter_mut().map(|r| r.evaluate_and_offer()).fold(f64::INFINITY, f64::min);
-        for rank in &mut self.ranks {
-            rank.sim.advance(dt);
+        // every rank advances (a collect into Option would stop at the first None)
+        let shares: Vec<Option<Ledger>> = self.ranks.iter_mut().map(|r| r.advance(dt, &self.slabs)).collect();
+        if let Some(shares) = shares.into_iter().collect::<Option<Vec<Ledger>>>() {
+            let settled = settle(&shares);
+            self.ranks.iter_mut().for_each(|r| r.book(&settled));
         }
         let owned_x = self.ranks.iter().flat_map(|r| r.owned_rows().map(|i| r.sim.fluid.state.x[i]));
         if self.slabs.imbalance(owned_x) > self.max_imbalance {
@@ -328,7 +388,7 @@ impl Decomposed {
             self.ranks.iter().map(|r| r.outgoing(&self.slabs, self.depth)).collect();
         for (to, rank) in self.ranks.iter_mut().enumerate() {
             let got: Vec<Particle> = messages.iter().flat_map(|m| m[to].iter().copied()).collect();
-            rank.incoming(to, got, &self.slabs);
+            rank.incoming(got, &self.slabs);
         }
         dt
     }

@@ -17,14 +17,17 @@
 //! reduce over ranks) for large runs.
 //!
 //! `--restart` reads the snapshot on every rank, which keeps its rows of it, so a run restarts
-//! on any rank count. Walls and bodies are held by every rank; the force on a body is the
-//! gathered state's, as in a serial run. Not yet: IIPS and open boundaries (refused with exit 2
-//! by [`crate::decomposition::plan`]).
+//! on any rank count. Walls, bodies and the jet's inlet buffer are held by every rank; the
+//! force on a body is the gathered state's, as in a serial run, and the inflow and outflow
+//! counters are settled over the ranks after every step (one all-reduce of the buffer's masses
+//! and one exchange of the removals: [`Comm::settle`]). Not yet: IIPS (refused with exit 2 by
+//! [`crate::decomposition::plan`]).
 
 use crate::case::Case;
 use crate::decomposition::{self, Particle, Rank};
 use crate::driver::{self, RunOptions, RunReport};
 use crate::error::{Error, Result};
+use crate::open_boundary::Ledger;
 use crate::output::observers::{Snapshots, StepInfo};
 use crate::output::summary;
 use crate::Vec2;
@@ -77,6 +80,34 @@ impl<C: Communicator> Comm<'_, C> {
     pub fn any(&self, b: bool) -> bool {
         self.all_reduce(b as u32, SystemOperation::max()) > 0
     }
+    pub fn sum(&self, x: f64) -> f64 {
+        self.all_reduce(x, SystemOperation::sum())
+    }
+    /// The step's ledger over all ranks from this rank's share, as
+    /// [`crate::decomposition::settle`] makes it: the buffer rows' given masses summed over the
+    /// ranks (one of them non-zero per row, so the sum is exact), the removals gathered and put
+    /// in id order.
+    pub fn settle(&self, share: Ledger) -> Ledger {
+        let t = Instant::now();
+        let given: Vec<f64> = share.given.iter().map(|&(_, g)| g).collect();
+        let mut total = vec![0.0; given.len()];
+        self.world.all_reduce_into(&given[..], &mut total[..], SystemOperation::sum());
+        self.count(t);
+        let zero = Vec2::zeros();
+        let mine: Vec<Particle> =
+            share.removed.iter().map(|&(_, id, mass)| Particle { id, x: zero, vol: 0.0, mass, mom: zero }).collect();
+        let removed: Vec<Ledger> = self
+            .exchange(&vec![mine; self.size()])
+            .iter()
+            .map(|p| Ledger { removed: vec![(0, p.id, p.mass)], ..Ledger::default() })
+            .collect();
+        let own = Ledger {
+            given: share.given.iter().zip(&total).map(|(&(x, _), &g)| (x, g)).collect(),
+            converted: share.converted,
+            removed: Vec::new(),
+        };
+        decomposition::settle(&[&[own][..], &removed[..]].concat())
+    }
     fn count(&self, since: Instant) {
         self.spent.set(self.spent.get() + since.elapsed().as_secs_f64());
     }
@@ -115,7 +146,6 @@ pub fn run<C: Communicator>(case: Case, opts: &RunOptions, world: &C) -> Result<
     let (mut global, mut slabs, depth, restart_index) = decomposition::plan(case, k, opts.restart.as_deref())?;
     let mut rank = Rank::new(&global, &slabs, me, depth);
     let particles_initial = global.particles();
-    let fluid_initial = global.n_fluid();
     let t_end = global.case.t_end;
     let eps = 1e-12 * t_end;
     let every = global.case.diagnostics_every.max(1);
@@ -156,7 +186,7 @@ pub fn run<C: Communicator>(case: Case, opts: &RunOptions, world: &C) -> Result<
                 if me == 0 {
                     let tg = Instant::now();
                     got.sort_by_key(|p| p.id);
-                    global.replace_fluid(decomposition::fluid_of(&got));
+                    global.assemble(decomposition::fluid_of(&got), &rank.sim);
                     global.set_clock(t, step);
                     global.evaluate();
                     let reduced = global.reduce();
@@ -215,18 +245,22 @@ pub fn run<C: Communicator>(case: Case, opts: &RunOptions, world: &C) -> Result<
             break;
         }
         let dt = stable.min(snapshots.next_time() - t).min(t_end - t);
-        rank.sim.advance(dt);
+        if let Some(share) = rank.advance(dt, &slabs) {
+            let settled = comm.settle(share);
+            rank.book(&settled);
+        }
         last_dt = dt;
         // the slabs are cut again when one holds 10 % more than the mean (from the owned
         // counts); then every rank sees every owned position once
         let owned = rank.owned.iter().filter(|&&o| o).count() as f64;
-        if comm.max(owned) > 1.1 * fluid_initial as f64 / k as f64 {
+        // (as Slabs::imbalance counts it)
+        if comm.max(owned) * k as f64 / comm.sum(owned).max(1.0) > 1.1 {
             let mine: Vec<Particle> = rank.owned_particles();
             let x: Vec<Vec2> = comm.exchange(&vec![mine; k]).iter().map(|p| p.x).collect();
             slabs = crate::decomposition::Slabs::balanced(&x, k, &global.rhs.domain);
         }
         let got = comm.exchange(&rank.outgoing(&slabs, depth));
-        rank.incoming(me, got, &slabs);
+        rank.incoming(got, &slabs);
     }
     if me != 0 {
         return match failure {

@@ -18,6 +18,11 @@
 //! [`OpenBoundaries::update`] turns buffer particles below the inlet plane into fluid, adds a new
 //! buffer row at the top when the last one has moved down by Δ, and removes fluid beyond
 //! |x| = `x_out` or below `y_out`. New particles take fresh ids; a removed id is never reused.
+//!
+//! What a step adds to the counters goes through a [`Ledger`]: a serial run books it at once; a
+//! rank of a decomposed run (`shared`, see crate::decomposition) keeps it, because only the
+//! owner of a row may book it, and books the ledger settled over all ranks, in the serial run's
+//! order, so that the counters are the serial run's to the bit.
 
 use crate::particles::{Fluid, RowLayout, State};
 use crate::Vec2;
@@ -65,6 +70,22 @@ pub struct OpenBoundaries {
     pub y_out: f64,
     pub flow: Flow,
     pub next_id: u64,
+    /// A rank's: the step's counts wait in `ledger` for the other ranks' (see the module doc).
+    pub shared: bool,
+    /// The counts of the last step, when `shared`.
+    pub ledger: Ledger,
+}
+
+/// What one step's [`OpenBoundaries::restore`] and [`OpenBoundaries::update`] add to the
+/// counters, row by row, in row order.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Ledger {
+    /// Per buffer row: its position and the mass it gave the fluid (by the pair fluxes).
+    pub given: Vec<(Vec2, f64)>,
+    /// Per removed free row: its row before the update, its id and its mass.
+    pub removed: Vec<(usize, u64, f64)>,
+    /// The mass of each converted buffer row.
+    pub converted: Vec<f64>,
 }
 
 impl Inlet {
@@ -139,15 +160,44 @@ impl OpenBoundaries {
     /// them and counts as inflow; without, the change was not an exchange (MLS's volume line).
     pub fn restore(&mut self, st: &mut State, layout: &RowLayout, exchanged: bool) {
         let (m, vol, q) = (self.inlet.mass(), self.inlet.dx * self.inlet.dx, self.inlet.velocity * self.inlet.mass());
-        let mut lost = 0.0;
+        let mut given = Vec::with_capacity(layout.buffer().len());
         for i in layout.buffer() {
-            lost += m - st.mass[i];
+            given.push((st.x[i], m - st.mass[i]));
             st.mass[i] = m;
             st.vol[i] = vol;
             st.mom[i] = q;
         }
         if exchanged {
-            self.flow.mass_in += lost;
+            self.record(Ledger { given, ..Ledger::default() });
+        }
+    }
+
+    /// Books `l` now (a serial run) or keeps it for the settlement over the ranks (`shared`).
+    fn record(&mut self, l: Ledger) {
+        if self.shared {
+            let k = &mut self.ledger;
+            k.given.extend(l.given);
+            k.removed.extend(l.removed);
+            k.converted.extend(l.converted);
+        } else {
+            self.book(&l);
+        }
+    }
+
+    /// Adds the counts of `l` to the counters: the mass the buffer gave (summed in row order),
+    /// then the removals and the conversions, each in its order.
+    pub fn book(&mut self, l: &Ledger) {
+        let f = &mut self.flow;
+        if !l.given.is_empty() {
+            f.mass_in += l.given.iter().fold(0.0, |a, (_, g)| a + g);
+        }
+        for &(_, _, m) in &l.removed {
+            f.mass_out += m;
+            f.removed += 1;
+        }
+        for &m in &l.converted {
+            f.mass_in += m;
+            f.converted += 1;
         }
     }
 
@@ -162,10 +212,10 @@ impl OpenBoundaries {
         let RowLayout { n_free, n_fluid, n } = *layout;
         debug_assert_eq!(n, st.len());
         let mut keep: Vec<usize> = Vec::with_capacity(n + 64);
+        let mut counts = Ledger::default();
         for i in 0..n_free {
             if self.outside(st.x[i]) {
-                self.flow.mass_out += st.mass[i];
-                self.flow.removed += 1;
+                counts.removed.push((i, fluid.id[i], st.mass[i]));
             } else {
                 keep.push(i);
             }
@@ -173,13 +223,13 @@ impl OpenBoundaries {
         let mut buffer = Vec::new();
         for i in n_free..n_fluid {
             if st.x[i][1] < self.inlet.y_plane {
-                self.flow.mass_in += st.mass[i];
-                self.flow.converted += 1;
+                counts.converted.push(st.mass[i]);
                 keep.push(i);
             } else {
                 buffer.push(i);
             }
         }
+        self.record(counts);
         let new_free = keep.len();
         // a new row at the top once the last one has moved down by Δ
         let dx = self.inlet.dx;
@@ -255,7 +305,15 @@ mod tests {
         }
         inlet.push(&mut st, Vec2::new(0.0, -0.05));
         let n = st.len();
-        let ob = OpenBoundaries { inlet, x_out: 2.0, y_out: -1.0, flow: Flow::default(), next_id: n as u64 };
+        let ob = OpenBoundaries {
+            inlet,
+            x_out: 2.0,
+            y_out: -1.0,
+            flow: Flow::default(),
+            next_id: n as u64,
+            shared: false,
+            ledger: Ledger::default(),
+        };
         (ob, Fluid { state: st, id: (0..n as u64).collect() }, RowLayout { n_free: 2, n_fluid: n - 1, n })
     }
 

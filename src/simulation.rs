@@ -162,16 +162,33 @@ impl Simulation {
         time::stable_dt(self.case.cfl, self.case.h, nu, &self.rhs.aux, &self.k0, &self.fluid.state, rows)
     }
 
-    /// Replaces the fluid rows of this simulation without open boundaries (a rank's rows after an
-    /// exchange, or rank 0's gathered state); the wall rows stay as they are. The neighbour
-    /// candidates are forgotten, everything else is sized at the next evaluation.
-    pub fn replace_fluid(&mut self, mut fluid: Fluid) {
-        debug_assert!(self.open.is_none(), "a simulation with open boundaries is not replaced");
-        let walls: Vec<usize> = self.rhs.layout.walls().collect();
-        let n = fluid.state.len();
-        fluid.extend(self.fluid.select(&walls));
-        self.rhs.layout = RowLayout::with_walls(n, walls.len());
-        self.fluid = fluid;
+    /// Replaces the free fluid rows of this simulation with `free` (a rank's rows after an
+    /// exchange); the inlet buffer and the wall rows stay as they are. The neighbour candidates
+    /// are forgotten, everything else is sized at the next evaluation.
+    pub fn replace_free(&mut self, free: Fluid) {
+        let kept: Vec<usize> = (self.rhs.layout.n_free..self.rhs.layout.n).collect();
+        let rest = self.fluid.select(&kept);
+        self.set_rows(free, rest, self.rhs.layout.buffer().len());
+    }
+
+    /// The gathered state of a decomposed run: the free rows `free` and, from `rank` (every rank
+    /// holds the same), the inlet buffer with its counters and the wall rows.
+    pub fn assemble(&mut self, free: Fluid, rank: &Simulation) {
+        let l = rank.rhs.layout;
+        let rest = rank.fluid.select(&(l.n_free..l.n).collect::<Vec<_>>());
+        self.set_rows(free, rest, l.buffer().len());
+        self.open.clone_from(&rank.open);
+        if let Some(ob) = &mut self.open {
+            ob.shared = false;
+        }
+    }
+
+    /// The rows `free`, then `rest` (`n_buffer` buffer rows and the walls).
+    fn set_rows(&mut self, mut free: Fluid, rest: Fluid, n_buffer: usize) {
+        let n_free = free.state.len();
+        free.extend(rest);
+        self.rhs.layout = RowLayout { n_free, n_fluid: n_free + n_buffer, n: free.state.len() };
+        self.fluid = free;
         self.rhs.search.invalidate();
     }
 
@@ -184,19 +201,23 @@ impl Simulation {
         }
     }
 
-    /// A copy of this simulation's clock and case, without open boundaries, holding only the
-    /// fluid `rows` (ascending) and every wall row, with fresh buffers: a rank's part of the
-    /// state ([`crate::decomposition`]). The rows keep their global order: the fluid's, then
-    /// the walls'.
+    /// A copy of this simulation's clock and case holding only the free fluid `rows`
+    /// (ascending), every inlet-buffer row and every wall row, with fresh buffers: a rank's part
+    /// of the state ([`crate::decomposition`]), whose open boundaries are `shared`. The rows keep
+    /// their global order: the free rows', the buffer's, the walls'.
     pub fn restricted(&self, rows: &[usize]) -> Simulation {
         let layout = self.rhs.layout;
-        debug_assert!(self.open.is_none(), "a simulation with open boundaries is not restricted");
         debug_assert!(rows.windows(2).all(|w| w[0] < w[1]), "rows must ascend");
-        debug_assert!(rows.last().is_none_or(|&r| r < layout.n_fluid), "only fluid rows are chosen");
-        let all: Vec<usize> = rows.iter().copied().chain(layout.walls()).collect();
+        debug_assert!(rows.last().is_none_or(|&r| r < layout.n_free), "only free rows are chosen");
+        let all: Vec<usize> = rows.iter().copied().chain(layout.n_free..layout.n).collect();
         let fluid = self.fluid.select(&all);
-        let layout = RowLayout::with_walls(rows.len(), layout.walls().len());
-        let particles = crate::case::Particles { fluid, layout, walls: self.rhs.walls.clone(), open: None };
+        let n_fluid = rows.len() + layout.buffer().len();
+        let layout = RowLayout { n_free: rows.len(), n_fluid, n: all.len() };
+        let mut open = self.open.clone();
+        if let Some(ob) = &mut open {
+            ob.shared = true;
+        }
+        let particles = crate::case::Particles { fluid, layout, walls: self.rhs.walls.clone(), open };
         let mut local = Simulation::with_particles(self.case.clone(), particles);
         local.t = self.t;
         local.step = self.step;

@@ -38,11 +38,11 @@ fn square_at_045(extra: &[&str]) -> Simulation {
     s
 }
 
-/// 2 and 3 ranks split from `started()` follow the serial run to the bit for 6 steps, each
-/// holding less than 90 % of the fluid; a halo of 2R × (stages − 1) differs within 4.
-fn agrees_on_ranks(started: impl Fn() -> Simulation, what: &str) {
+/// 2 and 3 ranks split from `started()` follow the serial run to the bit for `steps` steps,
+/// each holding less than 90 % of the fluid; a halo of 2R × (stages − 1) differs within 4.
+fn agrees_on_ranks(started: impl Fn() -> Simulation, what: &str, steps: usize) {
     for k in [2, 3] {
-        let (diff, held, _) = compare_from(started(), k, 6, false, 1.1);
+        let (diff, held, _) = compare_from(started(), k, steps, false, 1.1);
         assert_eq!(diff, None, "{what}, {k} ranks: the state differs from the serial run after step {diff:?}");
         assert!(held < k as f64 * 0.9, "{what}, {k} ranks hold {held:.2} × the fluid: the test would be vacuous");
     }
@@ -51,8 +51,9 @@ fn agrees_on_ranks(started: impl Fn() -> Simulation, what: &str) {
 }
 
 /// Steps the serial run and the decomposed one side by side; returns the step after which the
-/// fluid states first differ (None if never), the largest held-over-owned ratio and the
-/// number of rebalances.
+/// free fluid states first differ (None if never), the largest held-over-owned ratio and the
+/// number of rebalances. With open boundaries every rank's inlet buffer and counters must be
+/// the serial run's too.
 fn compare(k: usize, steps: usize, thinner: bool, max_imbalance: f64) -> (Option<usize>, f64, usize) {
     compare_from(Simulation::new(case()), k, steps, thinner, max_imbalance)
 }
@@ -65,7 +66,6 @@ fn compare_from(
     thinner: bool,
     max_imbalance: f64,
 ) -> (Option<usize>, f64, usize) {
-    let fluid_rows: Vec<usize> = (0..serial.n_fluid()).collect();
     let mut d = Decomposed::split(&serial, k).unwrap();
     d.max_imbalance = max_imbalance;
     if thinner {
@@ -79,7 +79,14 @@ fn compare_from(
         let dt = serial.step_once();
         let dt_k = d.step();
         held = held.max(d.held_over_owned());
-        if dt.to_bits() != dt_k.to_bits() || bits(&serial.fluid.select(&fluid_rows)) != bits(&fluid_of(&d.gather())) {
+        let rows = |s: &Simulation, r: std::ops::Range<usize>| bits(&s.fluid.select(&r.collect::<Vec<_>>()));
+        let free = serial.n_free();
+        let inlet =
+            |s: &Simulation| (rows(s, s.layout().buffer()), s.open.as_ref().map(|o| o.to_snapshot().map(f64::to_bits)));
+        if dt.to_bits() != dt_k.to_bits()
+            || rows(&serial, 0..free) != bits(&fluid_of(&d.gather()))
+            || d.ranks.iter().any(|r| inlet(&r.sim) != inlet(&serial))
+        {
             return (Some(n), held, d.rebalances);
         }
     }
@@ -105,7 +112,7 @@ fn ranks_advance_the_serial_state_to_the_bit() {
 /// the 10 m box) split from its state at t ≈ 0.45 s.
 #[test]
 fn ranks_with_walls_and_a_moving_body_advance_the_serial_state_to_the_bit() {
-    agrees_on_ranks(|| square_at_045(&[]), "walls and a body");
+    agrees_on_ranks(|| square_at_045(&[]), "walls and a body", 6);
 }
 
 /// The free surface: the moving square at Δ/L = 0.1 under a free surface 1 m above it (the tank
@@ -116,7 +123,35 @@ fn ranks_with_walls_and_a_moving_body_advance_the_serial_state_to_the_bit() {
 /// support is the dependency chain's bound, not a measured need.)
 #[test]
 fn ranks_with_a_free_surface_advance_the_serial_state_to_the_bit() {
-    agrees_on_ranks(|| square_at_045(&["setup.fill_height=4.0", "free_surface.enabled=true"]), "free surface");
+    agrees_on_ranks(|| square_at_045(&["setup.fill_height=4.0", "free_surface.enabled=true"]), "free surface", 6);
+}
+
+/// Inflow and outflow: the impinging jet at H/Δ = 5 (about 1 100 particles, a free surface),
+/// explicit shifting, split from its state at t ≈ 0.11 s, when the outlet removes particles
+/// (since t ≈ 0.1 s) and the inlet converts and creates a row every ≈ 18 steps: 40 steps on 2
+/// and 3 ranks keep the free rows, every rank's inlet buffer and the inflow/outflow counters
+/// (mass in and out, converted, created, removed, next id) the serial run's to the bit.
+#[test]
+fn ranks_with_inflow_and_outflow_advance_the_serial_state_to_the_bit() {
+    let started = || {
+        let mut s =
+            Simulation::new(common::load("impinging_jet.toml", &["resolution.dx=0.2", "shifting.kind=explicit"]));
+        while s.t < 0.11 {
+            s.step_once();
+        }
+        s
+    };
+    let steps = 40;
+    // the window converts, creates and removes particles
+    let mut s = started();
+    let before = s.open.as_ref().unwrap().flow;
+    for _ in 0..steps {
+        s.step_once();
+    }
+    let after = s.open.as_ref().unwrap().flow;
+    assert!(after.converted > before.converted && after.created > before.created, "{before:?} -> {after:?}");
+    assert!(after.removed > before.removed, "nothing removed in the window: {before:?} -> {after:?}");
+    agrees_on_ranks(started, "inflow and outflow", steps);
 }
 
 #[test]
@@ -148,5 +183,5 @@ fn unsupported_cases_are_refused() {
     assert!(err.to_string().contains("IIPS"), "{err}");
     let jet =
         Decomposed::new(common::load("impinging_jet.toml", &["resolution.dx=0.2"]), 2).err().expect("jet refused");
-    assert!(jet.to_string().contains("open boundaries"), "{jet}");
+    assert!(jet.to_string().contains("IIPS"), "the jet ships IIPS-ACS: {jet}");
 }

@@ -6,8 +6,9 @@
 //! every rank's owned rows read the rows the serial run reads, in the same order, so the
 //! tolerance is zero — the snapshots' state and ids, every diagnostics row and every summary
 //! value except the wall-clock and performance counters must be identical to the bit; so must a
-//! run interrupted on 2 ranks and restarted from its snapshot on 3, and the moving square (walls
-//! and a moving body) on 2 and 3 ranks. The
+//! run interrupted on 2 ranks and restarted from its snapshot on 3, the moving square (walls
+//! and a moving body) and the impinging jet (inflow, outflow, a free surface) on 2 and 3 ranks.
+//! The
 //! ranks are oversubscribed on a 2-core machine; OpenMPI refuses root unless told it is allowed
 //! (CI runs as root).
 #![cfg(feature = "mpi")]
@@ -75,8 +76,12 @@ fn same_run(a: &Path, b: &Path, what: &str) {
     assert_eq!(summary(a), summary(b), "{what}: summary.json differs");
     let csv = |d: &Path, f: &str| std::fs::read_to_string(d.join(f)).ok();
     assert!(csv(a, "diagnostics.csv").is_some(), "{what}: no diagnostics.csv");
-    for f in ["diagnostics.csv", "forces.csv"] {
-        assert_eq!(csv(a, f), csv(b, f), "{what}: {f} differs");
+    // every CSV of the serial run (diagnostics, forces, the jet's stagnation and plate pressure)
+    for e in std::fs::read_dir(a).unwrap() {
+        let f = e.unwrap().file_name().into_string().unwrap();
+        if f.ends_with(".csv") {
+            assert_eq!(csv(a, &f), csv(b, &f), "{what}: {f} differs");
+        }
     }
     let snaps: Vec<_> = std::fs::read_dir(a.join("snapshots")).unwrap().map(|e| e.unwrap().file_name()).collect();
     assert!(snaps.len() >= 3, "{what}: {} snapshots", snaps.len());
@@ -94,6 +99,7 @@ fn same_run(a: &Path, b: &Path, what: &str) {
                 );
             }
             v.extend([r.time.to_bits(), r.step]);
+            v.extend(r.open_flow.iter().flatten().map(|f| f.to_bits()));
             v
         };
         assert!(bits(&p) == bits(&q), "{what}: {name:?} differs");
@@ -131,6 +137,26 @@ fn the_moving_square_on_two_and_three_ranks_equals_the_serial_run_to_the_bit() {
         let d = tmp.path().join(format!("np{np}"));
         run_case("moving_box.toml", &sets, Some(np), &d);
         same_run(&serial, &d, &format!("moving square, {np} ranks"));
+    }
+}
+
+/// Inflow and outflow (every rank holds the inlet buffer; the counters are settled over the
+/// ranks after every step): the impinging jet at H/Δ = 5 to tU/L = 3 (t = 0.15 s, 1 284 steps,
+/// 750 particles converted from the buffer and created, 134 removed at the outlet since
+/// t ≈ 0.1 s), explicit shifting, with its stagnation and plate-pressure files and the mass
+/// balance in the summary.
+#[test]
+fn the_jet_on_two_and_three_ranks_equals_the_serial_run_to_the_bit() {
+    let tmp = tempfile::tempdir().unwrap();
+    let sets = ["resolution.dx=0.2", "shifting.kind=explicit", "time.t_end=0.15", "output.dt=0.05"];
+    let serial = tmp.path().join("serial");
+    run_case("impinging_jet.toml", &sets, None, &serial);
+    let removed = &summary(&serial)["open_boundaries"]["removed"];
+    assert!(removed.as_u64().is_some_and(|r| r > 0), "the serial jet removed {removed} particles");
+    for np in [2, 3] {
+        let d = tmp.path().join(format!("np{np}"));
+        run_case("impinging_jet.toml", &sets, Some(np), &d);
+        same_run(&serial, &d, &format!("jet, {np} ranks"));
     }
 }
 

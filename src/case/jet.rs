@@ -108,6 +108,8 @@ impl Jet {
             y_out: -l,
             flow: Flow { initial_mass: st.mass[..n_free].iter().sum(), ..Flow::default() },
             next_id: n as u64,
+            shared: false,
+            ledger: Default::default(),
         };
         let layout = RowLayout { n_free, n_fluid: nf, n };
         (Fluid { state: st, id: (0..n as u64).collect() }, layout, walls, ob)
