@@ -16,7 +16,9 @@
 //! ones that differ from the serial run.
 //! One exchange per step therefore suffices (the owned rows to whoever holds them next; their
 //! new owners by position) at the price of a wide halo; a halo of one support plus the Verlet
-//! skin with an exchange per stage is the next step for strong scaling.
+//! skin with an exchange per stage is the next step for strong scaling. The rows a rank keeps
+//! through an exchange keep their neighbour candidates (carried by id), so the cell list is
+//! rebuilt as rarely as in the serial run.
 //!
 //! [`Decomposed`] runs K ranks in turn in one process with exactly that data flow — persistent
 //! ranks, a Δt offered by each and the smallest taken, messages of particles between them — the
@@ -238,7 +240,8 @@ impl Rank {
             .collect()
     }
 
-    /// Takes the particles received (from every rank) as this rank's free rows, in id order.
+    /// Takes the particles received (from every rank) as this rank's free rows, in id order
+    /// (so the neighbour candidates are carried through by id, [`Simulation::replace_free`]).
     /// The clock stays: every rank advanced it by the same Δt.
     pub fn incoming(&mut self, mut got: Vec<Particle>, slabs: &Slabs) {
         got.sort_by_key(|p| p.id);

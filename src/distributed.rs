@@ -276,8 +276,10 @@ pub fn run<C: Communicator>(case: Case, opts: &RunOptions, world: &C) -> Result<
         restart: opts.restart.as_deref(),
         failure: None,
     };
-    // the stepping's phases are rank 0's; the output evaluations are in global's own timers
+    // the stepping's phases and neighbour rebuilds are rank 0's; the output evaluations are in
+    // global's own timers
     global.timers = rank.sim.phase_timers();
+    global.rhs.search.rebuilds = rank.sim.rhs.search.rebuilds;
     // rank 0's seconds in the collectives (with its waits for the others) and in the gathered
     // evaluations of the output
     let extra = [

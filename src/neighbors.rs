@@ -424,43 +424,92 @@ impl NeighborSearch {
     /// adds none: new row i was old row `old_of_new[i]`. Rows stay candidates of each other, so
     /// the list of the next update is still exactly a fresh build's.
     pub fn relabel(&mut self, old_of_new: &[usize]) {
+        self.remap(old_of_new.len(), |i| Some(old_of_new[i]), &[], None);
+    }
+
+    /// Carries the candidate list through a re-layout that also adds rows (a rank's rows after
+    /// an exchange): new row i was old row `old_of_new[i]`, or is new (`None`) at `x[i]`. A new
+    /// row's candidates are the rows within the candidate radius of it at the reference
+    /// positions (the kept rows' positions of the last build, its own now), found in a cell list
+    /// of those and added to both rows; then no pair closer than the call's radius is missing
+    /// while no row has moved by more than the margin from its reference position, the test
+    /// [`NeighborSearch::update`] makes, so its list is still exactly a fresh build's.
+    pub fn carry(&mut self, old_of_new: &[Option<usize>], x: &[Vec2], domain: &Domain) {
+        self.remap(old_of_new.len(), |i| old_of_new[i], x, Some(domain));
+    }
+
+    /// The re-layout to `n` rows, new row i being old row `old(i)` or new.
+    fn remap(&mut self, n: usize, old: impl Fn(usize) -> Option<usize>, x: &[Vec2], domain: Option<&Domain>) {
         let n_old = self.x_ref.len();
         if n_old == 0 || self.candidates.len() != n_old {
+            self.x_ref.clear();
             return;
         }
-        let s = &mut self.scratch;
+        let (s, c) = (&mut self.scratch, &mut self.candidates);
         s.new_of_old.clear();
         s.new_of_old.resize(n_old, u32::MAX);
-        for (i, &o) in old_of_new.iter().enumerate() {
-            s.new_of_old[o] = i as u32;
+        for i in 0..n {
+            if let Some(o) = old(i) {
+                s.new_of_old[o] = i as u32;
+            }
         }
-        let c = &self.candidates;
+        s.x.clear();
+        s.x.extend((0..n).map(|i| match old(i) {
+            Some(o) => self.x_ref[o],
+            None => x[i],
+        }));
+        // the new rows' candidates, as (row, column) entries of both rows
+        s.added.clear();
+        if (0..n).any(|i| old(i).is_none()) {
+            let domain = domain.expect("new rows are searched in the domain");
+            let r2 = self.radius * self.radius;
+            c.bin(&s.x, domain, self.radius);
+            let (xr, added) = (&s.x, &mut s.added);
+            for i in (0..n).filter(|&i| old(i).is_none()) {
+                c.cells.for_each_candidate(i, &mut |j| {
+                    if j != i && domain.min_image(xr[i] - xr[j]).norm_squared() < r2 {
+                        added.push([i as u32, j as u32]);
+                        if old(j).is_some() {
+                            added.push([j as u32, i as u32]);
+                        }
+                    }
+                });
+            }
+            added.sort_unstable();
+        }
         s.row_ptr.clear();
         s.col.clear();
         s.row_ptr.push(0);
-        for &o in old_of_new {
-            s.col.extend(c.col[c.row(o)].iter().map(|&j| s.new_of_old[j as usize]).filter(|&j| j != u32::MAX));
+        let mut a = 0;
+        for i in 0..n {
+            if let Some(o) = old(i) {
+                s.col.extend(c.col[c.row(o)].iter().map(|&j| s.new_of_old[j as usize]).filter(|&j| j != u32::MAX));
+            }
+            while a < s.added.len() && s.added[a][0] as usize == i {
+                s.col.push(s.added[a][1]);
+                a += 1;
+            }
             s.row_ptr.push(s.col.len());
         }
-        s.x.clear();
-        s.x.extend(old_of_new.iter().map(|&o| self.x_ref[o]));
-        // a reordering map leaves rows unsorted; `filter_from` reads sorted rows and their pairs
-        for_each_row_mut(&mut s.col, &s.row_ptr, 0..old_of_new.len(), &|_, row: &mut [u32]| row.sort_unstable());
+        // a reordering map or added rows leave rows unsorted; `filter_from` reads sorted rows
+        // and their pairs
+        for_each_row_mut(&mut s.col, &s.row_ptr, 0..n, &|_, row: &mut [u32]| row.sort_unstable());
         // the swap keeps every buffer for the next build
-        std::mem::swap(&mut self.candidates.row_ptr, &mut s.row_ptr);
-        std::mem::swap(&mut self.candidates.col, &mut s.col);
+        std::mem::swap(&mut c.row_ptr, &mut s.row_ptr);
+        std::mem::swap(&mut c.col, &mut s.col);
         std::mem::swap(&mut self.x_ref, &mut s.x);
-        self.candidates.number_pairs(old_of_new.len());
+        c.number_pairs(n);
     }
 }
 
-/// Buffers of [`NeighborSearch::relabel`], kept between calls.
+/// Buffers of [`NeighborSearch::relabel`] and [`NeighborSearch::carry`], kept between calls.
 #[derive(Default, Clone, Debug)]
 struct RelabelScratch {
     new_of_old: Vec<u32>,
     row_ptr: Vec<usize>,
     col: Vec<u32>,
     x: Vec<Vec2>,
+    added: Vec<[u32; 2]>,
 }
 
 #[cfg(test)]
@@ -508,6 +557,51 @@ mod tests {
         v.invalidate();
         v.update(&y, &d, r, &mut list);
         assert_eq!(v.rebuilds, before + 1);
+    }
+
+    /// Through a re-layout that removes, keeps and adds rows (a rank's exchange), a carried
+    /// Verlet list gives exactly a fresh build's list, numbering included, without a cell-list
+    /// rebuild; also after the rows move on by nearly the margin.
+    #[test]
+    fn carry_through_removal_and_addition_is_exact() {
+        let d = Domain { lo: Vec2::zeros(), hi: Vec2::new(1.0, 1.0), periodic: [true, false] };
+        let mut seed = 9u64;
+        let x: Vec<Vec2> = (0..600).map(|_| Vec2::new(lcg(&mut seed), lcg(&mut seed))).collect();
+        let r = 0.1;
+        let (mut v, mut list) = (NeighborSearch::default(), NeighborList::default());
+        v.update(&x, &d, r, &mut list);
+        let margin = 0.5 * r * NeighborSearch::SKIN;
+        // every rows moves by up to margin/3; rows i % 5 == 1 leave; 80 new rows arrive,
+        // interleaved with the kept ones
+        let step = |s: &mut u64| Vec2::new(lcg(s) - 0.5, lcg(s) - 0.5) * (margin / 1.5);
+        let mut map = Vec::new();
+        let mut y = Vec::new();
+        for (i, p) in x.iter().enumerate() {
+            if i % 5 != 1 {
+                map.push(Some(i));
+                y.push(d.wrap(p + step(&mut seed)));
+            }
+            if i % 7 == 2 && y.len() < 700 {
+                map.push(None);
+                y.push(Vec2::new(lcg(&mut seed), lcg(&mut seed)));
+            }
+        }
+        let added = map.iter().filter(|o| o.is_none()).count();
+        assert!(added > 50, "{added} rows added");
+        let before = v.rebuilds;
+        v.carry(&map, &y, &d);
+        for k in 0..2 {
+            v.update(&y, &d, r, &mut list);
+            assert_eq!(v.rebuilds, before, "the carried list was rebuilt (move {k})");
+            let mut fresh = NeighborList::default();
+            fresh.build(&y, &d, r);
+            assert_same(&list, &fresh);
+            // the kept rows move on, to at most 2/3 of the margin from where they were built,
+            // the new ones by up to 1/3 of it from where they arrived
+            for p in &mut y {
+                *p = d.wrap(*p + step(&mut seed) * 0.5);
+            }
+        }
     }
 
     fn check(x: &[Vec2], d: &Domain, r: f64) {

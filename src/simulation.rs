@@ -164,11 +164,23 @@ impl Simulation {
 
     /// Replaces the free fluid rows of this simulation with `free` (a rank's rows after an
     /// exchange); the inlet buffer and the wall rows stay as they are. The neighbour candidates
-    /// are forgotten, everything else is sized at the next evaluation.
+    /// are carried through by id when both the old and the new free rows ascend in id (a rank's
+    /// do: [`crate::decomposition`]), forgotten otherwise; everything else is sized at the next
+    /// evaluation.
     pub fn replace_free(&mut self, free: Fluid) {
-        let kept: Vec<usize> = (self.rhs.layout.n_free..self.rhs.layout.n).collect();
-        let rest = self.fluid.select(&kept);
-        self.set_rows(free, rest, self.rhs.layout.buffer().len());
+        let l = self.rhs.layout;
+        let old = &self.fluid.id[..l.n_free];
+        let ascending = |v: &[u64]| v.windows(2).all(|w| w[0] < w[1]);
+        let map: Option<Vec<Option<usize>>> = (ascending(old) && ascending(&free.id)).then(|| {
+            let kept = (l.n_free..l.n).map(Some);
+            free.id.iter().map(|id| old.binary_search(id).ok()).chain(kept).collect()
+        });
+        let rest = self.fluid.select(&(l.n_free..l.n).collect::<Vec<_>>());
+        self.set_rows(free, rest, l.buffer().len());
+        match map {
+            Some(m) => self.rhs.search.carry(&m, &self.fluid.state.x, &self.rhs.domain),
+            None => self.rhs.search.invalidate(),
+        }
     }
 
     /// The gathered state of a decomposed run: the free rows `free` and, from `rank` (every rank
@@ -177,6 +189,7 @@ impl Simulation {
         let l = rank.rhs.layout;
         let rest = rank.fluid.select(&(l.n_free..l.n).collect::<Vec<_>>());
         self.set_rows(free, rest, l.buffer().len());
+        self.rhs.search.invalidate();
         self.open.clone_from(&rank.open);
         if let Some(ob) = &mut self.open {
             ob.shared = false;
@@ -189,7 +202,6 @@ impl Simulation {
         free.extend(rest);
         self.rhs.layout = RowLayout { n_free, n_fluid: n_free + n_buffer, n: free.state.len() };
         self.fluid = free;
-        self.rhs.search.invalidate();
     }
 
     /// Sets the clock (after a step, or for a decomposed run's gathered state) and places the
