@@ -29,12 +29,23 @@
 //! to the inflow state after every step, so every rank has them to the bit, converts the same
 //! ones into fluid and creates the same new rows with the same ids; only the rank that owns a
 //! buffer row by position books the mass it gave the fluid, and only the owner of a removed
-//! particle books its removal ([`Rank::advance`], [`settle`]). Not yet: IIPS; it is refused.
+//! particle books its removal ([`Rank::advance`], [`settle`]).
+//!
+//! IIPS runs on the whole state, the same on every rank: the trigger level h·L∞(∇C) is the
+//! largest over the ranks' owned unknowns ([`Rank::iips_level`]); when it passes the threshold,
+//! every rank gathers all owned particles, regularises that global state with the serial run's
+//! pass ([`regularise_global`]: the pass's input is the serial run's to the bit, so is its
+//! output) and takes its rows of the result ([`Rank::take_from`]). That is correct on any rank
+//! count but does not divide the IIPS work: each rank does all of it. A distributed solve (each
+//! rank its unknowns, the mat-vec exchanging the halo of δx, the dots all-reduced) is the next
+//! step; its sums in another order would make the IIPS trajectory differ from the serial one by
+//! round-off, which IIPS amplifies (docs/validation.md).
 
 use crate::case::Case;
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::geometry::Domain;
 use crate::open_boundary::Ledger;
+use crate::shifting::pass::Activation;
 use crate::simulation::Simulation;
 use crate::Vec2;
 
@@ -167,7 +178,40 @@ impl Rank {
     /// Rank `r`'s rows of the state of `global` (its slab of `slabs` and the halo `depth` deep).
     pub fn new(global: &Simulation, slabs: &Slabs, r: usize, depth: f64) -> Self {
         let rows = slabs.rank_rows(r, &global.fluid.state.x[..global.n_free()], depth);
-        Rank { sim: global.restricted(&rows.rows), owned: rows.owned, me: r }
+        let mut sim = global.restricted(&rows.rows);
+        // the IIPS pass is the global state's (see the module doc)
+        sim.shifting = None;
+        Rank { sim, owned: rows.owned, me: r }
+    }
+
+    /// The IIPS trigger level h·L∞(∇C) over this rank's owned unknowns (the free rows outside
+    /// the free-surface band) of the evaluated state; the largest over the ranks is the serial
+    /// run's (a maximum is exact in any order).
+    pub fn iips_level(&self) -> f64 {
+        let aux = &self.sim.rhs.aux;
+        let g = self
+            .owned_rows()
+            .filter(|&i| crate::free_surface::interior(&aux.surface, i))
+            .map(|i| aux.grad_c[i].norm())
+            .fold(0.0, f64::max);
+        self.sim.case.h * g
+    }
+
+    /// Takes this rank's rows of the regularised `global` (its slab and the halo, owned by
+    /// position) and its open-boundary counters (the pass books ACS's exchanges with the
+    /// buffer), and evaluates them.
+    pub fn take_from(&mut self, global: &Simulation, slabs: &Slabs, depth: f64) {
+        let x = &global.fluid.state.x;
+        let me = self.me;
+        let got: Vec<Particle> = (0..global.n_free())
+            .filter(|&i| slabs.owner(x[i]) == me || slabs.gap(me, x[i]) < depth)
+            .map(|i| particle(global, i))
+            .collect();
+        self.incoming(got, slabs);
+        if let (Some(r), Some(g)) = (&mut self.sim.open, &global.open) {
+            r.flow = g.flow;
+        }
+        self.sim.evaluate();
     }
 
     /// Advances the rows by `dt` ([`Simulation::advance`]) and, with open boundaries, returns
@@ -209,20 +253,14 @@ impl Rank {
         self.owned.iter().enumerate().filter(|(_, &o)| o).map(|(i, _)| i)
     }
 
-    fn particle(&self, i: usize) -> Particle {
-        let s = &self.sim.fluid.state;
-        Particle { id: self.sim.fluid.id[i], x: s.x[i], vol: s.vol[i], mass: s.mass[i], mom: s.mom[i] }
-    }
-
     /// The particles this rank owns, in id order.
     pub fn owned_particles(&self) -> Vec<Particle> {
-        self.owned_rows().map(|i| self.particle(i)).collect()
+        self.owned_rows().map(|i| particle(&self.sim, i)).collect()
     }
 
-    /// Evaluates the rows and returns the stable Δt of the owned ones (the halo's outer rows read
-    /// a truncated support); the minimum over the ranks is the serial run's Δt, exactly.
-    pub fn evaluate_and_offer(&mut self) -> f64 {
-        self.sim.evaluate_and_regularise();
+    /// The stable Δt of the owned rows of the evaluated state (the halo's outer rows read a
+    /// truncated support); the minimum over the ranks is the serial run's Δt, exactly.
+    pub fn offer(&self) -> f64 {
         self.sim.stable_dt_of(self.owned_rows()).0
     }
 
@@ -234,7 +272,7 @@ impl Rank {
             .map(|to| {
                 self.owned_rows()
                     .filter(|&i| slabs.owner(x[i]) == to || slabs.gap(to, x[i]) < depth)
-                    .map(|i| self.particle(i))
+                    .map(|i| particle(&self.sim, i))
                     .collect()
             })
             .collect()
@@ -267,6 +305,29 @@ pub fn settle(shares: &[Ledger]) -> Ledger {
     l
 }
 
+/// Row i of `sim` as a particle of a message.
+fn particle(sim: &Simulation, i: usize) -> Particle {
+    let s = &sim.fluid.state;
+    Particle { id: sim.fluid.id[i], x: s.x[i], vol: s.vol[i], mass: s.mass[i], mom: s.mom[i] }
+}
+
+/// Whether the IIPS pass of `global` runs at the evaluated state of the ranks whose largest
+/// trigger level is `level` (as [`Simulation::evaluate_and_regularise`] decides it).
+pub fn iips_due(global: &Simulation, level: f64, step: u64) -> bool {
+    global.shifting.as_ref().is_some_and(|sp| level > sp.iips.params.threshold)
+        && global.skip_regularise_at != Some(step)
+}
+
+/// The global state from every rank's owned particles (`all`, in any order) and the inlet
+/// buffer and walls of `rank`, at its clock, regularised by the IIPS pass of `global`: the
+/// serial run's regularised state. Returns the activation.
+pub fn regularise_global(global: &mut Simulation, mut all: Vec<Particle>, rank: &Simulation) -> Option<Activation> {
+    all.sort_by_key(|p| p.id);
+    global.assemble(fluid_of(&all), rank);
+    global.set_clock(rank.t, rank.step);
+    global.evaluate_and_regularise()
+}
+
 /// The rows of a list of particles, in its order.
 pub fn fluid_of(p: &[Particle]) -> crate::particles::Fluid {
     crate::particles::Fluid {
@@ -282,39 +343,31 @@ pub fn fluid_of(p: &[Particle]) -> crate::particles::Fluid {
 
 /// The global simulation of a decomposed run (from `restart` when given, see
 /// [`Simulation::restart_from`]), its slabs and its halo depth: what every rank starts from.
-/// Refused, before any snapshot is read, for what the decomposition does not handle yet
-/// ([`supported`]). Returns the restart's output index too.
+/// Refused when the ranks outnumber the fluid particles ([`cut`]). Returns the restart's output
+/// index too.
 pub fn plan(
     case: Case,
     k: usize,
     restart: Option<&std::path::Path>,
 ) -> Result<(Simulation, Slabs, f64, Option<usize>)> {
     let mut global = Simulation::new(case);
-    supported(&global, k)?;
     let index = match restart {
         Some(p) => Some(global.restart_from(p)?),
         None => None,
     };
-    let (slabs, depth) = slabs_and_depth(&global, k);
+    let (slabs, depth) = cut(&global, k)?;
     Ok((global, slabs, depth, index))
 }
 
-/// The slabs of `k` ranks over the fluid of `global` and the halo depth, or the refusal of
-/// [`supported`].
+/// The slabs of `k` ranks over the free fluid of `global` and the halo depth; refused when the
+/// ranks outnumber the particles (a slab would be empty).
 pub fn cut(global: &Simulation, k: usize) -> Result<(Slabs, f64)> {
-    supported(global, k)?;
-    Ok(slabs_and_depth(global, k))
-}
-
-/// Refuses what the decomposition does not handle yet: IIPS.
-fn supported(global: &Simulation, k: usize) -> Result<()> {
-    if global.shifting.is_some() {
-        return Err(Error::Input(format!("decomposition over {k} ranks: IIPS is not supported yet")));
+    let n_free = global.n_free();
+    if n_free < k {
+        return Err(crate::error::Error::Input(format!(
+            "decomposition over {k} ranks: only {n_free} fluid particles (at least one per rank)"
+        )));
     }
-    Ok(())
-}
-
-fn slabs_and_depth(global: &Simulation, k: usize) -> (Slabs, f64) {
     let c = &global.case;
     // the fastest particle moves by u_max Δt ≤ cfl·h per step; 2 × that is a bound with room
     let travel = 2.0 * c.cfl * c.h;
@@ -322,9 +375,8 @@ fn slabs_and_depth(global: &Simulation, k: usize) -> (Slabs, f64) {
     let depth = halo_depth(support, evaluation_reach(global), c.integrator.stages(), travel);
     // the rank rows keep the global order, which is the ids' for the free rows
     // (tests/decomposition.rs)
-    let n_free = global.n_free();
     debug_assert!(global.fluid.id[..n_free].windows(2).all(|w| w[0] < w[1]), "rows out of id order");
-    (Slabs::balanced(&global.fluid.state.x[..n_free], k, &global.rhs.domain), depth)
+    Ok((Slabs::balanced(&global.fluid.state.x[..n_free], k, &global.rhs.domain), depth))
 }
 
 /// K ranks stepped in turn in one process, with the data flow of a distributed run. Each step,
@@ -342,6 +394,10 @@ pub struct Decomposed {
     pub max_imbalance: f64,
     /// Times the slabs were cut again.
     pub rebalances: usize,
+    /// With IIPS: the global state the pass regularises (see the module doc).
+    pub global: Option<Simulation>,
+    /// IIPS activations so far.
+    pub activations: usize,
 }
 
 impl Decomposed {
@@ -354,7 +410,15 @@ impl Decomposed {
     pub fn split(global: &Simulation, k: usize) -> Result<Self> {
         let (slabs, depth) = cut(global, k)?;
         let ranks = (0..k).map(|r| Rank::new(global, &slabs, r, depth)).collect();
-        Ok(Decomposed { ranks, slabs, depth, max_imbalance: 1.1, rebalances: 0 })
+        // a copy of the global state with a fresh IIPS pass (its counters start at zero)
+        let copy = global.shifting.is_some().then(|| {
+            let mut g = global.restricted(&(0..global.n_free()).collect::<Vec<_>>());
+            if let Some(ob) = &mut g.open {
+                ob.shared = false;
+            }
+            g
+        });
+        Ok(Decomposed { ranks, slabs, depth, max_imbalance: 1.1, rebalances: 0, global: copy, activations: 0 })
     }
 
     /// Rows held by all ranks over the rows owned (the halo overhead + 1).
@@ -373,7 +437,16 @@ impl Decomposed {
 
     /// One step of every rank, then the exchange. Returns Δt.
     pub fn step(&mut self) -> f64 {
-        let dt = self.ranks.iter_mut().map(|r| r.evaluate_and_offer()).fold(f64::INFINITY, f64::min);
+        self.ranks.iter_mut().for_each(|r| r.sim.evaluate());
+        let level = self.ranks.iter().map(|r| r.iips_level()).fold(0.0, f64::max);
+        let step = self.ranks[0].sim.step;
+        if self.global.as_ref().is_some_and(|g| iips_due(g, level, step)) {
+            let all = self.gather();
+            let g = self.global.as_mut().unwrap();
+            self.activations += regularise_global(g, all, &self.ranks[0].sim).is_some() as usize;
+            self.ranks.iter_mut().for_each(|r| r.take_from(g, &self.slabs, self.depth));
+        }
+        let dt = self.ranks.iter().map(|r| r.offer()).fold(f64::INFINITY, f64::min);
         // every rank advances (a collect into Option would stop at the first None)
         let shares: Vec<Option<Ledger>> = self.ranks.iter_mut().map(|r| r.advance(dt, &self.slabs)).collect();
         if let Some(shares) = shares.into_iter().collect::<Option<Vec<Ledger>>>() {

@@ -20,8 +20,9 @@
 //! on any rank count. Walls, bodies and the jet's inlet buffer are held by every rank; the
 //! force on a body is the gathered state's, as in a serial run, and the inflow and outflow
 //! counters are settled over the ranks after every step (one all-reduce of the buffer's masses
-//! and one exchange of the removals: [`Comm::settle`]). Not yet: IIPS (refused with exit 2 by
-//! [`crate::decomposition::plan`]).
+//! and one exchange of the removals: [`Comm::settle`]). IIPS runs on the gathered state, the
+//! same on every rank (correct, but each rank does all of the IIPS work; see
+//! crate::decomposition).
 
 use crate::case::Case;
 use crate::decomposition::{self, Particle, Rank};
@@ -169,7 +170,23 @@ pub fn run<C: Communicator>(case: Case, opts: &RunOptions, world: &C) -> Result<
     let mut failure: Option<Error> = None;
     let mut gathered_s = 0.0;
     loop {
-        let stable = comm.min(rank.evaluate_and_offer());
+        rank.sim.evaluate();
+        // IIPS on the gathered state, the same on every rank (crate::decomposition)
+        let mut activation = Ok(());
+        if decomposition::iips_due(&global, comm.max(rank.iips_level()), rank.sim.step) {
+            let all = comm.exchange(&vec![rank.owned_particles(); k]);
+            let act = decomposition::regularise_global(&mut global, all, &rank.sim);
+            rank.take_from(&global, &slabs, depth);
+            if let (0, Some(act)) = (me, act) {
+                activation = observers.iter_mut().try_for_each(|o| o.activation(&global, &act));
+            }
+        }
+        if comm.any(activation.is_err()) {
+            activation?;
+            failure = Some(Error::Input("rank 0's output failed (see its message)".into()));
+            break;
+        }
+        let stable = comm.min(rank.offer());
         let (t, step) = (rank.sim.t, rank.sim.step);
         let done = t >= t_end - eps;
         let interrupted =
@@ -278,7 +295,10 @@ pub fn run<C: Communicator>(case: Case, opts: &RunOptions, world: &C) -> Result<
     };
     // the stepping's phases and neighbour rebuilds are rank 0's; the output evaluations are in
     // global's own timers
-    global.timers = rank.sim.phase_timers();
+    // (with the IIPS phases of global's pass)
+    let mut timers = rank.sim.phase_timers();
+    timers.merge(&global.timers);
+    global.timers = timers;
     global.rhs.search.rebuilds = rank.sim.rhs.search.rebuilds;
     // rank 0's seconds in the collectives (with its waits for the others) and in the gathered
     // evaluations of the output

@@ -42,11 +42,11 @@ fn square_at_045(extra: &[&str]) -> Simulation {
 /// each holding less than 90 % of the fluid; a halo of 2R × (stages − 1) differs within 4.
 fn agrees_on_ranks(started: impl Fn() -> Simulation, what: &str, steps: usize) {
     for k in [2, 3] {
-        let (diff, held, _) = compare_from(started(), k, steps, false, 1.1);
+        let (diff, held, _, _) = compare_from(started(), k, steps, false, 1.1);
         assert_eq!(diff, None, "{what}, {k} ranks: the state differs from the serial run after step {diff:?}");
         assert!(held < k as f64 * 0.9, "{what}, {k} ranks hold {held:.2} × the fluid: the test would be vacuous");
     }
-    let (diff, _, _) = compare_from(started(), 3, 4, true, 1.1);
+    let (diff, _, _, _) = compare_from(started(), 3, 4, true, 1.1);
     assert!(diff.is_some(), "{what}: a halo of 2R × (stages − 1) still agreed");
 }
 
@@ -54,7 +54,7 @@ fn agrees_on_ranks(started: impl Fn() -> Simulation, what: &str, steps: usize) {
 /// free fluid states first differ (None if never), the largest held-over-owned ratio and the
 /// number of rebalances. With open boundaries every rank's inlet buffer and counters must be
 /// the serial run's too.
-fn compare(k: usize, steps: usize, thinner: bool, max_imbalance: f64) -> (Option<usize>, f64, usize) {
+fn compare(k: usize, steps: usize, thinner: bool, max_imbalance: f64) -> (Option<usize>, f64, usize, usize) {
     compare_from(Simulation::new(case()), k, steps, thinner, max_imbalance)
 }
 
@@ -65,7 +65,7 @@ fn compare_from(
     steps: usize,
     thinner: bool,
     max_imbalance: f64,
-) -> (Option<usize>, f64, usize) {
+) -> (Option<usize>, f64, usize, usize) {
     let mut d = Decomposed::split(&serial, k).unwrap();
     d.max_imbalance = max_imbalance;
     if thinner {
@@ -87,22 +87,22 @@ fn compare_from(
             || rows(&serial, 0..free) != bits(&fluid_of(&d.gather()))
             || d.ranks.iter().any(|r| inlet(&r.sim) != inlet(&serial))
         {
-            return (Some(n), held, d.rebalances);
+            return (Some(n), held, d.rebalances, d.activations);
         }
     }
-    (None, held, d.rebalances)
+    (None, held, d.rebalances, d.activations)
 }
 
 #[test]
 fn ranks_advance_the_serial_state_to_the_bit() {
     for k in [3, 4] {
-        let (diff, held, _) = compare(k, 5, false, 1.1);
+        let (diff, held, _, _) = compare(k, 5, false, 1.1);
         assert_eq!(diff, None, "{k} ranks: the state differs from the serial run after step {diff:?}");
         // each rank holds less than everything, so the halo's edge is inside the box
         assert!(held < k as f64 * 0.9, "{k} ranks hold {held:.2} × the particles: the test would be vacuous");
     }
     // cutting the slabs again at every step (any imbalance) changes who owns what, not the bits
-    let (diff, _, rebalances) = compare(3, 3, false, 1.0);
+    let (diff, _, rebalances, _) = compare(3, 3, false, 1.0);
     assert_eq!(diff, None, "rebalanced at every step: the state differs after step {diff:?}");
     assert!(rebalances >= 2, "only {rebalances} rebalances");
 }
@@ -156,7 +156,7 @@ fn ranks_with_inflow_and_outflow_advance_the_serial_state_to_the_bit() {
 
 #[test]
 fn a_halo_one_stage_thinner_breaks_the_agreement() {
-    let (diff, _, _) = compare(3, 3, true, 1.1);
+    let (diff, _, _, _) = compare(3, 3, true, 1.1);
     assert!(diff.is_some(), "a halo of 2R × (stages − 1) still agreed: the depth test cannot fail");
 }
 
@@ -178,10 +178,28 @@ fn slabs_balance_and_wrap() {
 }
 
 #[test]
-fn unsupported_cases_are_refused() {
-    let err = Decomposed::new(common::tgv(&["shifting.kind=iips-acs"]), 2).err().expect("IIPS refused");
-    assert!(err.to_string().contains("IIPS"), "{err}");
-    let jet =
-        Decomposed::new(common::load("impinging_jet.toml", &["resolution.dx=0.2"]), 2).err().expect("jet refused");
-    assert!(jet.to_string().contains("IIPS"), "the jet ships IIPS-ACS: {jet}");
+fn more_ranks_than_particles_are_refused() {
+    let err = Decomposed::new(common::tgv(&["resolution.dx=0.05"]), 401).err().expect("401 ranks for 400 particles");
+    assert!(err.to_string().contains("only 400 fluid particles"), "{err}");
+}
+
+/// IIPS: the trigger is the largest level over the ranks, the pass runs on the gathered state
+/// on every rank, each takes its rows of the result. Taylor–Green at Δ/L = 0.0125 (6 400
+/// particles; the halo is 0.32 L deep, so 4 ranks each hold about 89 % of them and the halo's
+/// edge is inside the box), IIPS-ACS, 42 steps from t = 0 with activations at steps 34 and 38:
+/// the state is the serial run's to the bit, with as many activations.
+#[test]
+fn ranks_with_iips_advance_the_serial_state_to_the_bit() {
+    let case = || common::tgv(&["resolution.dx=0.0125", "shifting.kind=iips-acs"]);
+    let serial = Simulation::new(case());
+    let (diff, held, _, activations) = compare_from(serial, 4, 42, false, 1.1);
+    assert_eq!(diff, None, "IIPS on 4 ranks: the state differs from the serial run after step {diff:?}");
+    assert!(held < 4.0 * 0.92, "4 ranks hold {held:.2} × the particles: the test would be vacuous");
+    let mut s = Simulation::new(case());
+    for _ in 0..42 {
+        s.step_once();
+    }
+    let serial_activations = s.shifting.as_ref().unwrap().totals.activations as usize;
+    assert!(serial_activations >= 2, "{serial_activations} activations in the window: the test would be vacuous");
+    assert_eq!(activations, serial_activations);
 }

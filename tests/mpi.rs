@@ -69,12 +69,24 @@ fn summary(dir: &Path) -> serde_json::Value {
     ] {
         o.remove(k);
     }
+    if let Some(i) = o.get_mut("iips").and_then(|v| v.as_object_mut()) {
+        for k in ["t_assemble", "t_solve", "t_update", "share_of_wall_time"] {
+            i.remove(k);
+        }
+    }
     s
 }
 
 fn same_run(a: &Path, b: &Path, what: &str) {
     assert_eq!(summary(a), summary(b), "{what}: summary.json differs");
-    let csv = |d: &Path, f: &str| std::fs::read_to_string(d.join(f)).ok();
+    // iips.csv less its last three columns, wall times
+    let csv = |d: &Path, f: &str| {
+        let text = std::fs::read_to_string(d.join(f)).ok()?;
+        Some(match f {
+            "iips.csv" => text.lines().map(|l| l.rsplitn(4, ',').last().unwrap().to_string() + "\n").collect(),
+            _ => text,
+        })
+    };
     assert!(csv(a, "diagnostics.csv").is_some(), "{what}: no diagnostics.csv");
     // every CSV of the serial run (diagnostics, forces, the jet's stagnation and plate pressure)
     for e in std::fs::read_dir(a).unwrap() {
@@ -222,20 +234,20 @@ fn one_rank_under_mpirun_is_the_serial_run() {
     same_run(&serial, &one, "1 rank");
 }
 
+/// IIPS (the pass on the gathered state, the same on every rank): Taylor–Green at Δ/L = 0.05
+/// (the size: 400 particles, so each rank holds them all), IIPS-ACS to t = 1 s, with its
+/// iips.csv (less the wall-time columns) and the summary's IIPS counters.
 #[test]
-fn unsupported_cases_are_refused_on_every_rank() {
+fn iips_on_two_and_three_ranks_equals_the_serial_run_to_the_bit() {
     let tmp = tempfile::tempdir().unwrap();
-    let out = tmp.path().join("iips");
-    let st = Command::new("mpirun")
-        .args(["--oversubscribe", "-np", "2", BIN, "-q", "run"])
-        .arg(common::case_path("taylor_green.toml"))
-        .args(["--set", "shifting.kind=iips-acs", "--out"])
-        .arg(&out)
-        .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
-        .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
-        .output()
-        .unwrap();
-    assert!(!st.status.success(), "IIPS over 2 ranks was accepted");
-    assert!(String::from_utf8_lossy(&st.stderr).contains("IIPS"), "{}", String::from_utf8_lossy(&st.stderr));
-    assert!(!out.exists(), "a refused run created its output folder");
+    let sets = ["resolution.dx=0.05", "shifting.kind=iips-acs", "time.t_end=1.0", "output.dt=0.5"];
+    let serial = tmp.path().join("serial");
+    run_case("taylor_green.toml", &sets, None, &serial);
+    let acts = &summary(&serial)["iips"]["activations"];
+    assert!(acts.as_u64().is_some_and(|a| a > 0), "the serial run made {acts} activations");
+    for np in [2, 3] {
+        let d = tmp.path().join(format!("np{np}"));
+        run_case("taylor_green.toml", &sets, Some(np), &d);
+        same_run(&serial, &d, &format!("IIPS, {np} ranks"));
+    }
 }
