@@ -135,21 +135,29 @@ fn two_and_three_ranks_equal_the_serial_run_to_the_bit() {
     }
 }
 
+/// `case` with `sets` serially, then on 2 and 3 ranks, each the serial run to the bit
+/// ([`same_run`]); `check(serial run's folder)` first makes sure the run tests what it says.
+fn agrees_on_two_and_three_ranks(case: &str, sets: &[&str], what: &str, check: impl Fn(&Path)) {
+    let tmp = tempfile::tempdir().unwrap();
+    let serial = tmp.path().join("serial");
+    run_case(case, sets, None, &serial);
+    check(&serial);
+    for np in [2, 3] {
+        let d = tmp.path().join(format!("np{np}"));
+        run_case(case, sets, Some(np), &d);
+        same_run(&serial, &d, &format!("{what}, {np} ranks"));
+    }
+}
+
 /// Walls and a moving body (every rank holds them all): the moving square at Δ/L = 0.1 to
 /// t = 1 s (4 900 fluid particles, 206 steps; the square travels 0.47 m and reaches U),
 /// explicit shifting, with its force history in forces.csv and C_D in the summary.
 #[test]
 fn the_moving_square_on_two_and_three_ranks_equals_the_serial_run_to_the_bit() {
-    let tmp = tempfile::tempdir().unwrap();
     let sets = ["resolution.dx=0.1", "shifting.kind=explicit", "time.t_end=1.0", "output.dt=0.5"];
-    let serial = tmp.path().join("serial");
-    run_case("moving_box.toml", &sets, None, &serial);
-    assert!(serial.join("forces.csv").exists(), "the serial run wrote no forces.csv");
-    for np in [2, 3] {
-        let d = tmp.path().join(format!("np{np}"));
-        run_case("moving_box.toml", &sets, Some(np), &d);
-        same_run(&serial, &d, &format!("moving square, {np} ranks"));
-    }
+    agrees_on_two_and_three_ranks("moving_box.toml", &sets, "moving square", |d| {
+        assert!(d.join("forces.csv").exists(), "the serial run wrote no forces.csv");
+    });
 }
 
 /// Inflow and outflow (every rank holds the inlet buffer; the counters are settled over the
@@ -159,17 +167,11 @@ fn the_moving_square_on_two_and_three_ranks_equals_the_serial_run_to_the_bit() {
 /// balance in the summary.
 #[test]
 fn the_jet_on_two_and_three_ranks_equals_the_serial_run_to_the_bit() {
-    let tmp = tempfile::tempdir().unwrap();
     let sets = ["resolution.dx=0.2", "shifting.kind=explicit", "time.t_end=0.15", "output.dt=0.05"];
-    let serial = tmp.path().join("serial");
-    run_case("impinging_jet.toml", &sets, None, &serial);
-    let removed = &summary(&serial)["open_boundaries"]["removed"];
-    assert!(removed.as_u64().is_some_and(|r| r > 0), "the serial jet removed {removed} particles");
-    for np in [2, 3] {
-        let d = tmp.path().join(format!("np{np}"));
-        run_case("impinging_jet.toml", &sets, Some(np), &d);
-        same_run(&serial, &d, &format!("jet, {np} ranks"));
-    }
+    agrees_on_two_and_three_ranks("impinging_jet.toml", &sets, "jet", |d| {
+        let removed = &summary(d)["open_boundaries"]["removed"];
+        assert!(removed.as_u64().is_some_and(|r| r > 0), "the serial jet removed {removed} particles");
+    });
 }
 
 #[test]
@@ -239,15 +241,9 @@ fn one_rank_under_mpirun_is_the_serial_run() {
 /// iips.csv (less the wall-time columns) and the summary's IIPS counters.
 #[test]
 fn iips_on_two_and_three_ranks_equals_the_serial_run_to_the_bit() {
-    let tmp = tempfile::tempdir().unwrap();
     let sets = ["resolution.dx=0.05", "shifting.kind=iips-acs", "time.t_end=1.0", "output.dt=0.5"];
-    let serial = tmp.path().join("serial");
-    run_case("taylor_green.toml", &sets, None, &serial);
-    let acts = &summary(&serial)["iips"]["activations"];
-    assert!(acts.as_u64().is_some_and(|a| a > 0), "the serial run made {acts} activations");
-    for np in [2, 3] {
-        let d = tmp.path().join(format!("np{np}"));
-        run_case("taylor_green.toml", &sets, Some(np), &d);
-        same_run(&serial, &d, &format!("IIPS, {np} ranks"));
-    }
+    agrees_on_two_and_three_ranks("taylor_green.toml", &sets, "IIPS", |d| {
+        let acts = &summary(d)["iips"]["activations"];
+        assert!(acts.as_u64().is_some_and(|a| a > 0), "the serial run made {acts} activations");
+    });
 }
