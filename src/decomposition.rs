@@ -201,13 +201,8 @@ impl Rank {
     /// position) and its open-boundary counters (the pass books ACS's exchanges with the
     /// buffer), and evaluates them.
     pub fn take_from(&mut self, global: &Simulation, slabs: &Slabs, depth: f64) {
-        let x = &global.fluid.state.x;
-        let me = self.me;
-        let got: Vec<Particle> = (0..global.n_free())
-            .filter(|&i| slabs.owner(x[i]) == me || slabs.gap(me, x[i]) < depth)
-            .map(|i| particle(global, i))
-            .collect();
-        self.incoming(got, slabs);
+        let rows = slabs.rank_rows(self.me, &global.fluid.state.x[..global.n_free()], depth).rows;
+        self.incoming(rows.iter().map(|&i| particle(global, i)).collect(), slabs);
         if let (Some(r), Some(g)) = (&mut self.sim.open, &global.open) {
             r.flow = g.flow;
         }
@@ -219,6 +214,11 @@ impl Rank {
     /// (zero for the others) and the removal of the particles it owned. The particles converted
     /// from the buffer are owned by position.
     pub fn advance(&mut self, dt: f64, slabs: &Slabs) -> Option<Ledger> {
+        if self.sim.open.is_none() {
+            // no row is created or removed: the owned rows stay as they are
+            self.sim.advance(dt);
+            return None;
+        }
         let ids_before: Vec<u64> = self.sim.fluid.id[..self.sim.n_free()].to_vec();
         debug_assert!(ids_before.windows(2).all(|w| w[0] < w[1]), "free rows out of id order");
         self.sim.advance(dt);
@@ -293,16 +293,22 @@ impl Rank {
 /// the removals in id order (the free rows' order in the serial run), the conversions from any
 /// rank (they are the same on every rank).
 pub fn settle(shares: &[Ledger]) -> Ledger {
-    let mut l = shares[0].clone();
+    let mut given = shares[0].given.clone();
     for s in &shares[1..] {
-        debug_assert_eq!(s.given.len(), l.given.len());
-        for ((_, a), (_, b)) in l.given.iter_mut().zip(&s.given) {
+        debug_assert_eq!(s.given.len(), given.len());
+        for ((_, a), (_, b)) in given.iter_mut().zip(&s.given) {
             *a += b;
         }
-        l.removed.extend_from_slice(&s.removed);
     }
-    l.removed.sort_by_key(|&(_, id, _)| id);
-    l
+    let removed = shares.iter().flat_map(|s| s.removed.iter().copied()).collect();
+    settled(given, removed, shares[0].converted.clone())
+}
+
+/// The serial run's ledger of a step from its parts: the buffer rows' given masses summed over
+/// the ranks, every rank's removals (in any order) and the conversions.
+pub fn settled(given: Vec<(Vec2, f64)>, mut removed: Vec<(usize, u64, f64)>, converted: Vec<f64>) -> Ledger {
+    removed.sort_by_key(|&(_, id, _)| id);
+    Ledger { given, removed, converted }
 }
 
 /// Row i of `sim` as a particle of a message.

@@ -87,7 +87,7 @@ impl<C: Communicator> Comm<'_, C> {
     /// The step's ledger over all ranks from this rank's share, as
     /// [`crate::decomposition::settle`] makes it: the buffer rows' given masses summed over the
     /// ranks (one of them non-zero per row, so the sum is exact), the removals gathered and put
-    /// in id order.
+    /// in id order ([`crate::decomposition::settled`]).
     pub fn settle(&self, share: Ledger) -> Ledger {
         let t = Instant::now();
         let given: Vec<f64> = share.given.iter().map(|&(_, g)| g).collect();
@@ -97,17 +97,9 @@ impl<C: Communicator> Comm<'_, C> {
         let zero = Vec2::zeros();
         let mine: Vec<Particle> =
             share.removed.iter().map(|&(_, id, mass)| Particle { id, x: zero, vol: 0.0, mass, mom: zero }).collect();
-        let removed: Vec<Ledger> = self
-            .exchange(&vec![mine; self.size()])
-            .iter()
-            .map(|p| Ledger { removed: vec![(0, p.id, p.mass)], ..Ledger::default() })
-            .collect();
-        let own = Ledger {
-            given: share.given.iter().zip(&total).map(|(&(x, _), &g)| (x, g)).collect(),
-            converted: share.converted,
-            removed: Vec::new(),
-        };
-        decomposition::settle(&[&[own][..], &removed[..]].concat())
+        let removed = self.exchange(&vec![mine; self.size()]).iter().map(|p| (0, p.id, p.mass)).collect();
+        let given = share.given.iter().zip(&total).map(|(&(x, _), &g)| (x, g)).collect();
+        decomposition::settled(given, removed, share.converted)
     }
     fn count(&self, since: Instant) {
         self.spent.set(self.spent.get() + since.elapsed().as_secs_f64());
@@ -293,9 +285,8 @@ pub fn run<C: Communicator>(case: Case, opts: &RunOptions, world: &C) -> Result<
         restart: opts.restart.as_deref(),
         failure: None,
     };
-    // the stepping's phases and neighbour rebuilds are rank 0's; the output evaluations are in
-    // global's own timers
-    // (with the IIPS phases of global's pass)
+    // the stepping's phases and neighbour rebuilds are rank 0's, plus the IIPS phases of
+    // global's pass (global's right-hand side keeps the times of its own evaluations)
     let mut timers = rank.sim.phase_timers();
     timers.merge(&global.timers);
     global.timers = timers;
