@@ -179,3 +179,25 @@ fn recommended_fine_setting() {
         assert!(th >= 1.7, "{kind} c0 = 20 corrected order {th}");
     }
 }
+
+/// `shifting.mls_volume = "frozen"`: MLS II keeps the volumes IIPS held fixed instead of moving
+/// them by the geometric volume line (method.md §9.2's recommendation). The update then does not
+/// re-create ∇C, and m̄ = ρ̄ ω changes the fluid mass only by the fit's own error. Measured here at
+/// Δ/L = 0.05 (c0 = 20, the corrected sum, t = 1 s): the mass drifts by 3.4e-6 against 2.3e-3 with
+/// the volume line, l2_vx is 0.00713 against 0.00720 (`asphodel run` at 0.0125: 0.000379 against
+/// 0.000574, docs/validation.md). Bounds: the drift under 2e-5 (6 × the measurement, 100 × below the volume
+/// line's, so a volume update that crept back in would fail it), the volume line's drift above
+/// 1e-4 (what makes the comparison mean something), and l2_vx at most 5 % above the volume line's.
+#[test]
+fn mls_frozen_volumes() {
+    let line = run_file("taylor_green_iips.toml", "iips-mls", 0.05, &[]);
+    let frozen = run_file("taylor_green_iips.toml", "iips-mls", 0.05, &["shifting.mls_volume=\"frozen\""]);
+    eprintln!(
+        "iips-mls 0.05: mass drift {:.2e} (volume line) / {:.2e} (frozen), l2_vx {:.5} / {:.5}",
+        line.mass_drift, frozen.mass_drift, line.l2, frozen.l2
+    );
+    check("iips-mls frozen volumes 0.05", &frozen, 0.1062);
+    assert!(line.mass_drift > 1e-4, "volume-line mass drift {}", line.mass_drift);
+    assert!(frozen.mass_drift < 2e-5, "frozen-volume mass drift {}", frozen.mass_drift);
+    assert!(frozen.l2 <= 1.05 * line.l2, "frozen l2_vx {} against {}", frozen.l2, line.l2);
+}

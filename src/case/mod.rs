@@ -65,6 +65,7 @@ pub struct Case {
     /// IIPS and its field update, for the IIPS kinds.
     pub iips: Option<(IipsParams, Correction)>,
     pub mls_form: MlsForm,
+    pub mls_volume: crate::shifting::mls::MlsVolume,
     /// IIPS + field-update rounds per activation.
     pub iips_rounds: usize,
     /// Localised IIPS (`shifting.localise`).

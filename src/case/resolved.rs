@@ -32,6 +32,7 @@ pub fn resolved_file(case: &Case) -> CaseFile {
         sh.max_rounds = Some(case.iips_rounds as u64);
         sh.damping = Some(p.damping);
         sh.mls_form = Some(sh.mls_form.unwrap_or_default());
+        sh.mls_volume = Some(sh.mls_volume.unwrap_or_default());
         sh.stall = Some(p.stall);
         sh.localise = Some(case.localise.is_some());
         if let Some(l) = &case.localise {

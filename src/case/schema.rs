@@ -327,6 +327,9 @@ pub struct Shifting {
     pub damping: Option<f64>,
     /// MLS II: "increment" (default) or "value" (the paper's Eq. 18).
     pub mls_form: Option<MlsFormKey>,
+    /// The volumes after an MLS II update: "volume-line" (default, method.md §9.2: the geometric
+    /// volume line of ACS) or "frozen" (the volumes IIPS held fixed are kept).
+    pub mls_volume: Option<MlsVolumeKey>,
     /// Localised IIPS: the unknowns of an activation are the particles with h|∇C_i| above
     /// `localise_fraction` × the threshold, grown by `localise_rings` rings of neighbours; the
     /// others are frozen neighbours. Default false.
@@ -346,6 +349,14 @@ pub enum MlsFormKey {
     Value,
     #[default]
     Increment,
+}
+
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum MlsVolumeKey {
+    #[default]
+    VolumeLine,
+    Frozen,
 }
 
 #[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]

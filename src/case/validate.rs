@@ -14,7 +14,7 @@ use crate::physics::Morris1997;
 use crate::semidiscretization::{LimiterKind, RiemannKind, Scheme};
 use crate::shifting::iips::IipsParams;
 use crate::shifting::krylov::KrylovSolver;
-use crate::shifting::mls::MlsForm;
+use crate::shifting::mls::{MlsForm, MlsVolume};
 use crate::shifting::pass::Localise;
 use crate::shifting::{Correction, Transport};
 use crate::time::Integrator;
@@ -91,6 +91,7 @@ pub(super) fn validate(file: CaseFile, name: String, path: &Path, overrides: &[S
         iips: sh.iips,
         iips_rounds: sh.rounds,
         mls_form: sh.mls_form,
+        mls_volume: sh.mls_volume,
         localise: sh.localise,
         free_surface,
         file,
@@ -238,6 +239,7 @@ struct ShiftingChoice {
     iips: Option<(IipsParams, Correction)>,
     rounds: usize,
     mls_form: MlsForm,
+    mls_volume: MlsVolume,
     localise: Option<Localise>,
 }
 
@@ -277,7 +279,11 @@ fn shifting(chk: &Checker, sh: &schema::Shifting, dx: f64, h: f64, u_scale: f64)
         return Err(chk.bad("shifting.localise_rings", rings.to_string(), "must lie in [0, 10]"));
     }
     let localise = sh.localise.unwrap_or(false).then_some(Localise { fraction, rings: rings as usize });
-    Ok(ShiftingChoice { transport, iips, rounds, mls_form, localise })
+    let mls_volume = match sh.mls_volume.unwrap_or_default() {
+        MlsVolumeKey::VolumeLine => MlsVolume::VolumeLine,
+        MlsVolumeKey::Frozen => MlsVolume::Frozen,
+    };
+    Ok(ShiftingChoice { transport, iips, rounds, mls_form, mls_volume, localise })
 }
 
 /// The IIPS keys of `[shifting]`, for an IIPS kind.

@@ -35,6 +35,8 @@ impl Simulation {
                 None => String::new(),
             };
             let stall = if p.stall > 0.0 { format!(", stall={}", p.stall) } else { String::new() };
+            let frozen = *c == Correction::Mls && self.case.mls_volume == crate::shifting::mls::MlsVolume::Frozen;
+            let stall = if frozen { format!("{stall}, mls_volume=frozen") } else { stall };
             e.push(format!(
                 "iips(correction={}, threshold={}, stop={}, max_outer={}, solver={:?}, rtol={}, polish={}{localise}{stall})",
                 match c {

@@ -62,6 +62,16 @@ pub enum MlsForm {
     Increment,
 }
 
+/// What MLS II does with the volumes (`shifting.mls_volume`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum MlsVolume {
+    /// The geometric volume line of ACS, sub-stepped (method.md §9.2's recommendation).
+    VolumeLine,
+    /// The volumes IIPS held fixed are kept, so m̄ = ρ̄ ω (an asphodel option: see
+    /// docs/validation.md, "IIPS at Δ/L = 0.00625, one window").
+    Frozen,
+}
+
 /// The old cloud the fields are remapped from.
 pub struct Cloud<'a> {
     pub x: &'a [Vec2],

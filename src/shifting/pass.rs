@@ -19,6 +19,7 @@ pub struct ShiftingPass {
     pub iips: Iips,
     pub correction: Correction,
     pub mls_form: mls::MlsForm,
+    pub mls_volume: mls::MlsVolume,
     /// IIPS + update rounds per activation (`shifting.max_rounds`).
     pub max_rounds: usize,
     pub(crate) acs: Acs,
@@ -60,6 +61,7 @@ impl ShiftingPass {
             iips: Iips::new(params, kernel),
             correction,
             mls_form: case.mls_form,
+            mls_volume: case.mls_volume,
             max_rounds: case.iips_rounds,
             acs: Acs::default(),
             mls_nl: Default::default(),
@@ -323,7 +325,17 @@ impl ShiftingPass {
                 cx.rhs.search.update(&st.x, &dom, radius, &mut sp.mls_nl);
                 let (rho, vel, rep) = mls::remap(&cloud, &x_new, unknowns, &sp.mls_nl, sp.mls_form, &dom, &kernel);
                 let n = acs::substeps(&shift, cx.cfl, cx.dx);
-                sp.acs.apply(&mut cx.rhs.search, st, nf, &shift, n, AcsLines::VolumeOnly, &dom, &kernel);
+                match sp.mls_volume {
+                    mls::MlsVolume::VolumeLine => {
+                        sp.acs.apply(&mut cx.rhs.search, st, nf, &shift, n, AcsLines::VolumeOnly, &dom, &kernel)
+                    }
+                    // the volumes IIPS made ∇C vanish with stay, so the update does not re-create it
+                    mls::MlsVolume::Frozen => {
+                        for (x, s) in st.x.iter_mut().zip(&shift) {
+                            *x = dom.wrap(*x + s);
+                        }
+                    }
+                }
                 let before: f64 = st.mass[..n_free].iter().sum();
                 for i in 0..nf {
                     st.mass[i] = rho[i] * st.vol[i];
@@ -334,7 +346,7 @@ impl ShiftingPass {
                     // the buffer's volume line changed its mass, an exchange with nobody
                     ob.restore(st, &layout, false);
                 }
-                act.acs_substeps = n;
+                act.acs_substeps = if sp.mls_volume == mls::MlsVolume::VolumeLine { n } else { 0 };
                 act.mls = rep;
             }
         }
