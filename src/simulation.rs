@@ -175,7 +175,7 @@ impl Simulation {
             let kept = (l.n_free..l.n).map(Some);
             free.id.iter().map(|id| old.binary_search(id).ok()).chain(kept).collect()
         });
-        let rest = self.fluid.select(&(l.n_free..l.n).collect::<Vec<_>>());
+        let rest = self.non_free_rows();
         self.set_rows(free, rest, l.buffer().len());
         match map {
             Some(m) => self.rhs.search.carry(&m, &self.fluid.state.x, &self.rhs.domain),
@@ -186,14 +186,18 @@ impl Simulation {
     /// The gathered state of a decomposed run: the free rows `free` and, from `rank` (every rank
     /// holds the same), the inlet buffer with its counters and the wall rows.
     pub fn assemble(&mut self, free: Fluid, rank: &Simulation) {
-        let l = rank.rhs.layout;
-        let rest = rank.fluid.select(&(l.n_free..l.n).collect::<Vec<_>>());
-        self.set_rows(free, rest, l.buffer().len());
+        self.set_rows(free, rank.non_free_rows(), rank.rhs.layout.buffer().len());
         self.rhs.search.invalidate();
         self.open.clone_from(&rank.open);
         if let Some(ob) = &mut self.open {
             ob.shared = false;
         }
+    }
+
+    /// The rows after the free fluid: the inlet buffer and the walls.
+    fn non_free_rows(&self) -> Fluid {
+        let l = self.rhs.layout;
+        self.fluid.select(&(l.n_free..l.n).collect::<Vec<_>>())
     }
 
     /// The rows `free`, then `rest` (`n_buffer` buffer rows and the walls).

@@ -36,9 +36,9 @@ impl Simulation {
             };
             let stall = if p.stall > 0.0 { format!(", stall={}", p.stall) } else { String::new() };
             let frozen = *c == Correction::Mls && self.case.mls_volume == crate::shifting::mls::MlsVolume::Frozen;
-            let stall = if frozen { format!("{stall}, mls_volume=frozen") } else { stall };
+            let volume = if frozen { ", mls_volume=frozen" } else { "" };
             e.push(format!(
-                "iips(correction={}, threshold={}, stop={}, max_outer={}, solver={:?}, rtol={}, polish={}{localise}{stall})",
+                "iips(correction={}, threshold={}, stop={}, max_outer={}, solver={:?}, rtol={}, polish={}{localise}{stall}{volume})",
                 match c {
                     Correction::None => "none",
                     Correction::Acs => "acs",

@@ -324,18 +324,18 @@ impl ShiftingPass {
                 let radius = crate::kernel::Kernel::support(&kernel) + report.max_shift * (1.0 + 1e-9);
                 cx.rhs.search.update(&st.x, &dom, radius, &mut sp.mls_nl);
                 let (rho, vel, rep) = mls::remap(&cloud, &x_new, unknowns, &sp.mls_nl, sp.mls_form, &dom, &kernel);
-                let n = acs::substeps(&shift, cx.cfl, cx.dx);
-                match sp.mls_volume {
+                act.acs_substeps = match sp.mls_volume {
                     mls::MlsVolume::VolumeLine => {
-                        sp.acs.apply(&mut cx.rhs.search, st, nf, &shift, n, AcsLines::VolumeOnly, &dom, &kernel)
+                        let n = acs::substeps(&shift, cx.cfl, cx.dx);
+                        sp.acs.apply(&mut cx.rhs.search, st, nf, &shift, n, AcsLines::VolumeOnly, &dom, &kernel);
+                        n
                     }
                     // the volumes IIPS made ∇C vanish with stay, so the update does not re-create it
                     mls::MlsVolume::Frozen => {
-                        for (x, s) in st.x.iter_mut().zip(&shift) {
-                            *x = dom.wrap(*x + s);
-                        }
+                        st.x = x_new;
+                        0
                     }
-                }
+                };
                 let before: f64 = st.mass[..n_free].iter().sum();
                 for i in 0..nf {
                     st.mass[i] = rho[i] * st.vol[i];
@@ -346,7 +346,6 @@ impl ShiftingPass {
                     // the buffer's volume line changed its mass, an exchange with nobody
                     ob.restore(st, &layout, false);
                 }
-                act.acs_substeps = if sp.mls_volume == mls::MlsVolume::VolumeLine { n } else { 0 };
                 act.mls = rep;
             }
         }
