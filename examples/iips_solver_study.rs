@@ -84,6 +84,7 @@ fn main() {
                 dx,
                 damping: 0.1,
                 stall: 0.0,
+                inner_goal: 0.0,
             };
             let mut it = Iips::new(params, WendlandC2::new(hdx * dx));
             let (_, rep) = it.solve(

@@ -34,6 +34,7 @@ pub fn resolved_file(case: &Case) -> CaseFile {
         sh.mls_form = Some(sh.mls_form.unwrap_or_default());
         sh.mls_volume = Some(sh.mls_volume.unwrap_or_default());
         sh.stall = Some(p.stall);
+        sh.inner_goal = Some(p.inner_goal);
         sh.localise = Some(case.localise.is_some());
         if let Some(l) = &case.localise {
             sh.localise_fraction = Some(l.fraction);

@@ -341,6 +341,9 @@ pub struct Shifting {
     /// Stall exit: an activation stops when an outer iteration lowers h·L∞(∇C) by less than this
     /// fraction (and counts as unconverged); default 0 (off).
     pub stall: Option<f64>,
+    /// Inner-solve goal: MINRES also stops once the linearised h·L∞(∇C) after the step is below
+    /// this fraction of `stop`; default 0 (off: the relative-residual test only).
+    pub inner_goal: Option<f64>,
 }
 
 #[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]

@@ -328,6 +328,17 @@ fn iips(chk: &Checker, sh: &schema::Shifting, kind: ShiftingKind, dx: f64) -> Re
     if !(0.0..1.0).contains(&stall) {
         return Err(chk.bad("shifting.stall", stall.to_string(), "must lie in [0, 1) (0: off)"));
     }
+    let inner_goal = sh.inner_goal.unwrap_or(0.0);
+    if !(0.0..=1.0).contains(&inner_goal) {
+        return Err(chk.bad("shifting.inner_goal", inner_goal.to_string(), "must lie in [0, 1] (0: off)"));
+    }
+    if inner_goal > 0.0 && solver != KrylovSolver::Minres {
+        return Err(chk.bad(
+            "shifting.inner_goal",
+            inner_goal.to_string(),
+            "needs shifting.solver = \"minres\" (or 0)",
+        ));
+    }
     let correction = match kind {
         ShiftingKind::IipsAcs => Correction::Acs,
         ShiftingKind::IipsMls => Correction::Mls,
@@ -345,6 +356,7 @@ fn iips(chk: &Checker, sh: &schema::Shifting, kind: ShiftingKind, dx: f64) -> Re
         dx,
         damping,
         stall,
+        inner_goal,
     };
     Ok((params, correction))
 }

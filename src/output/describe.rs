@@ -35,10 +35,11 @@ impl Simulation {
                 None => String::new(),
             };
             let stall = if p.stall > 0.0 { format!(", stall={}", p.stall) } else { String::new() };
+            let goal = if p.inner_goal > 0.0 { format!(", inner_goal={}", p.inner_goal) } else { String::new() };
             let frozen = *c == Correction::Mls && self.case.mls_volume == crate::shifting::mls::MlsVolume::Frozen;
             let volume = if frozen { ", mls_volume=frozen" } else { "" };
             e.push(format!(
-                "iips(correction={}, threshold={}, stop={}, max_outer={}, solver={:?}, rtol={}, polish={}{localise}{stall}{volume})",
+                "iips(correction={}, threshold={}, stop={}, max_outer={}, solver={:?}, rtol={}, polish={}{localise}{stall}{goal}{volume})",
                 match c {
                     Correction::None => "none",
                     Correction::Acs => "acs",

@@ -28,7 +28,7 @@
 //! 4–10× MINRES's inner iterations (two mat-vecs each).
 
 use super::blockmat::{Block, BlockSym};
-use super::krylov::{self, InnerSettings, KrylovSolver, MinresWorkspace, Reductions};
+use super::krylov::{self, InnerSettings, KrylovSolver, LinfGoal, MinresWorkspace, Reductions};
 use crate::geometry::Domain;
 use crate::kernel::{Kernel, WendlandC2};
 use crate::neighbors::{NeighborList, NeighborSearch};
@@ -57,6 +57,9 @@ pub struct IipsParams {
     pub damping: f64,
     /// Stall exit: stop when an outer iteration lowers h·L∞(∇C) by less than this fraction.
     pub stall: f64,
+    /// Goal of the inner solves, as a fraction of `stop`: MINRES also stops once the linearised
+    /// h·L∞(∇C) after the step is below `inner_goal × stop` ([`krylov::LinfGoal`]); 0: off.
+    pub inner_goal: f64,
 }
 
 /// Statistics of one activation.
@@ -102,6 +105,8 @@ pub struct Iips {
     actives: Vec<usize>,
     rhs: Vec<f64>,
     sol: Vec<f64>,
+    /// h/ω of each unknown (the inner goal's scale).
+    goal_scale: Vec<f64>,
     ws: MinresWorkspace,
     /// Every global reduction of the Newton loop and the inner solves.
     red: Reductions,
@@ -128,6 +133,7 @@ impl Iips {
             actives: Vec::new(),
             rhs: Vec::new(),
             sol: Vec::new(),
+            goal_scale: Vec::new(),
             ws: MinresWorkspace::default(),
             red: Reductions,
         }
@@ -171,8 +177,6 @@ impl Iips {
         let mut rep = IipsReport::default();
         self.y.clear();
         self.y.extend_from_slice(x);
-        let unk = self.number_unknowns(active);
-        let na = self.actives.len();
         match start {
             Some(s) => {
                 debug_assert_eq!(s.grad_c.len(), n);
@@ -185,43 +189,10 @@ impl Iips {
         }
         rep.before = self.h_linf(&self.g, active);
         let mut cur = rep.before;
+        let unk = self.number_unknowns(active);
         while cur >= p.stop && rep.outer < p.max_outer {
             rep.outer += 1;
-            let t = Instant::now();
-            self.assemble(vol, active, &unk);
-            rep.t_assemble += t.elapsed().as_secs_f64();
-            // b = −ω∘g on the unknowns.
-            self.rhs.clear();
-            self.rhs.resize(2 * na, 0.0);
-            for i in 0..n {
-                if active[i] {
-                    let k = unk[i] as usize;
-                    self.rhs[2 * k] = -vol[i] * self.g[i][0];
-                    self.rhs[2 * k + 1] = -vol[i] * self.g[i][1];
-                }
-            }
-            self.sol.clear();
-            self.sol.resize(2 * na, 0.0);
-            let t = Instant::now();
-            let (its, res) = self.inner_solve();
-            rep.t_solve += t.elapsed().as_secs_f64();
-            rep.inner += its;
-            rep.worst_inner_residual = rep.worst_inner_residual.max(res);
-            let mut d: Vec<Vec2> = (0..na).map(|k| Vec2::new(self.sol[2 * k], self.sol[2 * k + 1])).collect();
-            if remove_mean && na > 0 {
-                let mean = self.red.sum_vec2(d.iter().copied()) / self.red.count(na) as f64;
-                d.iter_mut().for_each(|v| *v -= mean);
-            }
-            let dmax = self.red.max(d.iter().map(|v| v.norm()));
-            if dmax > p.trust_region {
-                let f = p.trust_region / dmax;
-                d.iter_mut().for_each(|v| *v *= f);
-            }
-            for i in 0..n {
-                if active[i] {
-                    self.y[i] = domain.wrap(self.y[i] + d[unk[i] as usize]);
-                }
-            }
+            self.newton_step(vol, active, &unk, domain, remove_mean, &mut rep);
             self.update_grad_c(search, domain, vol);
             let prev = cur;
             cur = self.h_linf(&self.g, active);
@@ -239,6 +210,54 @@ impl Iips {
             (0..n).map(|i| if active[i] { domain.min_image(self.y[i] - x[i]) } else { Vec2::zeros() }).collect();
         rep.max_shift = self.red.max(shift.iter().map(|v| v.norm()));
         (shift, rep)
+    }
+
+    /// One outer iteration on the unknowns `active` (numbered `unk`, [`Iips::number_unknowns`]) from
+    /// the current positions `y` and their ∇C `g`: assemble S, solve S d = −ω∘g, remove the mean
+    /// (`remove_mean`), cap by the trust region, move `y`. The caller updates ∇C.
+    fn newton_step(
+        &mut self,
+        vol: &[f64],
+        active: &[bool],
+        unk: &[u32],
+        domain: &Domain,
+        remove_mean: bool,
+        rep: &mut IipsReport,
+    ) {
+        let p = self.params;
+        let (n, na) = (active.len(), self.actives.len());
+        let t = Instant::now();
+        self.assemble(vol, active, unk);
+        rep.t_assemble += t.elapsed().as_secs_f64();
+        // b = −ω∘g on the unknowns.
+        self.rhs.clear();
+        self.rhs.resize(2 * na, 0.0);
+        for (k, &i) in self.actives.iter().enumerate() {
+            self.rhs[2 * k] = -vol[i] * self.g[i][0];
+            self.rhs[2 * k + 1] = -vol[i] * self.g[i][1];
+        }
+        self.sol.clear();
+        self.sol.resize(2 * na, 0.0);
+        let t = Instant::now();
+        let (its, res) = self.inner_solve(vol);
+        rep.t_solve += t.elapsed().as_secs_f64();
+        rep.inner += its;
+        rep.worst_inner_residual = rep.worst_inner_residual.max(res);
+        let mut d: Vec<Vec2> = (0..na).map(|k| Vec2::new(self.sol[2 * k], self.sol[2 * k + 1])).collect();
+        if remove_mean && na > 0 {
+            let mean = self.red.sum_vec2(d.iter().copied()) / self.red.count(na) as f64;
+            d.iter_mut().for_each(|v| *v -= mean);
+        }
+        let dmax = self.red.max(d.iter().map(|v| v.norm()));
+        if dmax > p.trust_region {
+            let f = p.trust_region / dmax;
+            d.iter_mut().for_each(|v| *v *= f);
+        }
+        for i in 0..n {
+            if active[i] {
+                self.y[i] = domain.wrap(self.y[i] + d[unk[i] as usize]);
+            }
+        }
     }
 
     /// Numbers the unknowns: the active particles in index order. Returns the unknown of each
@@ -305,10 +324,16 @@ impl Iips {
     }
 
     /// Solves S sol = rhs for the assembled S; returns (iterations, true relative residual).
-    fn inner_solve(&mut self) -> (usize, f64) {
+    fn inner_solve(&mut self, vol: &[f64]) -> (usize, f64) {
         let p = self.params;
         let set = InnerSettings { rtol: p.rtol, max_iter: p.max_inner, damping: p.damping };
-        krylov::solve(p.solver, &self.mat, &self.rhs, &mut self.sol, set, &self.red, &mut self.ws)
+        let goal = (p.inner_goal > 0.0).then(|| {
+            let h = self.kernel.h();
+            self.goal_scale.clear();
+            self.goal_scale.extend(self.actives.iter().map(|&i| h / vol[i]));
+            LinfGoal { scale: &self.goal_scale, target: p.inner_goal * p.stop }
+        });
+        krylov::solve(p.solver, &self.mat, &self.rhs, &mut self.sol, set, &self.red, &mut self.ws, goal)
     }
 
     /// S at the positions `x`, every particle an unknown in index order (for tests and benches).
@@ -363,6 +388,7 @@ mod tests {
             dx,
             damping: 0.1,
             stall: 0.0,
+            inner_goal: 0.0,
         };
         Iips::new(params, WendlandC2::new(hdx * dx))
     }
@@ -468,6 +494,24 @@ mod tests {
         );
         let scale = b.iter().map(|v| v.abs()).fold(0.0, f64::max);
         assert!(a.iter().zip(&b).all(|(p, q)| (p - q).abs() <= 1e-13 * scale));
+    }
+
+    /// The inner goal (`inner_goal`) ends the inner solves once the linearised h·L∞(∇C) is below
+    /// the goal: on the 20 %-random lattice with a tight rtol (1e-2, which runs MINRES long) the
+    /// activation still ends below the stop level, with fewer inner iterations in all.
+    #[test]
+    fn inner_goal_ends_inner_solves_early() {
+        let (x, vol, dom, dx) = cloud(24, 0.2, 7);
+        let run = |goal: f64| {
+            let mut it = iips(dx, 2.0);
+            it.params.rtol = 1e-2;
+            it.params.inner_goal = goal;
+            it.solve(&mut NeighborSearch::default(), &x, &vol, &vec![true; x.len()], &dom, true, None).1
+        };
+        let (plain, goal) = (run(0.0), run(0.9));
+        eprintln!("without goal: {plain:?}\nwith goal 0.9: {goal:?}");
+        assert!(plain.converged && goal.converged && goal.after < 5e-4, "{goal:?}");
+        assert!(goal.inner < plain.inner, "inner {} with the goal, {} without", goal.inner, plain.inner);
     }
 
     /// A perfect lattice has ∇C = 0: no outer iteration and no shift.

@@ -41,8 +41,20 @@ pub struct InnerSettings {
     pub damping: f64,
 }
 
+/// A goal on the residual's largest 2-block instead of its L2 norm (MINRES only): the solve also
+/// stops once max_k scale_k ‖(r_2k, r_2k+1)‖ < target, r = b − S y. For IIPS, with b = −ω∘∇C and
+/// scale_k = h/ω_k, that is the linearised h·L∞(∇C) after the step (method.md §8.2): the quantity
+/// the Newton loop's stop test reads, rather than ‖r‖₂, most of which sits in near-null modes that
+/// bounded moves cannot remove (§8.3).
+#[derive(Clone, Copy, Debug)]
+pub struct LinfGoal<'a> {
+    pub scale: &'a [f64],
+    pub target: f64,
+}
+
 /// Solves S y = b (y overwritten, from zero) for the symmetric sparse S with `solver`. Returns
-/// the iterations and the true relative residual ‖b − S y‖/‖b‖.
+/// the iterations and the true relative residual ‖b − S y‖/‖b‖. `goal` applies to MINRES only.
+#[allow(clippy::too_many_arguments)]
 pub fn solve(
     solver: KrylovSolver,
     s: &BlockSym,
@@ -51,11 +63,12 @@ pub fn solve(
     set: InnerSettings,
     red: &Reductions,
     ws: &mut MinresWorkspace,
+    goal: Option<LinfGoal>,
 ) -> (usize, f64) {
     let op = |x: &[f64], out: &mut [f64]| s.apply(x, out);
     match solver {
         KrylovSolver::Minres => {
-            let info = minres(&op, red, b, y, set.rtol, set.max_iter, ws);
+            let info = minres_goal(&op, red, b, y, set.rtol, set.max_iter, ws, goal);
             (info.iterations, info.rel_residual)
         }
         KrylovSolver::TikhonovCg => {
@@ -96,6 +109,10 @@ pub struct MinresWorkspace {
     p: Vec<f64>,
     w_prev2: Vec<f64>,
     w_prev: Vec<f64>,
+    /// With a [`LinfGoal`]: the residual r = b − S y and S w of the last two directions.
+    r: Vec<f64>,
+    sw_prev2: Vec<f64>,
+    sw_prev: Vec<f64>,
 }
 
 /// The global reductions of IIPS and its Krylov solvers. Each takes the values of this
@@ -148,16 +165,43 @@ pub fn minres(
     max_iter: usize,
     ws: &mut MinresWorkspace,
 ) -> MinresInfo {
+    minres_goal(s, red, b, y, rtol, max_iter, ws, None)
+}
+
+/// [`minres`] that also stops on a [`LinfGoal`]. The residual vector is carried by the
+/// recurrence r_k = r_{k−1} − γη S w_k with S w_k = (S v_k − ρ3 S w_{k−2} − ρ2 S w_{k−1})/ρ1
+/// (S v_k is the Lanczos product already computed), so the goal costs no extra product; y's
+/// update is the same arithmetic with or without it.
+#[allow(clippy::too_many_arguments)]
+pub fn minres_goal(
+    s: &impl LinearOperator,
+    red: &Reductions,
+    b: &[f64],
+    y: &mut [f64],
+    rtol: f64,
+    max_iter: usize,
+    ws: &mut MinresWorkspace,
+    goal: Option<LinfGoal>,
+) -> MinresInfo {
     let n = b.len();
     y.iter_mut().for_each(|v| *v = 0.0);
     let beta1 = red.dot(b, b).sqrt();
     if beta1 == 0.0 {
         return MinresInfo { iterations: 0, rel_residual: 0.0, converged: true };
     }
-    let MinresWorkspace { v_prev, v, p, w_prev2, w_prev } = ws;
+    let MinresWorkspace { v_prev, v, p, w_prev2, w_prev, r, sw_prev2, sw_prev } = ws;
     for buf in [&mut *v_prev, &mut *v, &mut *p, &mut *w_prev2, &mut *w_prev] {
         buf.clear();
         buf.resize(n, 0.0);
+    }
+    if let Some(g) = &goal {
+        debug_assert_eq!(2 * g.scale.len(), n);
+        for buf in [&mut *sw_prev2, &mut *sw_prev] {
+            buf.clear();
+            buf.resize(n, 0.0);
+        }
+        r.clear();
+        r.extend_from_slice(b);
     }
     v.iter_mut().zip(b).for_each(|(vi, bi)| *vi = bi / beta1);
     let (mut beta, mut eta) = (beta1, beta1);
@@ -192,6 +236,19 @@ pub fn minres(
             y[k] += step * w;
         }
         std::mem::swap(w_prev2, w_prev);
+        let mut goal_met = false;
+        if let Some(g) = &goal {
+            // S v_k = p + α v_k + β v_{k−1} (p has been orthogonalised in place).
+            for k in 0..n {
+                let sv = p[k] + alpha * v[k] + beta * v_prev[k];
+                let sw = (sv - rho3 * sw_prev2[k] - rho2 * sw_prev[k]) / rho1;
+                sw_prev2[k] = sw;
+                r[k] -= step * sw;
+            }
+            std::mem::swap(sw_prev2, sw_prev);
+            let worst = red.max((0..g.scale.len()).map(|k| g.scale[k] * r[2 * k].hypot(r[2 * k + 1])));
+            goal_met = worst < g.target;
+        }
         eta *= -sigma_next;
         // Next Lanczos vector.
         std::mem::swap(v_prev, v);
@@ -207,6 +264,9 @@ pub fn minres(
         sigma = sigma_next;
         if eta.abs() <= rtol * beta1 || beta_next == 0.0 {
             converged = true;
+            break;
+        }
+        if goal_met {
             break;
         }
     }
@@ -377,6 +437,58 @@ mod tests {
         assert!(info.converged && info.rel_residual < 1e-9, "{info:?}");
         // Started from 0 with a zero-mean rhs, the iterate stays in the range: zero mean.
         assert!(y.iter().sum::<f64>().abs() < 1e-9);
+    }
+
+    /// The residual the L∞ goal carries by recurrence is the true b − S y (to round-off), y is
+    /// the same with and without a goal, and the goal stops the solve once it holds.
+    #[test]
+    fn linf_goal_residual_is_true() {
+        let n = 12;
+        let a: Vec<Vec<f64>> = (0..n)
+            .map(|i| {
+                (0..n)
+                    .map(|j| {
+                        let d = (i as f64 - j as f64).abs();
+                        if i == j {
+                            1.5 + 0.3 * (i as f64).sin()
+                        } else if d <= 3.0 {
+                            0.4 / d * ((i + j) as f64).cos()
+                        } else {
+                            0.0
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
+        let b: Vec<f64> = (0..n).map(|i| (i as f64 * 1.3).cos()).collect();
+        let scale = vec![1.0; n / 2];
+        let mut ws = MinresWorkspace::default();
+        let (mut y0, mut y1) = (vec![0.0; n], vec![0.0; n]);
+        minres(&dense_apply(&a), &Reductions, &b, &mut y0, 1e-14, 7, &mut ws);
+        let never = LinfGoal { scale: &scale, target: 0.0 };
+        minres_goal(&dense_apply(&a), &Reductions, &b, &mut y1, 1e-14, 7, &mut ws, Some(never));
+        assert_eq!(y0, y1);
+        let mut sy = vec![0.0; n];
+        dense_apply(&a)(&y1, &mut sy);
+        for k in 0..n {
+            assert!((ws.r[k] - (b[k] - sy[k])).abs() < 1e-12, "{k}: {} vs {}", ws.r[k], b[k] - sy[k]);
+        }
+        let worst = |r: &[f64]| (0..n / 2).map(|k| r[2 * k].hypot(r[2 * k + 1])).fold(0.0, f64::max);
+        let target = 0.5 * worst(&b);
+        let mut y2 = vec![0.0; n];
+        let info = minres_goal(
+            &dense_apply(&a),
+            &Reductions,
+            &b,
+            &mut y2,
+            1e-14,
+            50,
+            &mut ws,
+            Some(LinfGoal { scale: &scale, target }),
+        );
+        dense_apply(&a)(&y2, &mut sy);
+        let r: Vec<f64> = b.iter().zip(&sy).map(|(p, q)| p - q).collect();
+        assert!(worst(&r) < target && info.iterations < n, "{info:?} {} {target}", worst(&r));
     }
 
     /// The damped solution of a diagonal system is λb/(λ² + μ²) component by component.
