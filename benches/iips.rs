@@ -2,9 +2,11 @@
 //! TGV lattice, with the case's IIPS settings, at the two resolutions of `common::RESOLUTIONS`
 //! (4 × the particles apart). Criterion prints the time per activation and, as its throughput,
 //! unknowns (particles) per second: their ratio between the sizes is the growth of the cost with N.
-//! `matvec` times one product with the assembled S.
+//! `matvec` times one product with the assembled S, `minres_100` a hundred MINRES iterations
+//! on it.
 use asphodel::neighbors::NeighborSearch;
 use asphodel::shifting::iips::Iips;
+use asphodel::shifting::krylov::{minres, MinresWorkspace, Reductions};
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 mod common;
 
@@ -25,6 +27,12 @@ fn iips(c: &mut Criterion) {
         let v: Vec<f64> = (0..m.dim()).map(|k| (k as f64 * 0.37).sin()).collect();
         let mut out = vec![0.0; m.dim()];
         g.bench_function("matvec", |b| b.iter(|| m.apply(&v, &mut out)));
+        // 100 MINRES iterations on it (rtol 0: the cap ends the solve), as at the cap in the
+        // fine runs: against 100 products, the cost of the vector updates and the reductions.
+        let mut y = vec![0.0; m.dim()];
+        let mut ws = MinresWorkspace::default();
+        let op = |x: &[f64], o: &mut [f64]| m.apply(x, o);
+        g.bench_function("minres_100", |b| b.iter(|| minres(&op, &Reductions, &v, &mut y, 0.0, 100, &mut ws)));
         g.finish();
     }
 }

@@ -20,6 +20,7 @@
 
 use super::blockmat::BlockSym;
 use crate::Vec2;
+use rayon::prelude::*;
 
 /// Krylov method for the inner solve (`shifting.solver`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -155,6 +156,10 @@ impl<F: Fn(&[f64], &mut [f64]) + Sync> LinearOperator for F {
     }
 }
 
+/// Entries per task of MINRES's element-wise vector updates (run in parallel; the same
+/// arithmetic per entry, so the same bits as in order). The dot products stay in index order.
+const CHUNK: usize = 4096;
+
 /// Solves S y = b for y (overwritten; starts from 0) for the operator `s`.
 pub fn minres(
     s: &impl LinearOperator,
@@ -214,9 +219,11 @@ pub fn minres_goal(
         // Lanczos step.
         s.apply(v, p);
         let alpha = red.dot(v, p);
-        for k in 0..n {
-            p[k] -= alpha * v[k] + beta * v_prev[k];
-        }
+        p.par_chunks_mut(CHUNK).zip(v.par_chunks(CHUNK).zip(v_prev.par_chunks(CHUNK))).for_each(|(pc, (vc, uc))| {
+            for k in 0..pc.len() {
+                pc[k] -= alpha * vc[k] + beta * uc[k];
+            }
+        });
         let beta_next = red.dot(p, p).sqrt();
         // QR update of the tridiagonal matrix by Givens rotations.
         let delta = gamma * alpha - gamma_prev * sigma * beta;
@@ -230,21 +237,36 @@ pub fn minres_goal(
         let sigma_next = beta_next / rho1;
         // w_k = (v_k − ρ3 w_{k−2} − ρ2 w_{k−1})/ρ1 ; y += γ_{k+1} η w_k ; reuse w_prev2 as w_k.
         let step = gamma_next * eta;
-        for k in 0..n {
-            let w = (v[k] - rho3 * w_prev2[k] - rho2 * w_prev[k]) / rho1;
-            w_prev2[k] = w;
-            y[k] += step * w;
-        }
+        w_prev2
+            .par_chunks_mut(CHUNK)
+            .zip(y.par_chunks_mut(CHUNK))
+            .zip(v.par_chunks(CHUNK).zip(w_prev.par_chunks(CHUNK)))
+            .for_each(|((wc, yc), (vc, w1))| {
+                for k in 0..wc.len() {
+                    let w = (vc[k] - rho3 * wc[k] - rho2 * w1[k]) / rho1;
+                    wc[k] = w;
+                    yc[k] += step * w;
+                }
+            });
         std::mem::swap(w_prev2, w_prev);
         let mut goal_met = false;
         if let Some(g) = &goal {
             // S v_k = p + α v_k + β v_{k−1} (p has been orthogonalised in place).
-            for k in 0..n {
-                let sv = p[k] + alpha * v[k] + beta * v_prev[k];
-                let sw = (sv - rho3 * sw_prev2[k] - rho2 * sw_prev[k]) / rho1;
-                sw_prev2[k] = sw;
-                r[k] -= step * sw;
-            }
+            let (pv, vv, uv) = (&*p, &*v, &*v_prev);
+            sw_prev2
+                .par_chunks_mut(CHUNK)
+                .zip(r.par_chunks_mut(CHUNK))
+                .zip(sw_prev.par_chunks(CHUNK))
+                .enumerate()
+                .for_each(|(c, ((sc, rc), s1))| {
+                    let o = c * CHUNK;
+                    for k in 0..sc.len() {
+                        let sv = pv[o + k] + alpha * vv[o + k] + beta * uv[o + k];
+                        let sw = (sv - rho3 * sc[k] - rho2 * s1[k]) / rho1;
+                        sc[k] = sw;
+                        rc[k] -= step * sw;
+                    }
+                });
             std::mem::swap(sw_prev2, sw_prev);
             let worst = red.max((0..g.scale.len()).map(|k| g.scale[k] * r[2 * k].hypot(r[2 * k + 1])));
             goal_met = worst < g.target;
@@ -253,9 +275,11 @@ pub fn minres_goal(
         // Next Lanczos vector.
         std::mem::swap(v_prev, v);
         if beta_next > 0.0 {
-            for k in 0..n {
-                v[k] = p[k] / beta_next;
-            }
+            v.par_chunks_mut(CHUNK).zip(p.par_chunks(CHUNK)).for_each(|(vc, pc)| {
+                for k in 0..vc.len() {
+                    vc[k] = pc[k] / beta_next;
+                }
+            });
         }
         beta = beta_next;
         gamma_prev = gamma;
