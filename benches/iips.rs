@@ -32,7 +32,7 @@ fn iips(c: &mut Criterion) {
         let mut y = vec![0.0; m.dim()];
         let mut ws = MinresWorkspace::default();
         let op = |x: &[f64], o: &mut [f64]| m.apply(x, o);
-        g.bench_function("minres_100", |b| b.iter(|| minres(&op, &Reductions, &v, &mut y, 0.0, 100, &mut ws)));
+        g.bench_function("minres_100", |b| b.iter(|| minres(&op, &Reductions, &v, &mut y, 0.0, 100, &mut ws, None)));
         g.finish();
     }
 }

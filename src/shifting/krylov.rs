@@ -69,7 +69,7 @@ pub fn solve(
     let op = |x: &[f64], out: &mut [f64]| s.apply(x, out);
     match solver {
         KrylovSolver::Minres => {
-            let info = minres_goal(&op, red, b, y, set.rtol, set.max_iter, ws, goal);
+            let info = minres(&op, red, b, y, set.rtol, set.max_iter, ws, goal);
             (info.iterations, info.rel_residual)
         }
         KrylovSolver::TikhonovCg => {
@@ -160,25 +160,13 @@ impl<F: Fn(&[f64], &mut [f64]) + Sync> LinearOperator for F {
 /// arithmetic per entry, so the same bits as in order). The dot products stay in index order.
 const CHUNK: usize = 4096;
 
-/// Solves S y = b for y (overwritten; starts from 0) for the operator `s`.
-pub fn minres(
-    s: &impl LinearOperator,
-    red: &Reductions,
-    b: &[f64],
-    y: &mut [f64],
-    rtol: f64,
-    max_iter: usize,
-    ws: &mut MinresWorkspace,
-) -> MinresInfo {
-    minres_goal(s, red, b, y, rtol, max_iter, ws, None)
-}
-
-/// [`minres`] that also stops on a [`LinfGoal`]. The residual vector is carried by the
+/// Solves S y = b for y (overwritten; starts from 0) for the operator `s`, stopping on the true
+/// relative residual `rtol` or, given `goal`, on the [`LinfGoal`]. The residual vector is carried by the
 /// recurrence r_k = r_{k−1} − γη S w_k with S w_k = (S v_k − ρ3 S w_{k−2} − ρ2 S w_{k−1})/ρ1
 /// (S v_k is the Lanczos product already computed), so the goal costs no extra product; y's
 /// update is the same arithmetic with or without it.
 #[allow(clippy::too_many_arguments)]
-pub fn minres_goal(
+pub fn minres(
     s: &impl LinearOperator,
     red: &Reductions,
     b: &[f64],
@@ -434,7 +422,7 @@ mod tests {
         let b = [1.0, 2.0, -1.0];
         let mut y = [0.0; 3];
         let mut ws = MinresWorkspace::default();
-        let info = minres(&dense_apply(&a), &Reductions, &b, &mut y, 1e-12, 50, &mut ws);
+        let info = minres(&dense_apply(&a), &Reductions, &b, &mut y, 1e-12, 50, &mut ws, None);
         assert!(info.converged && info.rel_residual < 1e-11, "{info:?}");
         // 1-D periodic Laplacian (singular, null space = constants), consistent rhs (zero mean).
         let n = 8;
@@ -457,7 +445,7 @@ mod tests {
         let mean = b.iter().sum::<f64>() / n as f64;
         let b: Vec<f64> = b.iter().map(|v| v - mean).collect();
         let mut y = vec![0.0; n];
-        let info = minres(&dense_apply(&l), &Reductions, &b, &mut y, 1e-10, 100, &mut ws);
+        let info = minres(&dense_apply(&l), &Reductions, &b, &mut y, 1e-10, 100, &mut ws, None);
         assert!(info.converged && info.rel_residual < 1e-9, "{info:?}");
         // Started from 0 with a zero-mean rhs, the iterate stays in the range: zero mean.
         assert!(y.iter().sum::<f64>().abs() < 1e-9);
@@ -488,9 +476,9 @@ mod tests {
         let scale = vec![1.0; n / 2];
         let mut ws = MinresWorkspace::default();
         let (mut y0, mut y1) = (vec![0.0; n], vec![0.0; n]);
-        minres(&dense_apply(&a), &Reductions, &b, &mut y0, 1e-14, 7, &mut ws);
+        minres(&dense_apply(&a), &Reductions, &b, &mut y0, 1e-14, 7, &mut ws, None);
         let never = LinfGoal { scale: &scale, target: 0.0 };
-        minres_goal(&dense_apply(&a), &Reductions, &b, &mut y1, 1e-14, 7, &mut ws, Some(never));
+        minres(&dense_apply(&a), &Reductions, &b, &mut y1, 1e-14, 7, &mut ws, Some(never));
         assert_eq!(y0, y1);
         let mut sy = vec![0.0; n];
         dense_apply(&a)(&y1, &mut sy);
@@ -500,7 +488,7 @@ mod tests {
         let worst = |r: &[f64]| (0..n / 2).map(|k| r[2 * k].hypot(r[2 * k + 1])).fold(0.0, f64::max);
         let target = 0.5 * worst(&b);
         let mut y2 = vec![0.0; n];
-        let info = minres_goal(
+        let info = minres(
             &dense_apply(&a),
             &Reductions,
             &b,
