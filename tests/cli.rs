@@ -142,7 +142,7 @@ fn run_writes_snapshots_index_diagnostics_and_summary() {
     assert!(summary["errors"]["l2_vx"].as_f64().unwrap() < 0.01);
 }
 
-/// Bad tank, body, jet and free-surface input is an input error (exit 2) naming the key, before
+/// Bad tank, body, jet, free-surface and IIPS input is an input error (exit 2) naming the key, before
 /// anything is written.
 #[test]
 fn bad_body_input_is_refused() {
@@ -169,6 +169,7 @@ fn bad_body_input_is_refused() {
                 ("free_surface.c_threshold=1.5", "free_surface.c_threshold"),
             ][..],
         ),
+        ("taylor_green_iips.toml", &[("shifting.inner_goal=1.5", "shifting.inner_goal")][..]),
     ];
     for (file, sets) in cases {
         let case = common::case_path(file);

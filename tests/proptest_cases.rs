@@ -29,6 +29,7 @@ const KEYS: &[&str] = &[
     "shifting.localise_fraction",
     "shifting.localise_rings",
     "shifting.stall",
+    "shifting.inner_goal",
     "output.dt",
     "output.diagnostics_every",
     "setup.kind",
