@@ -105,7 +105,7 @@ pub struct Iips {
     actives: Vec<usize>,
     rhs: Vec<f64>,
     sol: Vec<f64>,
-    /// h/ω of each unknown (the inner goal's scale).
+    /// h/ω of each unknown (the inner goal's scale), set once per [`Iips::solve`].
     goal_scale: Vec<f64>,
     ws: MinresWorkspace,
     /// Every global reduction of the Newton loop and the inner solves.
@@ -190,6 +190,12 @@ impl Iips {
         rep.before = self.h_linf(&self.g, active);
         let mut cur = rep.before;
         let unk = self.number_unknowns(active);
+        if p.inner_goal > 0.0 {
+            // the unknowns and their volumes are fixed for the whole activation
+            let h = self.kernel.h();
+            self.goal_scale.clear();
+            self.goal_scale.extend(self.actives.iter().map(|&i| h / vol[i]));
+        }
         while cur >= p.stop && rep.outer < p.max_outer {
             rep.outer += 1;
             self.newton_step(vol, active, &unk, domain, remove_mean, &mut rep);
@@ -239,7 +245,7 @@ impl Iips {
         self.sol.clear();
         self.sol.resize(2 * na, 0.0);
         let t = Instant::now();
-        let (its, res) = self.inner_solve(vol);
+        let (its, res) = self.inner_solve();
         rep.t_solve += t.elapsed().as_secs_f64();
         rep.inner += its;
         rep.worst_inner_residual = rep.worst_inner_residual.max(res);
@@ -324,15 +330,10 @@ impl Iips {
     }
 
     /// Solves S sol = rhs for the assembled S; returns (iterations, true relative residual).
-    fn inner_solve(&mut self, vol: &[f64]) -> (usize, f64) {
+    fn inner_solve(&mut self) -> (usize, f64) {
         let p = self.params;
         let set = InnerSettings { rtol: p.rtol, max_iter: p.max_inner, damping: p.damping };
-        let goal = (p.inner_goal > 0.0).then(|| {
-            let h = self.kernel.h();
-            self.goal_scale.clear();
-            self.goal_scale.extend(self.actives.iter().map(|&i| h / vol[i]));
-            LinfGoal { scale: &self.goal_scale, target: p.inner_goal * p.stop }
-        });
+        let goal = (p.inner_goal > 0.0).then(|| LinfGoal { scale: &self.goal_scale, target: p.inner_goal * p.stop });
         krylov::solve(p.solver, &self.mat, &self.rhs, &mut self.sol, set, &self.red, &mut self.ws, goal)
     }
 
