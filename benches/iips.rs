@@ -3,10 +3,10 @@
 //! (4 × the particles apart). Criterion prints the time per activation and, as its throughput,
 //! unknowns (particles) per second: their ratio between the sizes is the growth of the cost with N.
 //! `matvec` times one product with the assembled S, `minres_100` a hundred MINRES iterations
-//! on it.
+//! on it, `minres_100_goal` the same with the inner goal's residual test (never met).
 use asphodel::neighbors::NeighborSearch;
 use asphodel::shifting::iips::Iips;
-use asphodel::shifting::krylov::{minres, MinresWorkspace, Reductions};
+use asphodel::shifting::krylov::{minres, LinfGoal, MinresWorkspace, Reductions};
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 mod common;
 
@@ -33,6 +33,13 @@ fn iips(c: &mut Criterion) {
         let mut ws = MinresWorkspace::default();
         let op = |x: &[f64], o: &mut [f64]| m.apply(x, o);
         g.bench_function("minres_100", |b| b.iter(|| minres(&op, &Reductions, &v, &mut y, 0.0, 100, &mut ws, None)));
+        // The same with an L∞ goal that is never met: what the goal's residual recurrence and
+        // its test add per iteration.
+        let scale = vec![1.0; m.dim() / 2];
+        let goal = || Some(LinfGoal { scale: &scale, target: 0.0 });
+        g.bench_function("minres_100_goal", |b| {
+            b.iter(|| minres(&op, &Reductions, &v, &mut y, 0.0, 100, &mut ws, goal()))
+        });
         g.finish();
     }
 }

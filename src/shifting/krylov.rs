@@ -156,6 +156,9 @@ impl<F: Fn(&[f64], &mut [f64]) + Sync> LinearOperator for F {
     }
 }
 
+/// One chunk of MINRES's goal vectors: S w_k, the residual r and the goal's scale.
+type GoalChunk<'a> = (&'a mut [f64], &'a mut [f64], &'a [f64]);
+
 /// Entries per task of MINRES's element-wise vector updates (run in parallel; the same
 /// arithmetic per entry, so the same bits as in order). The dot products stay in index order.
 const CHUNK: usize = 4096;
@@ -223,52 +226,67 @@ pub fn minres(
         }
         let gamma_next = delta / rho1;
         let sigma_next = beta_next / rho1;
-        // w_k = (v_k − ρ3 w_{k−2} − ρ2 w_{k−1})/ρ1 ; y += γ_{k+1} η w_k ; reuse w_prev2 as w_k.
+        // One pass over the vectors, chunk by chunk in parallel (element-wise: the same bits as
+        // one loop after the other): w_k = (v_k − ρ3 w_{k−2} − ρ2 w_{k−1})/ρ1 into w_prev2;
+        // y += γ_{k+1} η w_k; with a goal, S w_k (from S v_k = p + α v_k + β v_{k−1}, p having
+        // been orthogonalised in place) into sw_prev2, r −= γ_{k+1} η S w_k and the goal's
+        // measure (squared; a max: the same in any order); the next Lanczos vector p/β_{k+1}
+        // into v_prev, read before it is overwritten.
         let step = gamma_next * eta;
-        w_prev2
-            .par_chunks_mut(CHUNK)
-            .zip(y.par_chunks_mut(CHUNK))
-            .zip(v.par_chunks(CHUNK).zip(w_prev.par_chunks(CHUNK)))
-            .for_each(|((wc, yc), (vc, w1))| {
-                for k in 0..wc.len() {
-                    let w = (vc[k] - rho3 * wc[k] - rho2 * w1[k]) / rho1;
-                    wc[k] = w;
-                    yc[k] += step * w;
+        let next_v = beta_next > 0.0;
+        let (vv, w1v, pv) = (&*v, &*w_prev, &*p);
+        let update = |o: usize, wc: &mut [f64], yc: &mut [f64], uc: &mut [f64], goal: Option<GoalChunk>| -> f64 {
+            let mut worst = 0.0f64;
+            for k in 0..wc.len() {
+                let w = (vv[o + k] - rho3 * wc[k] - rho2 * w1v[o + k]) / rho1;
+                wc[k] = w;
+                yc[k] += step * w;
+            }
+            if let Some((sc, rc, scale)) = goal {
+                for k in 0..sc.len() {
+                    let sv = pv[o + k] + alpha * vv[o + k] + beta * uc[k];
+                    let sw = (sv - rho3 * sc[k] - rho2 * sw_prev[o + k]) / rho1;
+                    sc[k] = sw;
+                    rc[k] -= step * sw;
                 }
-            });
-        std::mem::swap(w_prev2, w_prev);
-        let mut goal_met = false;
-        if let Some(g) = &goal {
-            // S v_k = p + α v_k + β v_{k−1} (p has been orthogonalised in place).
-            let (pv, vv, uv) = (&*p, &*v, &*v_prev);
-            sw_prev2
-                .par_chunks_mut(CHUNK)
-                .zip(r.par_chunks_mut(CHUNK))
-                .zip(sw_prev.par_chunks(CHUNK))
-                .enumerate()
-                .for_each(|(c, ((sc, rc), s1))| {
-                    let o = c * CHUNK;
-                    for k in 0..sc.len() {
-                        let sv = pv[o + k] + alpha * vv[o + k] + beta * uv[o + k];
-                        let sw = (sv - rho3 * sc[k] - rho2 * s1[k]) / rho1;
-                        sc[k] = sw;
-                        rc[k] -= step * sw;
-                    }
+                worst = scale
+                    .iter()
+                    .zip(rc.chunks_exact(2))
+                    .fold(0.0, |m, (s, rk)| m.max(s * s * (rk[0] * rk[0] + rk[1] * rk[1])));
+            }
+            if next_v {
+                for k in 0..uc.len() {
+                    uc[k] = pv[o + k] / beta_next;
+                }
+            }
+            worst
+        };
+        let chunks = w_prev2.par_chunks_mut(CHUNK).zip(y.par_chunks_mut(CHUNK)).zip(v_prev.par_chunks_mut(CHUNK));
+        let goal_met = match &goal {
+            Some(g) => {
+                let local = chunks
+                    .zip(sw_prev2.par_chunks_mut(CHUNK).zip(r.par_chunks_mut(CHUNK)))
+                    .enumerate()
+                    .map(|(c, (((wc, yc), uc), (sc, rc)))| {
+                        let o = c * CHUNK;
+                        let scale = &g.scale[o / 2..(o + rc.len()) / 2];
+                        update(o, wc, yc, uc, Some((sc, rc, scale)))
+                    })
+                    .reduce(|| 0.0, f64::max);
+                red.max(std::iter::once(local)) < g.target * g.target
+            }
+            None => {
+                chunks.enumerate().for_each(|(c, ((wc, yc), uc))| {
+                    update(c * CHUNK, wc, yc, uc, None);
                 });
-            std::mem::swap(sw_prev2, sw_prev);
-            let worst = red.max((0..g.scale.len()).map(|k| g.scale[k] * r[2 * k].hypot(r[2 * k + 1])));
-            goal_met = worst < g.target;
-        }
-        eta *= -sigma_next;
-        // Next Lanczos vector.
+                false
+            }
+        };
+        std::mem::swap(w_prev2, w_prev);
+        std::mem::swap(sw_prev2, sw_prev);
+        // v_prev now holds the next Lanczos vector (when β_{k+1} > 0).
         std::mem::swap(v_prev, v);
-        if beta_next > 0.0 {
-            v.par_chunks_mut(CHUNK).zip(p.par_chunks(CHUNK)).for_each(|(vc, pc)| {
-                for k in 0..vc.len() {
-                    vc[k] = pc[k] / beta_next;
-                }
-            });
-        }
+        eta *= -sigma_next;
         beta = beta_next;
         gamma_prev = gamma;
         gamma = gamma_next;
