@@ -4,7 +4,11 @@
 # runs explicit shifting and each variant (a name and its --set overrides, "name:key=v,key=v")
 # with the setting that converges at fine Δ (cases/taylor_green_iips.toml: c0 = 20, the
 # second-moment correction) at resolution DX, one after another on 2 threads, then prints l2_vx, the wall time and its ratio to explicit, and the
-# IIPS statistics. Default variants: iips-acs and iips-mls as shipped.
+# IIPS statistics. Default variants: iips-acs and iips-mls as shipped. Completed (and failed) runs are kept;
+# an interrupted one (Ctrl-C, or a session's end: SIGINT saves a snapshot) continues from its
+# last snapshot when the script is run again, and its wall time adds up over the pieces. For the
+# l2_vx to be the same as an uninterrupted run's, the pieces must run on the same thread count
+# (they do: 2).
 set -euo pipefail
 dx=${1:?usage: scripts/iips_cost.sh DX [OUT] [VARIANT ...]}
 out=${2:-out/iips_cost_$dx}
@@ -15,10 +19,20 @@ root=$(cd "$(dirname "$0")/.." && pwd)
 bin=${ASPHODEL:-$root/target/release/asphodel}
 fine=(--set resolution.dx=$dx)
 mkdir -p "$out"
+status() { # the status of run $1's summary (none without one)
+  [ -f "$out/$1/summary.json" ] || { echo none; return; }
+  python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["status"])' "$out/$1/summary.json"
+}
 run() { # name, overrides...
   local name=$1; shift
-  [ -f "$out/$name/summary.json" ] && return 0
-  "$bin" -q run "$root/cases/taylor_green_iips.toml" "${fine[@]}" "$@" --threads 2 --out "$out/$name"
+  case $(status "$name") in
+    none) "$bin" -q run "$root/cases/taylor_green_iips.toml" "${fine[@]}" "$@" --threads 2 --out "$out/$name" ;;
+    interrupted) # continue from its last snapshot with the case it resolved (the wall time adds up)
+      local snap
+      snap=$(ls "$out/$name"/snapshots/snap_*.h5 | sort | tail -n 1)
+      "$bin" -q run "$out/$name/case.resolved.toml" --restart "$snap" --threads 2 --out "$out/$name" ;;
+    *) return 0 ;; # completed (or failed: the table shows it)
+  esac
 }
 run explicit --set shifting.kind=explicit
 for v in "${variants[@]}"; do
