@@ -6,9 +6,8 @@
 # second-moment correction) at resolution DX, one after another on 2 threads, then prints l2_vx, the wall time and its ratio to explicit, and the
 # IIPS statistics. Default variants: iips-acs and iips-mls as shipped. Completed (and failed) runs are kept;
 # an interrupted one (Ctrl-C, or a session's end: SIGINT saves a snapshot) continues from its
-# last snapshot when the script is run again, and its wall time adds up over the pieces. For the
-# l2_vx to be the same as an uninterrupted run's, the pieces must run on the same thread count
-# (they do: 2).
+# last snapshot when the script is run again, and its wall time adds up over the pieces (a
+# restart continues the run to the bit, so l2_vx is the uninterrupted run's).
 set -euo pipefail
 dx=${1:?usage: scripts/iips_cost.sh DX [OUT] [VARIANT ...]}
 out=${2:-out/iips_cost_$dx}
