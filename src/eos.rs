@@ -34,6 +34,25 @@ fn powi(mut a: f64, mut n: i32) -> f64 {
     }
 }
 
+/// |x − 1| up to which [`root7`] replaces `powf` (beyond it |ρ/ρ0 − 1| > 2 %, twice what a
+/// weakly compressible flow at Mach 0.1 reaches).
+const ROOT7_RANGE: f64 = 0.15;
+
+/// x^(1/7) for |x − 1| ≤ 0.15, within 2 ulp of the correctly rounded value (the test): the Taylor
+/// series of (1 + e)^(1/7) to e⁴ (relative error ε < 2e-6 at |e| = 0.15, 7e-9 at 0.05), then one
+/// Halley step for y⁷ = x, y ← y (8x + 6y⁷)/(6x + 8y⁷) = y + 2y (x − y⁷)/(6x + 8y⁷), whose error
+/// is 4ε³ + rounding.
+/// About a quarter of glibc's `pow` on this machine: ρ(p*) is evaluated once per pair and stage.
+#[inline(always)]
+fn root7(x: f64) -> f64 {
+    let e = x - 1.0;
+    // (1/7)(1/7 − 1)…/k!: 1/7, −3/49, 13/343, −65/2401
+    let y = 1.0 + e * (1.0 / 7.0 + e * (-3.0 / 49.0 + e * (13.0 / 343.0 + e * (-65.0 / 2401.0))));
+    let y7 = powi(y, 7);
+    // as a correction to y: its own rounding error is ~ε of a term ~ε, y's last bits stay exact
+    y + 2.0 * y * (x - y7) / (6.0 * x + 8.0 * y7)
+}
+
 impl Tait {
     pub fn new(rho0: f64, c0: f64, gamma: f64, p0: f64) -> Self {
         Self {
@@ -49,7 +68,9 @@ impl Tait {
     #[inline]
     pub fn pressure(&self, rho: f64) -> f64 {
         let r = rho / self.rho0;
+        // γ = 7 as a constant: the same multiplications, unrolled at compile time
         let rg = match self.odd_gamma {
+            Some(7) => powi(r, 7),
             Some(g) => powi(r, g),
             None => r.powf(self.gamma),
         };
@@ -59,6 +80,7 @@ impl Tait {
     pub fn sound_speed(&self, rho: f64) -> f64 {
         let r = rho / self.rho0;
         let e = match self.odd_gamma {
+            Some(7) => powi(r, 3),
             Some(g) => powi(r, (g - 1) / 2),
             None => r.powf(0.5 * (self.gamma - 1.0)),
         };
@@ -67,7 +89,12 @@ impl Tait {
     /// ρ(p) = ρ0 [1 + (p − p0)/B]^(1/γ), base clamped at 1e-6 (cavitation).
     #[inline]
     pub fn density(&self, p: f64) -> f64 {
-        self.rho0 * (1.0 + (p - self.p0) / self.b).max(CAVITATION_BASE).powf(1.0 / self.gamma)
+        let x = (1.0 + (p - self.p0) / self.b).max(CAVITATION_BASE);
+        let root = match self.odd_gamma {
+            Some(7) if (x - 1.0).abs() <= ROOT7_RANGE => root7(x),
+            _ => x.powf(1.0 / self.gamma),
+        };
+        self.rho0 * root
     }
 }
 
@@ -84,6 +111,19 @@ mod tests {
                 assert_eq!(powi(a, k).to_bits(), std::hint::black_box(a).powi(k).to_bits(), "{a}^{k}");
             }
         }
+    }
+    /// root7 is within 2 ulp of x^(1/7) (checked against powf, itself within 1 ulp, and by
+    /// the seventh power) over its whole range.
+    #[test]
+    fn root7_is_powf_to_2_ulp() {
+        let mut worst = 0i64;
+        for k in 0..=200_000 {
+            let x = 1.0 - ROOT7_RANGE + 2.0 * ROOT7_RANGE * (k as f64 / 200_000.0);
+            let (a, b) = (root7(x), x.powf(1.0 / 7.0));
+            worst = worst.max((a.to_bits() as i64 - b.to_bits() as i64).abs());
+            assert!((powi(a, 7) / x - 1.0).abs() < 2e-15, "{x} {a} {b} {}", powi(a, 7) / x - 1.0);
+        }
+        assert!(worst <= 2, "{worst} ulp");
     }
     #[test]
     fn inverse_and_sound_speed() {
