@@ -42,7 +42,8 @@ const ROOT7_RANGE: f64 = 0.15;
 /// series of (1 + e)^(1/7) to e⁴ (relative error ε < 2e-6 at |e| = 0.15, 7e-9 at 0.05), then one
 /// Halley step for y⁷ = x, y ← y (8x + 6y⁷)/(6x + 8y⁷) = y + 2y (x − y⁷)/(6x + 8y⁷), whose error
 /// is 4ε³ + rounding.
-/// About a quarter of glibc's `pow` on this machine: ρ(p*) is evaluated once per pair and stage.
+/// About a tenth of the instructions of glibc's `pow` (callgrind), which was a fifth of an explicit
+/// run's time: ρ(p*) is evaluated once per pair and stage.
 #[inline(always)]
 fn root7(x: f64) -> f64 {
     let e = x - 1.0;
