@@ -38,7 +38,7 @@ fn powi(mut a: f64, mut n: i32) -> f64 {
 /// weakly compressible flow at Mach 0.1 reaches).
 const ROOT7_RANGE: f64 = 0.15;
 
-/// x^(1/7) for |x − 1| ≤ 0.15, within 2 ulp of the correctly rounded value (the test): the Taylor
+/// x^(1/7) for |x − 1| ≤ 0.15, within 2 ulp of `powf` (the test; ±1 ulp measured): the Taylor
 /// series of (1 + e)^(1/7) to e⁴ (relative error ε < 2e-6 at |e| = 0.15, 7e-9 at 0.05), then one
 /// Halley step for y⁷ = x, y ← y (8x + 6y⁷)/(6x + 8y⁷) = y + 2y (x − y⁷)/(6x + 8y⁷), whose error
 /// is 4ε³ + rounding.
