@@ -1,5 +1,7 @@
 //! Tait equation of state (method.md §2.1, (S-4)).
 
+use crate::lanes::{Real, F4, LANES};
+
 /// p(ρ) = (ρ0 c0²/γ)[(ρ/ρ0)^γ − 1] + p0,  c(ρ) = c0 (ρ/ρ0)^((γ−1)/2)   (S-4).
 #[derive(Clone, Copy, Debug)]
 pub struct Tait {
@@ -18,19 +20,20 @@ const CAVITATION_BASE: f64 = 1e-6;
 /// a^n for n ≥ 0 by binary powering, multiplying in the order of compiler-rt's `__powidf2` (what
 /// `f64::powi` calls for an exponent not known at compile time), so the result is the same to the
 /// bit, but inlined: the out-of-line call was 2.5 % of an explicit Taylor–Green run.
+/// Generic over [`Real`], so the four-lane form makes the same multiplications.
 #[inline(always)]
-fn powi(mut a: f64, mut n: i32) -> f64 {
+fn powi<T: Real>(mut a: T, mut n: i32) -> T {
     debug_assert!(n >= 0);
-    let mut r = 1.0;
+    let mut r = T::splat(1.0);
     loop {
         if n & 1 == 1 {
-            r *= a;
+            r = r * a;
         }
         n /= 2;
         if n == 0 {
             return r;
         }
-        a *= a;
+        a = a * a;
     }
 }
 
@@ -45,13 +48,14 @@ const ROOT7_RANGE: f64 = 0.15;
 /// About a tenth of the instructions of glibc's `pow` (callgrind), which was a fifth of an explicit
 /// run's time: ρ(p*) is evaluated once per pair and stage.
 #[inline(always)]
-fn root7(x: f64) -> f64 {
-    let e = x - 1.0;
+fn root7<T: Real>(x: T) -> T {
+    let c = T::splat;
+    let e = x - c(1.0);
     // (1/7)(1/7 − 1)…/k!: 1/7, −3/49, 13/343, −65/2401
-    let y = 1.0 + e * (1.0 / 7.0 + e * (-3.0 / 49.0 + e * (13.0 / 343.0 + e * (-65.0 / 2401.0))));
+    let y = c(1.0) + e * (c(1.0 / 7.0) + e * (c(-3.0 / 49.0) + e * (c(13.0 / 343.0) + e * c(-65.0 / 2401.0))));
     let y7 = powi(y, 7);
     // as a correction to y: its own rounding error is ~ε of a term ~ε, y's last bits stay exact
-    y + 2.0 * y * (x - y7) / (6.0 * x + 8.0 * y7)
+    y + c(2.0) * y * (x - y7) / (c(6.0) * x + c(8.0) * y7)
 }
 
 impl Tait {
@@ -95,6 +99,41 @@ impl Tait {
             Some(7) if (x - 1.0).abs() <= ROOT7_RANGE => root7(x),
             _ => x.powf(1.0 / self.gamma),
         };
+        self.rho0 * root
+    }
+
+    /// [`Tait::pressure`] of four lanes, each lane's bits those of the scalar call.
+    #[inline(always)]
+    pub fn pressure4(&self, rho: F4) -> F4 {
+        match self.odd_gamma {
+            Some(7) => {
+                let r = rho / self.rho0;
+                self.b * (powi(r, 7) - 1.0) + self.p0
+            }
+            _ => rho.map(|a| self.pressure(a)),
+        }
+    }
+    /// [`Tait::sound_speed`] of four lanes.
+    #[inline(always)]
+    pub fn sound_speed4(&self, rho: F4) -> F4 {
+        match self.odd_gamma {
+            Some(7) => self.c0 * powi(rho / self.rho0, 3),
+            _ => rho.map(|a| self.sound_speed(a)),
+        }
+    }
+    /// [`Tait::density`] of four lanes: the root of every lane, `powf` for a lane outside its range.
+    #[inline(always)]
+    pub fn density4(&self, p: F4) -> F4 {
+        if self.odd_gamma != Some(7) {
+            return p.map(|a| self.density(a));
+        }
+        let x = (1.0 + (p - self.p0) / self.b).max(F4::splat(CAVITATION_BASE));
+        let mut root = root7(x);
+        for k in 0..LANES {
+            if (x.0[k] - 1.0).abs() > ROOT7_RANGE || x.0[k].is_nan() {
+                root.0[k] = x.0[k].powf(1.0 / self.gamma);
+            }
+        }
         self.rho0 * root
     }
 }
@@ -142,5 +181,33 @@ mod tests {
         let f = Tait::new(1000.0, 12.0, 7.000000001, 0.0);
         assert!((e.pressure(1010.0) / f.pressure(1010.0) - 1.0).abs() < 1e-7);
         assert!((e.sound_speed(990.0) / f.sound_speed(990.0) - 1.0).abs() < 1e-8);
+    }
+
+    /// Each lane of pressure4, sound_speed4 and density4 is the scalar call to the bit: in the
+    /// root's range, outside it (powf), at cavitation, at NaN, and for a γ without the fast path.
+    #[test]
+    fn four_lanes_are_the_scalar_calls() {
+        use crate::lanes::same_bits;
+        for e in [
+            Tait::new(1000.0, 12.0, 7.0, 0.0),
+            Tait::new(998.0, 40.0, 7.0, 1.0e3),
+            Tait::new(1000.0, 12.0, 7.000000001, 0.0),
+        ] {
+            let rho =
+                [[950.0, 1000.0, 1003.3, 1100.0], [700.0, 1.0e-3, 1300.0, f64::NAN], [999.999, 1000.0001, 0.0, 5.0e4]];
+            let p = [
+                [e.pressure(960.0), e.p0, e.pressure(1040.0), e.pressure(1000.5)],
+                [e.pressure(800.0), e.pressure(1200.0), -1.0e9, f64::NAN],
+                [e.p0 - e.b * 0.15, e.p0 + e.b * 0.15, e.p0 - e.b * 0.1500001, e.p0 + e.b * 0.1500001],
+            ];
+            for (r4, p4) in rho.iter().zip(&p) {
+                let (pr, c, d) = (e.pressure4(F4(*r4)), e.sound_speed4(F4(*r4)), e.density4(F4(*p4)));
+                for k in 0..LANES {
+                    assert!(same_bits(pr, k, e.pressure(r4[k])), "p({})", r4[k]);
+                    assert!(same_bits(c, k, e.sound_speed(r4[k])), "c({})", r4[k]);
+                    assert!(same_bits(d, k, e.density(p4[k])), "rho({})", p4[k]);
+                }
+            }
+        }
     }
 }

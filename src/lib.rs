@@ -44,6 +44,7 @@ pub mod error;
 pub mod free_surface;
 pub mod geometry;
 pub mod kernel;
+pub mod lanes;
 pub mod logging;
 pub mod motion;
 pub mod neighbors;

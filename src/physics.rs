@@ -1,6 +1,7 @@
 //! Physical effects other than the inviscid ALE flux: viscosity (a pair term, generic so that
 //! "off" costs nothing) and body forces (a per-particle pass, absent when not configured).
 
+use crate::lanes::{F4, V4};
 use crate::Vec2;
 
 /// A viscous pair term: the momentum exchanged by the pair (i, j), added to i and subtracted
@@ -10,6 +11,15 @@ pub trait Viscosity: Copy + Send + Sync {
     /// ω_iω_j-weighted pair force on i.
     #[allow(clippy::too_many_arguments)] // the pair's geometry and states, on the hot path: no struct
     fn pair(&self, w2: f64, rho_i: f64, rho_j: f64, x_ij: Vec2, r_ij: f64, grad_w_ij: Vec2, v_ij: Vec2) -> Vec2;
+    /// `pair` of four lanes, each the scalar result to the bit.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn pair4(&self, w2: F4, rho_i: F4, rho_j: F4, x_ij: V4, r_ij: F4, grad_w_ij: V4, v_ij: V4) -> V4 {
+        let f: [Vec2; 4] = std::array::from_fn(|k| {
+            self.pair(w2.0[k], rho_i.0[k], rho_j.0[k], x_ij.lane(k), r_ij.0[k], grad_w_ij.lane(k), v_ij.lane(k))
+        });
+        V4::gather(|k| f[k])
+    }
 }
 
 /// Inviscid: no viscous work at all.
@@ -59,6 +69,11 @@ impl Viscosity for Morris1997 {
         let mu = self.nu * 0.5 * (rho_i + rho_j);
         v_ij * (w2 * 2.0 * mu * x_ij.dot(&grad_w_ij) / (r_ij * r_ij + self.eta2))
     }
+    #[inline(always)]
+    fn pair4(&self, w2: F4, rho_i: F4, rho_j: F4, x_ij: V4, r_ij: F4, grad_w_ij: V4, v_ij: V4) -> V4 {
+        let mu = self.nu * 0.5 * (rho_i + rho_j);
+        v_ij * (w2 * 2.0 * mu * x_ij.dot(grad_w_ij) / (r_ij * r_ij + self.eta2))
+    }
 }
 
 #[cfg(test)]
@@ -103,5 +118,36 @@ mod tests {
             worst_plain = worst_plain.max((sum - 2.0).abs());
         }
         assert!(worst_plain > 1e-3, "the plain sum is already exact ({worst_plain}): the test tests nothing");
+    }
+
+    /// Each lane of Morris1997::pair4 is pair to the bit.
+    #[test]
+    fn four_lanes_are_the_scalar_pair() {
+        type Arg = (f64, f64, f64, Vec2, Vec2, Vec2); // w2, ρ_i, ρ_j, x_ij, ∇W_ij, v_ij
+        let visc = Morris1997 { nu: 0.01, eta2: 1.0e-4, second_moment_correction: false };
+        let mut g = SplitMix64(7);
+        for _ in 0..200 {
+            let mut u = || g.uniform_pm1();
+            let arg: [Arg; 4] = std::array::from_fn(|_| {
+                let x = Vec2::new(u(), u()) * 0.1;
+                (
+                    1e-4 * (1.5 + u()),
+                    1000.0 + 30.0 * u(),
+                    1000.0 + 30.0 * u(),
+                    x,
+                    x * (-50.0 + u()),
+                    Vec2::new(u(), u()),
+                )
+            });
+            let l = |f: fn(&Arg) -> f64| F4::from_fn(|k| f(&arg[k]));
+            let v = |f: fn(&Arg) -> Vec2| V4::gather(|k| f(&arg[k]));
+            let x = v(|a| a.3);
+            let r = F4::from_fn(|k| arg[k].3.norm());
+            let f4 = visc.pair4(l(|a| a.0), l(|a| a.1), l(|a| a.2), x, r, v(|a| a.4), v(|a| a.5));
+            for (k, a) in arg.iter().enumerate() {
+                let f = visc.pair(a.0, a.1, a.2, a.3, a.3.norm(), a.4, a.5);
+                assert_eq!((f4.x.0[k].to_bits(), f4.y.0[k].to_bits()), (f[0].to_bits(), f[1].to_bits()));
+            }
+        }
     }
 }

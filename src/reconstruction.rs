@@ -1,6 +1,7 @@
 //! MUSCL reconstruction to the pair midpoint (method.md §4): renormalised SPH gradients (S-7)
 //! and slope limiters (S-8).
 
+use crate::lanes::{Real, F4};
 use crate::Mat2;
 
 /// A slope limiter Lim(a, b) of (S-8), with a the particle's own slope (∇φ_i·d) and b the
@@ -9,6 +10,11 @@ pub trait Limiter: Copy + Send + Sync {
     /// First-order reconstruction: the gradients are not needed and are not computed.
     const FIRST_ORDER: bool = false;
     fn lim(a: f64, b: f64) -> f64;
+    /// `lim` of four lanes, each the scalar result to the bit.
+    #[inline(always)]
+    fn lim4(a: F4, b: F4) -> F4 {
+        F4::from_fn(|k| Self::lim(a.0[k], b.0[k]))
+    }
 }
 
 /// van Leer (1979): (ab + |ab|)/(a + b); the default for smooth flows.
@@ -33,6 +39,11 @@ impl Limiter for VanLeer {
         } else {
             0.0
         }
+    }
+    #[inline(always)]
+    fn lim4(a: F4, b: F4) -> F4 {
+        let ab = a * b;
+        ab.gt(F4::splat(0.0)).select(2.0 * ab / (a + b), F4::splat(0.0))
     }
 }
 impl Limiter for Minmod {
@@ -113,5 +124,26 @@ mod tests {
         assert_eq!(renormalisation_inverse(&(b * 0.4), 1.0), Mat2::zeros());
         let skew = Mat2::new(1.0, 0.0, 0.0, 1e-4) * 100.0;
         assert_eq!(renormalisation_inverse(&skew, 1.0), Mat2::zeros());
+    }
+
+    /// Each lane of lim4 is lim to the bit, for every limiter, at signed zeros, infinities and NaN.
+    #[test]
+    fn four_lanes_are_the_scalar_limiter() {
+        fn check<L: Limiter>() {
+            let vals = [-2.0, -0.7, -1e-3, -0.0, 0.0, 1e-300, 0.4, 3.0, f64::INFINITY, f64::NAN];
+            for &a in &vals {
+                for w in vals.chunks(4).chain([&vals[6..10]]) {
+                    let b = F4::from_fn(|k| w[k % w.len()]);
+                    let l = L::lim4(F4::splat(a), b);
+                    for k in 0..4 {
+                        assert!(crate::lanes::same_bits(l, k, L::lim(a, b.0[k])), "{a} {}", b.0[k]);
+                    }
+                }
+            }
+        }
+        check::<VanLeer>();
+        check::<Minmod>();
+        check::<Unlimited>();
+        check::<FirstOrder>();
     }
 }

@@ -17,6 +17,7 @@ use crate::eos::Tait;
 use crate::free_surface;
 use crate::geometry::Domain;
 use crate::kernel::{Kernel, WendlandC2};
+use crate::lanes::{M2x4, F4, LANES, V4};
 use crate::neighbors::{NeighborList, NeighborSearch};
 use crate::pairs::PairGeometry;
 use crate::particles::{Aux, Rates, RowLayout, State};
@@ -24,7 +25,7 @@ use crate::physics::{Inviscid, Morris1997, Viscosity};
 use crate::reconstruction::{renormalisation_inverse, FirstOrder, Limiter, Minmod, Unlimited, VanLeer};
 use crate::riemann::acoustic::{AcousticFull, AcousticLimited};
 use crate::riemann::exact::ExactTait;
-use crate::riemann::{RiemannSolver, Side};
+use crate::riemann::{RiemannSolver, Side4};
 use crate::shifting::Transport;
 use crate::timing::{Phase, PhaseTimers};
 use crate::walls::Walls;
@@ -384,26 +385,26 @@ impl SemiDiscretization {
         let eos = &self.eos;
         let aux_r = &*aux;
         let (px, pr, pfw) = (&pb.geo.x, &pb.geo.r, &pb.geo.fw);
+        let ctx = FluxPass {
+            riemann: &riemann,
+            visc: &visc,
+            eos,
+            aux: aux_r,
+            s,
+            pairs: &nl.pairs,
+            x: px,
+            r: pr,
+            fw: pfw,
+            nf,
+            _l: std::marker::PhantomData::<L>,
+        };
+        let wide = FluxPass::<R, L, V>::has_avx2();
         pb.mass
-            .par_iter_mut()
-            .zip(pb.mom.par_iter_mut())
-            .zip(pb.vol.par_iter_mut())
-            .zip(nl.pairs.par_iter())
+            .par_chunks_mut(FLUX_CHUNK)
+            .zip(pb.mom.par_chunks_mut(FLUX_CHUNK))
+            .zip(pb.vol.par_chunks_mut(FLUX_CHUNK))
             .enumerate()
-            .for_each(|(p, (((fm, fq), fv), &[a, b]))| {
-                let (i, j) = (a as usize, b as usize);
-                let (f_m, f_q, f_v) = if j < nf {
-                    pair_flux::<R, L, V>(&riemann, &visc, eos, aux_r, s, i, j, px[p], pr[p], pfw[p])
-                } else if i < nf {
-                    let w = Walls::pair(&visc, aux_r, &s.vol, i, j, px[p], pr[p], pfw[p]);
-                    (0.0, w.pressure - w.viscous, w.vol)
-                } else {
-                    (0.0, Vec2::zeros(), 0.0)
-                };
-                *fm = f_m;
-                *fq = f_q;
-                *fv = f_v;
-            });
+            .for_each(|(c, ((fm, fq), fv))| ctx.chunk_dispatch(wide, c * FLUX_CHUNK, fm, fq, fv));
         self.timers.stop(Phase::Fluxes, t);
 
         // Gather.
@@ -460,64 +461,153 @@ pub fn lattice_det_b(kernel: &WendlandC2, dx: f64) -> f64 {
     b.determinant()
 }
 
-/// The fluxes of one unordered pair (i, j), i the left state (S-5b–d, S-6, S-8, S-9).
-/// Returns (mass flux leaving i, momentum flux leaving i, volume term added to both).
-#[allow(clippy::too_many_arguments)]
-#[inline]
-fn pair_flux<R: RiemannSolver, L: Limiter, V: Viscosity>(
-    riemann: &R,
-    visc: &V,
-    eos: &Tait,
-    aux: &Aux,
-    s: &State,
-    i: usize,
-    j: usize,
-    x_ij: Vec2,
-    r_ij: f64,
-    fw: f64,
-) -> (f64, Vec2, f64) {
-    let grad_w_ij = x_ij * fw;
-    let n_ij = -x_ij / r_ij;
-    let t_ij = Vec2::new(-n_ij[1], n_ij[0]);
-    let w2 = s.vol[i] * s.vol[j];
-    let (rho_i, rho_j) = (aux.rho[i], aux.rho[j]);
-    let (v_i, v_j) = (aux.vel[i], aux.vel[j]);
+/// The pairs of one flux pass, by chunks of this many (the unit of rayon's work).
+const FLUX_CHUNK: usize = 256;
 
-    // MUSCL to the midpoint (S-8); velocity limited in the pair frame.
-    let (rho_l, rho_r, u_l, u_r, ut_l, ut_r);
-    let (vi_n, vj_n, vi_t, vj_t) = (v_i.dot(&n_ij), v_j.dot(&n_ij), v_i.dot(&t_ij), v_j.dot(&t_ij));
-    if L::FIRST_ORDER {
-        (rho_l, rho_r, u_l, u_r, ut_l, ut_r) = (rho_i, rho_j, vi_n, vj_n, vi_t, vj_t);
-    } else {
-        let d = -x_ij;
-        let dc = rho_j - rho_i;
-        rho_l = rho_i + 0.5 * L::lim(aux.grad_rho[i].dot(&d), dc);
-        rho_r = rho_j - 0.5 * L::lim(aux.grad_rho[j].dot(&d), dc);
-        let gd_i = aux.grad_v[i] * d;
-        let gd_j = aux.grad_v[j] * d;
-        let dn = vj_n - vi_n;
-        let dt = vj_t - vi_t;
-        u_l = vi_n + 0.5 * L::lim(gd_i.dot(&n_ij), dn);
-        u_r = vj_n - 0.5 * L::lim(gd_j.dot(&n_ij), dn);
-        ut_l = vi_t + 0.5 * L::lim(gd_i.dot(&t_ij), dt);
-        ut_r = vj_t - 0.5 * L::lim(gd_j.dot(&t_ij), dt);
+/// What the pair fluxes (S-5b–d, S-6, S-8, S-9) read: the effects, the states and the pair
+/// geometry. Fluid–fluid pairs go four at a time through [`FluxPass::fluid4`] (crate::lanes),
+/// wall pairs one at a time through [`Walls::pair`].
+struct FluxPass<'a, R, L, V> {
+    riemann: &'a R,
+    visc: &'a V,
+    eos: &'a Tait,
+    aux: &'a Aux,
+    s: &'a State,
+    pairs: &'a [[u32; 2]],
+    x: &'a [Vec2],
+    r: &'a [f64],
+    fw: &'a [f64],
+    /// Rows below this are fluid (free, then buffer), the rest walls.
+    nf: usize,
+    _l: std::marker::PhantomData<L>,
+}
+
+impl<R: RiemannSolver, L: Limiter, V: Viscosity> FluxPass<'_, R, L, V> {
+    /// Whether this processor runs AVX2, detected once (std caches it).
+    fn has_avx2() -> bool {
+        #[cfg(target_arch = "x86_64")]
+        {
+            std::arch::is_x86_feature_detected!("avx2")
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            false
+        }
     }
-    let left = Side::new(rho_l, u_l, ut_l, eos);
-    let right = Side::new(rho_r, u_r, ut_r, eos);
-    let v0_ij = (aux.v0[i] + aux.v0[j]) * 0.5;
-    let sol = riemann.solve(&left, &right, v0_ij.dot(&n_ij), eos);
-    let v_e = n_ij * sol.un + t_ij * sol.ut;
-    let rel = (v_e - v0_ij).dot(&grad_w_ij);
-    let f_m = w2 * 2.0 * sol.rho * rel;
-    let mut f_q = (v_e * (sol.rho * rel) + grad_w_ij * sol.p) * (2.0 * w2);
-    if V::ACTIVE {
-        // the second-moment correction, when on: (c_i + c_j)/2, symmetric in the pair
-        let w2v = match aux.visc_scale.is_empty() {
-            true => w2,
-            false => w2 * 0.5 * (aux.visc_scale[i] + aux.visc_scale[j]),
+
+    /// [`FluxPass::chunk`] compiled for AVX2 where `wide` (four lanes to a register instead of
+    /// two), else for the baseline target. Both compute the same operations in the same order —
+    /// AVX2 brings no fused multiply–add and Rust never contracts — so both give the same bits.
+    #[inline]
+    fn chunk_dispatch(&self, wide: bool, p0: usize, fm: &mut [f64], fq: &mut [Vec2], fv: &mut [f64]) {
+        #[cfg(target_arch = "x86_64")]
+        if wide {
+            // SAFETY: `wide` is has_avx2(), the processor runs AVX2.
+            return unsafe { self.chunk_avx2(p0, fm, fq, fv) };
+        }
+        let _ = wide;
+        self.chunk(p0, fm, fq, fv)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn chunk_avx2(&self, p0: usize, fm: &mut [f64], fq: &mut [Vec2], fv: &mut [f64]) {
+        self.chunk(p0, fm, fq, fv)
+    }
+
+    /// The fluxes of pairs p0.. into fm, fq, fv (mass and momentum leaving the pair's first
+    /// particle, the volume term of both): the fluid–fluid pairs gathered four at a time, the
+    /// last group padded by repeating its last pair (computed, not stored).
+    #[inline(always)]
+    fn chunk(&self, p0: usize, fm: &mut [f64], fq: &mut [Vec2], fv: &mut [f64]) {
+        let mut queue = [0usize; LANES];
+        let mut queued = 0;
+        let flush = |queue: &[usize; LANES], n: usize, fm: &mut [f64], fq: &mut [Vec2], fv: &mut [f64]| {
+            let q: [usize; LANES] = std::array::from_fn(|l| p0 + queue[l.min(n - 1)]);
+            let (f_m, f_q, f_v) = self.fluid4(q);
+            for (l, &k) in queue.iter().enumerate().take(n) {
+                (fm[k], fq[k], fv[k]) = (f_m.0[l], f_q.lane(l), f_v.0[l]);
+            }
         };
-        f_q -= visc.pair(w2v, rho_i, rho_j, x_ij, r_ij, grad_w_ij, v_i - v_j);
+        for k in 0..fm.len() {
+            let p = p0 + k;
+            let [a, b] = self.pairs[p];
+            let (i, j) = (a as usize, b as usize);
+            if j < self.nf {
+                queue[queued] = k;
+                queued += 1;
+                if queued == LANES {
+                    flush(&queue, LANES, fm, fq, fv);
+                    queued = 0;
+                }
+            } else if i < self.nf {
+                let w = Walls::pair(self.visc, self.aux, &self.s.vol, i, j, self.x[p], self.r[p], self.fw[p]);
+                (fm[k], fq[k], fv[k]) = (0.0, w.pressure - w.viscous, w.vol);
+            } else {
+                (fm[k], fq[k], fv[k]) = (0.0, Vec2::zeros(), 0.0);
+            }
+        }
+        if queued > 0 {
+            flush(&queue, queued, fm, fq, fv);
+        }
     }
-    let f_v = w2 * (aux.v0[j] - aux.v0[i]).dot(&grad_w_ij);
-    (f_m, f_q, f_v)
+
+    /// The fluxes of four fluid–fluid pairs q (S-5b–d, S-6, S-8, S-9), lane l the pair q[l] with
+    /// i its left state. Returns (mass flux leaving i, momentum flux leaving i, volume term added
+    /// to both), per lane.
+    #[inline(always)]
+    fn fluid4(&self, q: [usize; LANES]) -> (F4, V4, F4) {
+        let (riemann, visc, eos, aux, s) = (self.riemann, self.visc, self.eos, self.aux, self.s);
+        // the lanes' first and second rows, and the gathers of a field at them
+        let fi: [usize; LANES] = std::array::from_fn(|l| self.pairs[q[l]][0] as usize);
+        let fj: [usize; LANES] = std::array::from_fn(|l| self.pairs[q[l]][1] as usize);
+        let lanes = |v: &[f64], rows: [usize; LANES]| F4::from_fn(|l| v[rows[l]]);
+        let vlanes = |v: &[Vec2], rows: [usize; LANES]| V4::gather(|l| v[rows[l]]);
+        let x_ij = V4::gather(|l| self.x[q[l]]);
+        let r_ij = F4::from_fn(|l| self.r[q[l]]);
+        let fw = F4::from_fn(|l| self.fw[q[l]]);
+        let grad_w_ij = x_ij * fw;
+        let n_ij = -x_ij / r_ij;
+        let t_ij = V4::new(-n_ij.y, n_ij.x);
+        let w2 = lanes(&s.vol, fi) * lanes(&s.vol, fj);
+        let (rho_i, rho_j) = (lanes(&aux.rho, fi), lanes(&aux.rho, fj));
+        let (v_i, v_j) = (vlanes(&aux.vel, fi), vlanes(&aux.vel, fj));
+
+        let (rho_l, rho_r, u_l, u_r, ut_l, ut_r);
+        let (vi_n, vj_n, vi_t, vj_t) = (v_i.dot(n_ij), v_j.dot(n_ij), v_i.dot(t_ij), v_j.dot(t_ij));
+        if L::FIRST_ORDER {
+            (rho_l, rho_r, u_l, u_r, ut_l, ut_r) = (rho_i, rho_j, vi_n, vj_n, vi_t, vj_t);
+        } else {
+            let d = -x_ij;
+            let dc = rho_j - rho_i;
+            rho_l = rho_i + 0.5 * L::lim4(vlanes(&aux.grad_rho, fi).dot(d), dc);
+            rho_r = rho_j - 0.5 * L::lim4(vlanes(&aux.grad_rho, fj).dot(d), dc);
+            let gd_i = M2x4::gather(|l| aux.grad_v[fi[l]]).mul_vec(d);
+            let gd_j = M2x4::gather(|l| aux.grad_v[fj[l]]).mul_vec(d);
+            let dn = vj_n - vi_n;
+            let dt = vj_t - vi_t;
+            u_l = vi_n + 0.5 * L::lim4(gd_i.dot(n_ij), dn);
+            u_r = vj_n - 0.5 * L::lim4(gd_j.dot(n_ij), dn);
+            ut_l = vi_t + 0.5 * L::lim4(gd_i.dot(t_ij), dt);
+            ut_r = vj_t - 0.5 * L::lim4(gd_j.dot(t_ij), dt);
+        }
+        let left = Side4::new4(rho_l, u_l, ut_l, eos);
+        let right = Side4::new4(rho_r, u_r, ut_r, eos);
+        let (v0_i, v0_j) = (vlanes(&aux.v0, fi), vlanes(&aux.v0, fj));
+        let v0_ij = (v0_i + v0_j) * 0.5;
+        let sol = riemann.solve4(&left, &right, v0_ij.dot(n_ij), eos);
+        let v_e = n_ij * sol.un + t_ij * sol.ut;
+        let rel = (v_e - v0_ij).dot(grad_w_ij);
+        let f_m = w2 * 2.0 * sol.rho * rel;
+        let mut f_q = (v_e * (sol.rho * rel) + grad_w_ij * sol.p) * (2.0 * w2);
+        if V::ACTIVE {
+            let w2v = match aux.visc_scale.is_empty() {
+                true => w2,
+                false => w2 * 0.5 * (lanes(&aux.visc_scale, fi) + lanes(&aux.visc_scale, fj)),
+            };
+            f_q = f_q - visc.pair4(w2v, rho_i, rho_j, x_ij, r_ij, grad_w_ij, v_i - v_j);
+        }
+        let f_v = w2 * (v0_j - v0_i).dot(grad_w_ij);
+        (f_m, f_q, f_v)
+    }
 }
