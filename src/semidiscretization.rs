@@ -522,13 +522,6 @@ impl<R: RiemannSolver, L: Limiter, V: Viscosity> FluxPass<'_, R, L, V> {
     fn chunk(&self, p0: usize, fm: &mut [f64], fq: &mut [Vec2], fv: &mut [f64]) {
         let mut queue = [0usize; LANES];
         let mut queued = 0;
-        let flush = |queue: &[usize; LANES], n: usize, fm: &mut [f64], fq: &mut [Vec2], fv: &mut [f64]| {
-            let q: [usize; LANES] = std::array::from_fn(|l| p0 + queue[l.min(n - 1)]);
-            let (f_m, f_q, f_v) = self.fluid4(q);
-            for (l, &k) in queue.iter().enumerate().take(n) {
-                (fm[k], fq[k], fv[k]) = (f_m.0[l], f_q.lane(l), f_v.0[l]);
-            }
-        };
         for k in 0..fm.len() {
             let p = p0 + k;
             let [a, b] = self.pairs[p];
@@ -537,7 +530,7 @@ impl<R: RiemannSolver, L: Limiter, V: Viscosity> FluxPass<'_, R, L, V> {
                 queue[queued] = k;
                 queued += 1;
                 if queued == LANES {
-                    flush(&queue, LANES, fm, fq, fv);
+                    self.flush(p0, &queue, LANES, fm, fq, fv);
                     queued = 0;
                 }
             } else if i < self.nf {
@@ -548,7 +541,20 @@ impl<R: RiemannSolver, L: Limiter, V: Viscosity> FluxPass<'_, R, L, V> {
             }
         }
         if queued > 0 {
-            flush(&queue, queued, fm, fq, fv);
+            self.flush(p0, &queue, queued, fm, fq, fv);
+        }
+    }
+
+    /// The fluxes of the first n queued pairs (chunk offsets), stored; the lanes past n repeat
+    /// the last pair. A method, not a closure, so that it inlines into [`FluxPass::chunk_avx2`]
+    /// and gets its instruction set (a closure is compiled on its own, for the baseline target).
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn flush(&self, p0: usize, queue: &[usize; LANES], n: usize, fm: &mut [f64], fq: &mut [Vec2], fv: &mut [f64]) {
+        let q: [usize; LANES] = std::array::from_fn(|l| p0 + queue[l.min(n - 1)]);
+        let (f_m, f_q, f_v) = self.fluid4(q);
+        for (l, &k) in queue.iter().enumerate().take(n) {
+            (fm[k], fq[k], fv[k]) = (f_m.0[l], f_q.lane(l), f_v.0[l]);
         }
     }
 
