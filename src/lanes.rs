@@ -100,14 +100,6 @@ impl M4 {
     pub fn select(self, a: F4, b: F4) -> F4 {
         F4::from_fn(|k| if self.0[k] { a.0[k] } else { b.0[k] })
     }
-    #[inline(always)]
-    pub fn any(self) -> bool {
-        self.0.iter().any(|&m| m)
-    }
-    #[inline(always)]
-    pub fn or(self, o: M4) -> M4 {
-        M4(std::array::from_fn(|k| self.0[k] | o.0[k]))
-    }
 }
 
 macro_rules! lane_op {
