@@ -129,9 +129,12 @@ impl Tait {
         }
         let x = (1.0 + (p - self.p0) / self.b).max(F4::splat(CAVITATION_BASE));
         let mut root = root7(x);
-        for k in 0..LANES {
-            if (x.0[k] - 1.0).abs() > ROOT7_RANGE || x.0[k].is_nan() {
-                root.0[k] = x.0[k].powf(1.0 / self.gamma);
+        let outside = (x - 1.0).abs().gt(F4::splat(ROOT7_RANGE)).or(x.is_nan());
+        if outside.any() {
+            for k in 0..LANES {
+                if outside.lane(k) {
+                    root.0[k] = x.0[k].powf(1.0 / self.gamma);
+                }
             }
         }
         self.rho0 * root

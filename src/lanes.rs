@@ -15,9 +15,10 @@ pub const LANES: usize = 4;
 #[repr(C, align(32))]
 pub struct F4(pub [f64; LANES]);
 
-/// Four lane conditions.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct M4(pub [bool; LANES]);
+/// Four lane conditions: each lane all ones (true) or all zeros (false), as the vector
+/// comparisons give them.
+#[derive(Clone, Copy, Debug)]
+pub struct M4(F4);
 
 /// Four 2-vectors, one per lane.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -46,6 +47,90 @@ impl Real for F4 {
     }
 }
 
+/// The element-wise operations, written as SSE2 instructions on the two halves of a lane group
+/// on x86_64 (SSE2 is part of its baseline, so these run on every x86_64 processor; inside
+/// [`crate::semidiscretization`]'s AVX2 copy they are VEX-encoded). Left to the compiler, the
+/// operations on `[f64; 4]` came out largely scalar — one `divsd`, `maxsd` or `blendvpd` per
+/// lane — in the pair flux. Each instruction is the IEEE operation of its scalar counterpart,
+/// so a lane's result is the scalar one to the bit.
+#[cfg(target_arch = "x86_64")]
+mod simd {
+    use super::F4;
+    use std::arch::x86_64::*;
+
+    #[inline(always)]
+    pub fn halves(a: F4) -> [__m128d; 2] {
+        // SAFETY: [f64; 4] and [__m128d; 2] are 32 plain bytes, every bit pattern valid in both
+        unsafe { std::mem::transmute::<[f64; 4], [__m128d; 2]>(a.0) }
+    }
+    #[inline(always)]
+    pub fn join(h: [__m128d; 2]) -> F4 {
+        // SAFETY: as in `halves`
+        F4(unsafe { std::mem::transmute::<[__m128d; 2], [f64; 4]>(h) })
+    }
+    macro_rules! binary {
+        ($($name:ident => $intr:ident),* $(,)?) => {$(
+            #[inline(always)]
+            pub fn $name(a: F4, b: F4) -> F4 {
+                let (a, b) = (halves(a), halves(b));
+                // SAFETY: SSE2 is always enabled on x86_64
+                unsafe { join([$intr(a[0], b[0]), $intr(a[1], b[1])]) }
+            }
+        )*};
+    }
+    binary!(add => _mm_add_pd, sub => _mm_sub_pd, mul => _mm_mul_pd, div => _mm_div_pd,
+        and => _mm_and_pd, or => _mm_or_pd, xor => _mm_xor_pd, andnot => _mm_andnot_pd,
+        gt => _mm_cmpgt_pd, ge => _mm_cmpge_pd, lt => _mm_cmplt_pd, le => _mm_cmple_pd,
+        unord => _mm_cmpunord_pd);
+    #[inline(always)]
+    pub fn sqrt(a: F4) -> F4 {
+        let a = halves(a);
+        // SAFETY: SSE2 is always enabled on x86_64
+        unsafe { join([_mm_sqrt_pd(a[0]), _mm_sqrt_pd(a[1])]) }
+    }
+    #[inline(always)]
+    pub fn any(m: F4) -> bool {
+        let h = halves(m);
+        // SAFETY: SSE2 is always enabled on x86_64
+        unsafe { (_mm_movemask_pd(h[0]) | _mm_movemask_pd(h[1])) != 0 }
+    }
+}
+
+/// The same operations lane by lane, elsewhere.
+#[cfg(not(target_arch = "x86_64"))]
+mod simd {
+    use super::F4;
+    const ONES: f64 = f64::from_bits(u64::MAX);
+    macro_rules! binary {
+        ($($name:ident => |$a:ident, $b:ident| $e:expr),* $(,)?) => {$(
+            #[inline(always)]
+            pub fn $name(x: F4, y: F4) -> F4 {
+                F4::from_fn(|k| {
+                    let ($a, $b) = (x.0[k], y.0[k]);
+                    $e
+                })
+            }
+        )*};
+    }
+    fn mask(c: bool) -> f64 {
+        if c { ONES } else { 0.0 }
+    }
+    fn bits(a: f64, b: f64, f: impl Fn(u64, u64) -> u64) -> f64 {
+        f64::from_bits(f(a.to_bits(), b.to_bits()))
+    }
+    binary!(add => |a, b| a + b, sub => |a, b| a - b, mul => |a, b| a * b, div => |a, b| a / b,
+        and => |a, b| bits(a, b, |a, b| a & b), or => |a, b| bits(a, b, |a, b| a | b),
+        xor => |a, b| bits(a, b, |a, b| a ^ b), andnot => |a, b| bits(a, b, |a, b| !a & b),
+        gt => |a, b| mask(a > b), ge => |a, b| mask(a >= b), lt => |a, b| mask(a < b),
+        le => |a, b| mask(a <= b), unord => |a, b| mask(a.is_nan() || b.is_nan()));
+    pub fn any(m: F4) -> bool {
+        m.0.iter().any(|a| a.to_bits() != 0)
+    }
+    pub fn sqrt(a: F4) -> F4 {
+        a.map(f64::sqrt)
+    }
+}
+
 impl F4 {
     #[inline(always)]
     pub fn from_fn(f: impl FnMut(usize) -> f64) -> Self {
@@ -59,38 +144,46 @@ impl F4 {
     pub fn zip(self, o: F4, f: impl Fn(f64, f64) -> f64) -> Self {
         F4::from_fn(|k| f(self.0[k], o.0[k]))
     }
-    #[inline(always)]
-    fn test(self, o: F4, f: impl Fn(f64, f64) -> bool) -> M4 {
-        M4(std::array::from_fn(|k| f(self.0[k], o.0[k])))
-    }
-    /// f64::max per lane (NaN handling included).
+    /// f64::max per lane: `o` where o > self or self is NaN, else self — the compiled form of
+    /// `f64::max` on x86_64 (maxsd, then the NaN blend), so signed zeros come out the same too.
     #[inline(always)]
     pub fn max(self, o: F4) -> Self {
-        self.zip(o, f64::max)
+        M4(simd::or(simd::gt(o, self), simd::unord(self, self))).select(o, self)
     }
+    /// f64::min per lane: `o` where o < self or self is NaN, else self (see [`F4::max`]).
     #[inline(always)]
     pub fn min(self, o: F4) -> Self {
-        self.zip(o, f64::min)
+        M4(simd::or(simd::lt(o, self), simd::unord(self, self))).select(o, self)
+    }
+    /// f64::sqrt per lane (correctly rounded in both).
+    #[inline(always)]
+    pub fn sqrt(self) -> Self {
+        simd::sqrt(self)
     }
     #[inline(always)]
     pub fn abs(self) -> Self {
-        self.map(f64::abs)
+        simd::andnot(F4::splat(-0.0), self)
+    }
+    /// Lanes that are NaN.
+    #[inline(always)]
+    pub fn is_nan(self) -> M4 {
+        M4(simd::unord(self, self))
     }
     #[inline(always)]
     pub fn gt(self, o: F4) -> M4 {
-        self.test(o, |a, b| a > b)
+        M4(simd::gt(self, o))
     }
     #[inline(always)]
     pub fn ge(self, o: F4) -> M4 {
-        self.test(o, |a, b| a >= b)
+        M4(simd::ge(self, o))
     }
     #[inline(always)]
     pub fn lt(self, o: F4) -> M4 {
-        self.test(o, |a, b| a < b)
+        M4(simd::lt(self, o))
     }
     #[inline(always)]
     pub fn le(self, o: F4) -> M4 {
-        self.test(o, |a, b| a <= b)
+        M4(simd::le(self, o))
     }
 }
 
@@ -98,45 +191,60 @@ impl M4 {
     /// Per lane: `a` where the condition holds, else `b`.
     #[inline(always)]
     pub fn select(self, a: F4, b: F4) -> F4 {
-        F4::from_fn(|k| if self.0[k] { a.0[k] } else { b.0[k] })
+        simd::or(simd::and(self.0, a), simd::andnot(self.0, b))
+    }
+    /// Per lane: either condition.
+    #[inline(always)]
+    pub fn or(self, o: M4) -> M4 {
+        M4(simd::or(self.0, o.0))
+    }
+    /// Whether the condition holds in some lane.
+    #[inline(always)]
+    pub fn any(self) -> bool {
+        simd::any(self.0)
+    }
+    /// Lane k of the condition.
+    #[inline(always)]
+    pub fn lane(self, k: usize) -> bool {
+        self.0 .0[k].to_bits() != 0
     }
 }
 
 macro_rules! lane_op {
-    ($tr:ident, $f:ident, $op:tt) => {
+    ($tr:ident, $f:ident) => {
         impl $tr for F4 {
             type Output = F4;
             #[inline(always)]
             fn $f(self, o: F4) -> F4 {
-                F4::from_fn(|k| self.0[k] $op o.0[k])
+                simd::$f(self, o)
             }
         }
         impl $tr<f64> for F4 {
             type Output = F4;
             #[inline(always)]
             fn $f(self, o: f64) -> F4 {
-                F4::from_fn(|k| self.0[k] $op o)
+                simd::$f(self, F4::splat(o))
             }
         }
         impl $tr<F4> for f64 {
             type Output = F4;
             #[inline(always)]
             fn $f(self, o: F4) -> F4 {
-                F4::from_fn(|k| self $op o.0[k])
+                simd::$f(F4::splat(self), o)
             }
         }
     };
 }
-lane_op!(Add, add, +);
-lane_op!(Sub, sub, -);
-lane_op!(Mul, mul, *);
-lane_op!(Div, div, /);
+lane_op!(Add, add);
+lane_op!(Sub, sub);
+lane_op!(Mul, mul);
+lane_op!(Div, div);
 
 impl Neg for F4 {
     type Output = F4;
     #[inline(always)]
     fn neg(self) -> F4 {
-        self.map(|a| -a)
+        simd::xor(F4::splat(-0.0), self)
     }
 }
 
@@ -238,4 +346,49 @@ impl M2x4 {
 #[cfg(test)]
 pub fn same_bits(a: F4, k: usize, b: f64) -> bool {
     a.0[k].to_bits() == b.to_bits()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::hint::black_box;
+
+    /// Each lane operation is its f64 operation to the bit, over signed zeros, infinities, NaN
+    /// and ordinary values, with the operands in every order (the scalar side through
+    /// `black_box`, so that it is the compiled operation, not a constant folded by the compiler).
+    #[test]
+    fn every_lane_operation_is_the_scalar_one() {
+        let vals = [-2.5, -1e-300, -0.0, 0.0, 1e-300, 0.75, 3.0, f64::INFINITY, f64::NEG_INFINITY, f64::NAN];
+        let f = |a: f64| black_box(a);
+        for &a in &vals {
+            for w in vals.chunks(4).chain([&vals[7..10], &vals[2..4]]) {
+                let b = F4::from_fn(|k| w[k % w.len()]);
+                let a4 = F4::splat(a);
+                for (x, y, swap) in [(a4, b, false), (b, a4, true)] {
+                    for k in 0..LANES {
+                        let (p, q) = if swap { (b.0[k], a) } else { (a, b.0[k]) };
+                        let same = |r: F4, s: f64, what: &str| {
+                            assert!(same_bits(r, k, s), "{what}({p}, {q}): {} against {s}", r.0[k]);
+                        };
+                        same(x + y, f(p) + f(q), "add");
+                        same(x - y, f(p) - f(q), "sub");
+                        same(x * y, f(p) * f(q), "mul");
+                        same(x / y, f(p) / f(q), "div");
+                        same(x.max(y), f(p).max(f(q)), "max");
+                        same(x.min(y), f(p).min(f(q)), "min");
+                        same(x.abs(), f(p).abs(), "abs");
+                        same(x.sqrt(), f(p).sqrt(), "sqrt");
+                        same(-x, -f(p), "neg");
+                        assert_eq!(x.gt(y).lane(k), f(p) > f(q));
+                        assert_eq!(x.ge(y).lane(k), f(p) >= f(q));
+                        assert_eq!(x.lt(y).lane(k), f(p) < f(q));
+                        assert_eq!(x.le(y).lane(k), f(p) <= f(q));
+                        assert_eq!(x.is_nan().lane(k), p.is_nan());
+                        same(x.gt(y).select(x, y), if f(p) > f(q) { p } else { q }, "select");
+                    }
+                    assert_eq!(x.is_nan().any(), (0..LANES).any(|k| x.0[k].is_nan()));
+                }
+            }
+        }
+    }
 }
