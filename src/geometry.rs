@@ -1,5 +1,6 @@
 //! The computational box and its periodic minimum image (method.md §10.1).
 
+use crate::lanes::{Real, F4, V4};
 use crate::Vec2;
 
 /// An axis-aligned box [lo, hi]; each axis is periodic or not.
@@ -31,6 +32,20 @@ impl Domain {
             }
         }
         d
+    }
+
+    /// [`Domain::min_image`] of four differences, each lane the scalar result to the bit.
+    #[inline(always)]
+    pub fn min_image4(&self, d: V4) -> V4 {
+        let axis = |a: usize, d: F4| {
+            if !self.periodic[a] {
+                return d;
+            }
+            let len = self.hi[a] - self.lo[a];
+            let (up, down) = (d.gt(F4::splat(0.5 * len)), d.lt(F4::splat(-0.5 * len)));
+            up.select(d - len, down.select(d + len, d))
+        };
+        V4::new(axis(0, d.x), axis(1, d.y))
     }
 
     /// Wraps a position into [lo, hi) on periodic axes.

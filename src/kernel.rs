@@ -4,6 +4,7 @@
 //! gradient (S-2) and the Hessian (S-3) follow. W'(r)/r is used instead of W'(r) because it is
 //! regular at r = 0 and because ∇_i W_ij = (W'/r) x_ij needs no division by r.
 
+use crate::lanes::{Real, F4};
 use crate::{Mat2, Vec2};
 
 /// A radial smoothing kernel in 2-D with compact support.
@@ -18,6 +19,11 @@ pub trait Kernel: Sync + Send {
     fn dw_over_r(&self, r: f64) -> f64;
     /// W''(r).
     fn d2w(&self, r: f64) -> f64;
+    /// `dw_over_r` of four lanes, each the scalar result to the bit.
+    #[inline(always)]
+    fn dw_over_r4(&self, r: F4) -> F4 {
+        r.map(|r| self.dw_over_r(r))
+    }
 
     /// ∇_i W(x_i − x_j) = (W'/r) x_ij (S-2). Points from i towards j because W' < 0.
     #[inline]
@@ -80,6 +86,14 @@ impl Kernel for WendlandC2 {
         }
         let a = 1.0 - 0.5 * q;
         -5.0 * self.alpha * self.inv_h * self.inv_h * a * a * a
+    }
+    #[inline(always)]
+    fn dw_over_r4(&self, r: F4) -> F4 {
+        let q = r * self.inv_h;
+        let a = 1.0 - 0.5 * q;
+        // the scalar product is evaluated left to right, so its constant head is one f64
+        let c = -5.0 * self.alpha * self.inv_h * self.inv_h;
+        q.ge(F4::splat(2.0)).select(F4::splat(0.0), c * a * a * a)
     }
     #[inline]
     fn d2w(&self, r: f64) -> f64 {

@@ -113,7 +113,11 @@ mod simd {
         )*};
     }
     fn mask(c: bool) -> f64 {
-        if c { ONES } else { 0.0 }
+        if c {
+            ONES
+        } else {
+            0.0
+        }
     }
     fn bits(a: f64, b: f64, f: impl Fn(u64, u64) -> u64) -> f64 {
         f64::from_bits(f(a.to_bits(), b.to_bits()))

@@ -3,6 +3,7 @@
 
 use crate::geometry::Domain;
 use crate::kernel::Kernel;
+use crate::lanes::{LANES, V4};
 use crate::neighbors::NeighborList;
 use crate::Vec2;
 use rayon::prelude::*;
@@ -22,15 +23,28 @@ impl PairGeometry {
         self.x.resize(np, Vec2::zeros());
         self.r.resize(np, 0.0);
         self.fw.resize(np, 0.0);
-        self.x.par_iter_mut().zip(self.r.par_iter_mut()).zip(self.fw.par_iter_mut()).zip(nl.pairs.par_iter()).for_each(
-            |(((xp, rp), fp), &[a, b])| {
-                let x_ij = domain.min_image(x[a as usize] - x[b as usize]);
-                let r = x_ij.norm();
-                *xp = x_ij;
-                *rp = r;
-                *fp = kernel.dw_over_r(r);
-            },
-        );
+        // four pairs at a time (crate::lanes), the last group of a chunk padded by repeating its
+        // last pair; each lane is the scalar computation to the bit
+        const CHUNK: usize = 256;
+        self.x
+            .par_chunks_mut(CHUNK)
+            .zip(self.r.par_chunks_mut(CHUNK))
+            .zip(self.fw.par_chunks_mut(CHUNK))
+            .zip(nl.pairs.par_chunks(CHUNK))
+            .for_each(|(((xs, rs), fs), ps)| {
+                for k0 in (0..ps.len()).step_by(LANES) {
+                    let q: [usize; LANES] = std::array::from_fn(|l| (k0 + l).min(ps.len() - 1));
+                    let xa = V4::gather(|l| x[ps[q[l]][0] as usize]);
+                    let xb = V4::gather(|l| x[ps[q[l]][1] as usize]);
+                    let x_ij = domain.min_image4(xa - xb);
+                    // nalgebra's norm: the square root of x₀x₀ + x₁x₁
+                    let r = x_ij.dot(x_ij).sqrt();
+                    let fw = kernel.dw_over_r4(r);
+                    for l in 0..LANES.min(ps.len() - k0) {
+                        (xs[k0 + l], rs[k0 + l], fs[k0 + l]) = (x_ij.lane(l), r.0[l], fw.0[l]);
+                    }
+                }
+            });
     }
 
     /// ∇_i W_ij for CSR entry e of row i.
@@ -50,5 +64,45 @@ impl PairGeometry {
             }
             *g = acc;
         });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kernel::WendlandC2;
+    use crate::lanes::F4;
+    use crate::rng::SplitMix64;
+
+    /// The four-lane pass gives every pair the scalar x_ij, r_ij and W'/r to the bit, across the
+    /// periodic seams of both axes and at the support's edge, for pair counts that leave partial
+    /// lane groups.
+    #[test]
+    fn four_lane_geometry_is_the_scalar_one() {
+        let domain = Domain { lo: Vec2::new(0.0, 0.0), hi: Vec2::new(1.0, 0.7), periodic: [true, true] };
+        let kernel = WendlandC2::new(0.05);
+        let mut g = SplitMix64(11);
+        for n in [3usize, 37, 400] {
+            let x: Vec<Vec2> =
+                (0..n).map(|_| Vec2::new(0.5 + 0.5 * g.uniform_pm1(), 0.35 + 0.35 * g.uniform_pm1())).collect();
+            let mut nl = NeighborList::default();
+            nl.build(&x, &domain, kernel.support());
+            let mut geo = PairGeometry::default();
+            geo.compute(&nl, &x, &domain, &kernel);
+            assert!(n < 400 || nl.pairs.len() > 1000, "too few pairs to test: {}", nl.pairs.len());
+            for (p, &[a, b]) in nl.pairs.iter().enumerate() {
+                let d = domain.min_image(x[a as usize] - x[b as usize]);
+                let r = d.norm();
+                assert_eq!([geo.x[p][0].to_bits(), geo.x[p][1].to_bits()], [d[0].to_bits(), d[1].to_bits()]);
+                assert_eq!(geo.r[p].to_bits(), r.to_bits(), "pair {p}");
+                assert_eq!(geo.fw[p].to_bits(), kernel.dw_over_r(r).to_bits(), "pair {p}");
+            }
+        }
+        // W'/r beyond the support, at its edge and at NaN
+        let r = F4([0.0999999, 0.1, 0.25, f64::NAN]);
+        let fw = kernel.dw_over_r4(r);
+        for l in 0..LANES {
+            assert_eq!(fw.0[l].to_bits(), kernel.dw_over_r(r.0[l]).to_bits(), "r = {}", r.0[l]);
+        }
     }
 }
