@@ -398,13 +398,12 @@ impl SemiDiscretization {
             nf,
             _l: std::marker::PhantomData::<L>,
         };
-        let wide = FluxPass::<R, L, V>::has_avx2();
         pb.mass
             .par_chunks_mut(FLUX_CHUNK)
             .zip(pb.mom.par_chunks_mut(FLUX_CHUNK))
             .zip(pb.vol.par_chunks_mut(FLUX_CHUNK))
             .enumerate()
-            .for_each(|(c, ((fm, fq), fv))| ctx.chunk_dispatch(wide, c * FLUX_CHUNK, fm, fq, fv));
+            .for_each(|(c, ((fm, fq), fv))| ctx.chunk_dispatch(c * FLUX_CHUNK, fm, fq, fv));
         self.timers.stop(Phase::Fluxes, t);
 
         // Gather.
@@ -483,7 +482,7 @@ struct FluxPass<'a, R, L, V> {
 }
 
 impl<R: RiemannSolver, L: Limiter, V: Viscosity> FluxPass<'_, R, L, V> {
-    /// Whether this processor runs AVX2, detected once (std caches it).
+    /// Whether this processor runs AVX2 (std detects it once and caches it).
     fn has_avx2() -> bool {
         #[cfg(target_arch = "x86_64")]
         {
@@ -495,17 +494,16 @@ impl<R: RiemannSolver, L: Limiter, V: Viscosity> FluxPass<'_, R, L, V> {
         }
     }
 
-    /// [`FluxPass::chunk`] compiled for AVX2 where `wide` (four lanes to a register instead of
-    /// two), else for the baseline target. Both compute the same operations in the same order —
-    /// AVX2 brings no fused multiply–add and Rust never contracts — so both give the same bits.
+    /// [`FluxPass::chunk`] compiled for AVX2 where the processor has it, else for the baseline
+    /// target. Both compute the same operations in the same order — AVX2 brings no fused
+    /// multiply–add and Rust never contracts — so both give the same bits.
     #[inline]
-    fn chunk_dispatch(&self, wide: bool, p0: usize, fm: &mut [f64], fq: &mut [Vec2], fv: &mut [f64]) {
+    fn chunk_dispatch(&self, p0: usize, fm: &mut [f64], fq: &mut [Vec2], fv: &mut [f64]) {
         #[cfg(target_arch = "x86_64")]
-        if wide {
-            // SAFETY: `wide` is has_avx2(), the processor runs AVX2.
+        if Self::has_avx2() {
+            // SAFETY: the processor runs AVX2.
             return unsafe { self.chunk_avx2(p0, fm, fq, fv) };
         }
-        let _ = wide;
         self.chunk(p0, fm, fq, fv)
     }
 
