@@ -192,20 +192,10 @@ impl F4 {
 }
 
 impl M4 {
-    /// The condition `f(l)` in lane l.
-    #[inline(always)]
-    pub fn from_fn(f: impl Fn(usize) -> bool) -> Self {
-        M4(F4::from_fn(|l| if f(l) { f64::from_bits(u64::MAX) } else { 0.0 }))
-    }
     /// Per lane: `a` where the condition holds, else `b`.
     #[inline(always)]
     pub fn select(self, a: F4, b: F4) -> F4 {
         simd::or(simd::and(self.0, a), simd::andnot(self.0, b))
-    }
-    /// [`M4::select`] of both components of four 2-vectors.
-    #[inline(always)]
-    pub fn select2(self, a: V4, b: V4) -> V4 {
-        V4::new(self.select(a.x, b.x), self.select(a.y, b.y))
     }
     /// Per lane: either condition.
     #[inline(always)]

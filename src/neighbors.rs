@@ -20,7 +20,6 @@
 //! every stage. With warm buffers a filter allocates nothing (tests/allocations.rs).
 
 use crate::geometry::Domain;
-use crate::lanes::{F4, LANES, M4};
 use crate::Vec2;
 use rayon::prelude::*;
 
@@ -109,27 +108,6 @@ impl NeighborList {
     #[inline]
     pub fn row(&self, i: usize) -> std::ops::Range<usize> {
         self.row_ptr[i]..self.row_ptr[i + 1]
-    }
-    /// Four rows side by side, for sums in lanes (crate::lanes): calls `f(e, live)` for k = 0, 1, …
-    /// up to the longest row's length, with e[l] the k-th entry of row rows[l] and live[l] whether
-    /// that row has one; a row that has ended gives a valid entry of the list (its last, or any)
-    /// with live false, so that its lane keeps its sums. Each lane sees its row's entries in order.
-    #[inline(always)]
-    pub fn rows4(&self, rows: [usize; LANES], mut f: impl FnMut([usize; LANES], M4)) {
-        let start: [usize; LANES] = std::array::from_fn(|l| self.row_ptr[rows[l]]);
-        let len: [usize; LANES] = std::array::from_fn(|l| self.row_ptr[rows[l] + 1] - start[l]);
-        let longest = len.iter().copied().max().unwrap_or(0);
-        for k in 0..longest {
-            // longest > 0, so the list has an entry
-            let last = self.col.len() - 1;
-            let e = std::array::from_fn(|l| (start[l] + k.min(len[l].max(1) - 1)).min(last));
-            f(e, M4::from_fn(|l| k < len[l]));
-        }
-    }
-    /// The four-lane [`NeighborList::sign_of`].
-    #[inline(always)]
-    pub fn sign_of4(&self, rows: [usize; LANES], e: [usize; LANES]) -> F4 {
-        F4::from_fn(|l| self.sign_of(rows[l], e[l]))
     }
     /// +1 if the CSR entry e of row i is the pair (i, j) with i < j, −1 otherwise.
     #[inline]

@@ -3,7 +3,7 @@
 
 use crate::geometry::Domain;
 use crate::kernel::Kernel;
-use crate::lanes::{Real, F4, LANES, V4};
+use crate::lanes::{LANES, V4};
 use crate::neighbors::NeighborList;
 use crate::Vec2;
 use rayon::prelude::*;
@@ -54,23 +54,15 @@ impl PairGeometry {
         self.x[p] * (nl.sign_of(i, e) * self.fw[p])
     }
 
-    /// ∇C_i = Σ_j ω_j ∇W_ij (eq. 6), for every particle: four rows at a time, each summed in
-    /// its row's order ([`NeighborList::rows4`]), so each the one-row sum to the bit.
+    /// ∇C_i = Σ_j ω_j ∇W_ij (eq. 6), for every particle.
     pub fn grad_c(&self, nl: &NeighborList, vol: &[f64], out: &mut Vec<Vec2>) {
         out.resize(nl.len(), Vec2::zeros());
-        out.par_chunks_mut(LANES).enumerate().for_each(|(c, g)| {
-            let rows: [usize; LANES] = std::array::from_fn(|l| c * LANES + l.min(g.len() - 1));
-            let zero = F4::splat(0.0);
-            let mut acc = V4::new(zero, zero);
-            nl.rows4(rows, |e, live| {
-                let p: [usize; LANES] = std::array::from_fn(|l| nl.pair_of[e[l]] as usize);
-                let gw = V4::gather(|l| self.x[p[l]]) * (nl.sign_of4(rows, e) * F4::from_fn(|l| self.fw[p[l]]));
-                let vol_j = F4::from_fn(|l| vol[nl.col[e[l]] as usize]);
-                acc = live.select2(acc + gw * vol_j, acc);
-            });
-            for (l, g) in g.iter_mut().enumerate() {
-                *g = acc.lane(l);
+        out.par_iter_mut().enumerate().for_each(|(i, g)| {
+            let mut acc = Vec2::zeros();
+            for e in nl.row(i) {
+                acc += self.grad_w(nl, i, e) * vol[nl.col[e] as usize];
             }
+            *g = acc;
         });
     }
 }
@@ -79,13 +71,14 @@ impl PairGeometry {
 mod tests {
     use super::*;
     use crate::kernel::WendlandC2;
+    use crate::lanes::F4;
     use crate::rng::SplitMix64;
 
     /// The four-lane pass gives every pair the scalar x_ij, r_ij and W'/r to the bit, across the
     /// periodic seams of both axes and at the support's edge, for pair counts that leave partial
     /// lane groups.
     #[test]
-    fn four_lane_geometry_and_grad_c_are_the_scalar_ones() {
+    fn four_lane_geometry_is_the_scalar_one() {
         let domain = Domain { lo: Vec2::new(0.0, 0.0), hi: Vec2::new(1.0, 0.7), periodic: [true, true] };
         let kernel = WendlandC2::new(0.05);
         let mut g = SplitMix64(11);
@@ -104,23 +97,6 @@ mod tests {
                 assert_eq!(geo.r[p].to_bits(), r.to_bits(), "pair {p}");
                 assert_eq!(geo.fw[p].to_bits(), kernel.dw_over_r(r).to_bits(), "pair {p}");
             }
-        }
-        // ∇C of a new set, each row against its sum in the row's order
-        let x: Vec<Vec2> =
-            (0..200).map(|_| Vec2::new(0.5 + 0.5 * g.uniform_pm1(), 0.35 + 0.35 * g.uniform_pm1())).collect();
-        let mut nl = NeighborList::default();
-        nl.build(&x, &domain, kernel.support());
-        let mut geo = PairGeometry::default();
-        geo.compute(&nl, &x, &domain, &kernel);
-        let vol: Vec<f64> = (0..x.len()).map(|_| 1e-3 * (1.0 + 0.3 * g.uniform_pm1())).collect();
-        let mut gc = Vec::new();
-        geo.grad_c(&nl, &vol, &mut gc);
-        for (i, gc) in gc.iter().enumerate() {
-            let mut acc = Vec2::zeros();
-            for e in nl.row(i) {
-                acc += geo.grad_w(&nl, i, e) * vol[nl.col[e] as usize];
-            }
-            assert_eq!([gc[0].to_bits(), gc[1].to_bits()], [acc[0].to_bits(), acc[1].to_bits()], "row {i}");
         }
         // W'/r beyond the support, at its edge and at NaN
         let r = F4([0.0999999, 0.1, 0.25, f64::NAN]);

@@ -17,7 +17,7 @@ use crate::eos::Tait;
 use crate::free_surface;
 use crate::geometry::Domain;
 use crate::kernel::{Kernel, WendlandC2};
-use crate::lanes::{M2x4, Real, F4, LANES, V4};
+use crate::lanes::{M2x4, F4, LANES, V4};
 use crate::neighbors::{NeighborList, NeighborSearch};
 use crate::pairs::PairGeometry;
 use crate::particles::{Aux, Rates, RowLayout, State};
@@ -315,36 +315,30 @@ impl SemiDiscretization {
             let det_ref = self.det_b_ref;
             let (rho, vel) = (&aux.rho, &aux.vel);
             let flags = &aux.surface;
-            let (geo, vol) = (&pb.geo, &s.vol);
-            // four rows at a time, lane l summing row i0 + l in the row's order (the last group
-            // padded by repeating its last row)
-            aux.grad_rho.par_chunks_mut(LANES).zip(aux.grad_v.par_chunks_mut(LANES)).enumerate().for_each(
-                |(c, (gr, gv))| {
-                    let i0 = c * LANES;
-                    let rows: [usize; LANES] = std::array::from_fn(|l| i0 + l.min(gr.len() - 1));
-                    if i0 >= n_free {
-                        // buffer and wall rows only: no MUSCL gradients (see below)
-                        gr.fill(Vec2::zeros());
-                        gv.fill(Mat2::zeros());
-                        return;
-                    }
-                    let sums = GradientSums::of_rows(nl, geo, vol, rho, vel, rows);
-                    for l in 0..gr.len() {
-                        let i = i0 + l;
-                        // wall rows: fluid–wall pairs are first order (§10.2); the inlet buffer
-                        // carries a uniform state; the free surface F₀ is first order (§10.5)
-                        if i >= n_free || free_surface::on_surface(flags, i) {
-                            (gr[l], gv[l]) = (Vec2::zeros(), Mat2::zeros());
-                            continue;
-                        }
-                        let (b, g_rho, g_v) = sums.lane(l);
-                        let binv = renormalisation_inverse(&b, det_ref);
-                        gr[l] = binv * g_rho;
-                        // row a of ∇v is B⁻¹ G(v_a):  ∇v = G_v B⁻ᵀ
-                        gv[l] = g_v * binv.transpose();
-                    }
-                },
-            );
+            aux.grad_rho.par_iter_mut().zip(aux.grad_v.par_iter_mut()).enumerate().for_each(|(i, (gr, gv))| {
+                // wall rows: fluid–wall pairs are first order (§10.2); the inlet buffer carries a
+                // uniform state; the free surface F₀ is first order (§10.5)
+                if i >= n_free || free_surface::on_surface(flags, i) {
+                    (*gr, *gv) = (Vec2::zeros(), Mat2::zeros());
+                    return;
+                }
+                // B_i = Σ_j ω_j ∇W_ij ⊗ (x_j − x_i) (S-7a; with x_j − x_i = −x_ij and ∇W_ij =
+                // (W'/r) x_ij the entry does not depend on the pair's orientation) and the raw
+                // gradients, in one pass over the row, each sum in the row's order
+                let (mut b, mut g_rho, mut g_v) = (Mat2::zeros(), Vec2::zeros(), Mat2::zeros());
+                for e in nl.row(i) {
+                    let j = nl.col[e] as usize;
+                    let p = nl.pair_of[e] as usize;
+                    b -= (pb.geo.x[p] * pb.geo.x[p].transpose()) * (pb.geo.fw[p] * s.vol[j]);
+                    let gw_ij = pb.geo.grad_w(nl, i, e) * s.vol[j];
+                    g_rho += gw_ij * (rho[j] - rho[i]);
+                    g_v += (vel[j] - vel[i]) * gw_ij.transpose();
+                }
+                let binv = renormalisation_inverse(&b, det_ref);
+                *gr = binv * g_rho;
+                // row a of ∇v is B⁻¹ G(v_a):  ∇v = G_v B⁻ᵀ
+                *gv = g_v * binv.transpose();
+            });
         }
         self.timers.stop(Phase::Gradients, t);
 
@@ -417,41 +411,35 @@ impl SemiDiscretization {
         out.resize(n);
         let g = self.scheme.gravity;
         out.x.copy_from_slice(&aux.v0);
-        // four rows at a time, each summed in its row's order (NeighborList::rows4)
-        out.vol
-            .par_chunks_mut(LANES)
-            .zip(out.mass.par_chunks_mut(LANES))
-            .zip(out.mom.par_chunks_mut(LANES))
-            .enumerate()
-            .for_each(|(c, ((dv, dm), dq))| {
-                let i0 = c * LANES;
-                let rows: [usize; LANES] = std::array::from_fn(|l| i0 + l.min(dv.len() - 1));
-                let zero = F4::splat(0.0);
-                let (mut a_v, mut a_m, mut a_q) = (zero, zero, V4::new(zero, zero));
-                if i0 < nf {
-                    nl.rows4(rows, |e, live| {
-                        let p: [usize; LANES] = std::array::from_fn(|l| nl.pair_of[e[l]] as usize);
-                        let sg = nl.sign_of4(rows, e);
-                        a_v = live.select(a_v + F4::from_fn(|l| pb.vol[p[l]]), a_v);
-                        a_m = live.select(a_m - sg * F4::from_fn(|l| pb.mass[p[l]]), a_m);
-                        a_q = live.select2(a_q - V4::gather(|l| pb.mom[p[l]]) * sg, a_q);
-                    });
+        out.vol.par_iter_mut().zip(out.mass.par_iter_mut()).zip(out.mom.par_iter_mut()).enumerate().for_each(
+            |(i, ((dv, dm), dq))| {
+                if i >= nf {
+                    // wall rows move with their law (out.x = v0 = v_w) and carry nothing else
+                    (*dv, *dm, *dq) = (0.0, 0.0, Vec2::zeros());
+                    return;
                 }
-                for l in 0..dv.len() {
-                    let i = i0 + l;
-                    (dv[l], dm[l], dq[l]) = if i >= nf {
-                        // wall rows move with their law (out.x = v0 = v_w) and carry nothing else
-                        (0.0, 0.0, Vec2::zeros())
-                    } else if i >= n_free {
-                        // inlet buffer: moves with the inflow (out.x = v0), keeps its volume and
-                        // momentum, gathers the mass it gives the fluid (see crate::open_boundary)
-                        (0.0, a_m.0[l], Vec2::zeros())
-                    } else {
-                        let q = a_q.lane(l);
-                        (a_v.0[l], a_m.0[l], g.map_or(q, |g| q + g * s.mass[i]))
-                    };
+                let (mut a_v, mut a_m, mut a_q) = (0.0, 0.0, Vec2::zeros());
+                for e in nl.row(i) {
+                    let p = nl.pair_of[e] as usize;
+                    let sg = nl.sign_of(i, e);
+                    a_v += pb.vol[p];
+                    a_m -= sg * pb.mass[p];
+                    a_q -= pb.mom[p] * sg;
                 }
-            });
+                if i >= n_free {
+                    // inlet buffer: moves with the inflow (out.x = v0), keeps its volume and
+                    // momentum, gathers the mass it gives the fluid (see crate::open_boundary)
+                    (*dv, *dm, *dq) = (0.0, a_m, Vec2::zeros());
+                    return;
+                }
+                *dv = a_v;
+                *dm = a_m;
+                *dq = match g {
+                    Some(g) => a_q + g * s.mass[i],
+                    None => a_q,
+                };
+            },
+        );
         self.timers.stop(Phase::Fluxes, t);
     }
 }
@@ -473,66 +461,6 @@ pub fn lattice_det_b(kernel: &WendlandC2, dx: f64) -> f64 {
 }
 
 /// The pairs of one flux pass, by chunks of this many (the unit of rayon's work).
-/// B_i = Σ_j ω_j ∇W_ij ⊗ (x_j − x_i) (S-7a) and the raw gradients Σ_j ω_j (ρ_j − ρ_i) ∇W_ij and
-/// Σ_j ω_j (v_j − v_i) ⊗ ∇W_ij of four rows, one per lane. With x_j − x_i = −x_ij and ∇W_ij =
-/// (W'/r) x_ij the entry of B does not depend on the pair's orientation. Each lane sums its row
-/// in the row's order with the scalar operations (a lane whose row has ended keeps its sums), so
-/// every lane is the one-row computation to the bit (`gradient_sums_are_the_scalar_ones`);
-/// four rows in flight instead of one hide the latency of the sums and of the gathers.
-struct GradientSums {
-    /// Entries (0, 0), (0, 1), (1, 0), (1, 1) of B, of G_v; G_ρ.
-    b: [F4; 4],
-    g_v: [F4; 4],
-    g_rho: V4,
-}
-
-impl GradientSums {
-    #[inline(always)]
-    fn of_rows(
-        nl: &NeighborList,
-        geo: &PairGeometry,
-        vol: &[f64],
-        rho: &[f64],
-        vel: &[Vec2],
-        rows: [usize; LANES],
-    ) -> Self {
-        let zero = F4::splat(0.0);
-        let mut out = GradientSums { b: [zero; 4], g_v: [zero; 4], g_rho: V4::new(zero, zero) };
-        let rho_i = F4::from_fn(|l| rho[rows[l]]);
-        let vel_i = V4::gather(|l| vel[rows[l]]);
-        nl.rows4(rows, |e, live| {
-            let j: [usize; LANES] = std::array::from_fn(|l| nl.col[e[l]] as usize);
-            let p: [usize; LANES] = std::array::from_fn(|l| nl.pair_of[e[l]] as usize);
-            let x = V4::gather(|l| geo.x[p[l]]);
-            let fw = F4::from_fn(|l| geo.fw[p[l]]);
-            let vol_j = F4::from_fn(|l| vol[j[l]]);
-            // B −= (x xᵀ)(fw ω_j)
-            let fv = fw * vol_j;
-            let xx = [x.x * x.x, x.x * x.y, x.y * x.x, x.y * x.y];
-            for (b, xx) in out.b.iter_mut().zip(xx) {
-                *b = live.select(*b - xx * fv, *b);
-            }
-            // ∇W_ij ω_j = x (sign fw) ω_j
-            let gw = x * (nl.sign_of4(rows, e) * fw) * vol_j;
-            let d_rho = F4::from_fn(|l| rho[j[l]]) - rho_i;
-            out.g_rho = live.select2(out.g_rho + gw * d_rho, out.g_rho);
-            let dv = V4::gather(|l| vel[j[l]]) - vel_i;
-            let dvgw = [dv.x * gw.x, dv.x * gw.y, dv.y * gw.x, dv.y * gw.y];
-            for (g, t) in out.g_v.iter_mut().zip(dvgw) {
-                *g = live.select(*g + t, *g);
-            }
-        });
-        out
-    }
-
-    /// Lane l's (B, G_ρ, G_v).
-    #[inline(always)]
-    fn lane(&self, l: usize) -> (Mat2, Vec2, Mat2) {
-        let m = |a: &[F4; 4]| Mat2::new(a[0].0[l], a[1].0[l], a[2].0[l], a[3].0[l]);
-        (m(&self.b), self.g_rho.lane(l), m(&self.g_v))
-    }
-}
-
 const FLUX_CHUNK: usize = 256;
 
 /// What the pair fluxes (S-5b–d, S-6, S-8, S-9) read: the effects, the states and the pair
@@ -685,54 +613,5 @@ impl<R: RiemannSolver, L: Limiter, V: Viscosity> FluxPass<'_, R, L, V> {
         }
         let f_v = w2 * (v0_j - v0_i).dot(grad_w_ij);
         (f_m, f_q, f_v)
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::rng::SplitMix64;
-
-    /// Each lane of the four-row gradient sums is the one-row sum in the row's order, written
-    /// with nalgebra's types as the pass was before, to the bit: rows of different lengths,
-    /// an empty row, a row repeated (the padding), and exact zeros in the fields.
-    #[test]
-    fn gradient_sums_are_the_scalar_ones() {
-        let domain = Domain { lo: Vec2::new(0.0, 0.0), hi: Vec2::new(1.0, 1.0), periodic: [true, false] };
-        let kernel = WendlandC2::new(0.06);
-        let mut g = SplitMix64(5);
-        let mut x: Vec<Vec2> =
-            (0..300).map(|_| Vec2::new(0.5 + 0.5 * g.uniform_pm1(), 0.5 + 0.5 * g.uniform_pm1())).collect();
-        x.push(Vec2::new(0.5, 5.0)); // outside everyone's support: an empty row
-        let n = x.len();
-        let mut nl = NeighborList::default();
-        nl.build(&x, &domain, kernel.support());
-        let mut geo = PairGeometry::default();
-        geo.compute(&nl, &x, &domain, &kernel);
-        let vol: Vec<f64> = (0..n).map(|_| 1e-3 * (1.0 + 0.2 * g.uniform_pm1())).collect();
-        let rho: Vec<f64> = (0..n).map(|i| if i % 7 == 0 { 1000.0 } else { 1000.0 + g.uniform_pm1() }).collect();
-        let vel: Vec<Vec2> = (0..n)
-            .map(|i| if i % 5 == 0 { Vec2::zeros() } else { Vec2::new(g.uniform_pm1(), g.uniform_pm1()) })
-            .collect();
-        assert!(nl.row(n - 1).is_empty());
-        let groups = (0..n).step_by(LANES).map(|i0| std::array::from_fn(|l| (i0 + l).min(n - 1)));
-        for rows in groups.chain([[n - 1, 3, n - 1, 17]]) {
-            let sums = GradientSums::of_rows(&nl, &geo, &vol, &rho, &vel, rows);
-            for (l, &i) in rows.iter().enumerate() {
-                let (mut b, mut g_rho, mut g_v) = (Mat2::zeros(), Vec2::zeros(), Mat2::zeros());
-                for e in nl.row(i) {
-                    let (j, p) = (nl.col[e] as usize, nl.pair_of[e] as usize);
-                    b -= (geo.x[p] * geo.x[p].transpose()) * (geo.fw[p] * vol[j]);
-                    let gw_ij = geo.grad_w(&nl, i, e) * vol[j];
-                    g_rho += gw_ij * (rho[j] - rho[i]);
-                    g_v += (vel[j] - vel[i]) * gw_ij.transpose();
-                }
-                let (b4, g_rho4, g_v4) = sums.lane(l);
-                let bits = |m: &[f64]| m.iter().map(|a| a.to_bits()).collect::<Vec<_>>();
-                assert_eq!(bits(b4.as_slice()), bits(b.as_slice()), "B of row {i}");
-                assert_eq!(bits(g_rho4.as_slice()), bits(g_rho.as_slice()), "G_rho of row {i}");
-                assert_eq!(bits(g_v4.as_slice()), bits(g_v.as_slice()), "G_v of row {i}");
-            }
-        }
     }
 }
