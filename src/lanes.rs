@@ -1,9 +1,9 @@
 //! Four pairs at once: `F4`, four f64 lanes with the element-wise operations of f64, for the pair
 //! flux (crate::semidiscretization). Every operation is the scalar operation applied to each
 //! lane, in the same order, so a lane's result is the scalar code's result to the bit; what
-//! changes is that four independent pairs are in flight, which the compiler packs into vector
-//! instructions and the processor overlaps (one pair's flux is a long chain of dependent
-//! divisions). Branches become selects: both sides are computed and one is kept per lane.
+//! changes is that four independent pairs are in flight, as vector instructions (module `simd`)
+//! that the processor overlaps (one pair's flux is a long chain of dependent divisions).
+//! Branches become selects: both sides are computed and one is kept per lane.
 
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
@@ -143,10 +143,6 @@ impl F4 {
     #[inline(always)]
     pub fn map(self, f: impl Fn(f64) -> f64) -> Self {
         F4::from_fn(|k| f(self.0[k]))
-    }
-    #[inline(always)]
-    pub fn zip(self, o: F4, f: impl Fn(f64, f64) -> f64) -> Self {
-        F4::from_fn(|k| f(self.0[k], o.0[k]))
     }
     /// f64::max per lane: `o` where o > self or self is NaN, else self — the compiled form of
     /// `f64::max` on x86_64 (maxsd, then the NaN blend), so signed zeros come out the same too.

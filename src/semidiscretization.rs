@@ -482,25 +482,14 @@ struct FluxPass<'a, R, L, V> {
 }
 
 impl<R: RiemannSolver, L: Limiter, V: Viscosity> FluxPass<'_, R, L, V> {
-    /// Whether this processor runs AVX2 (std detects it once and caches it).
-    fn has_avx2() -> bool {
-        #[cfg(target_arch = "x86_64")]
-        {
-            std::arch::is_x86_feature_detected!("avx2")
-        }
-        #[cfg(not(target_arch = "x86_64"))]
-        {
-            false
-        }
-    }
-
     /// [`FluxPass::chunk`] compiled for AVX2 where the processor has it, else for the baseline
     /// target. Both compute the same operations in the same order — AVX2 brings no fused
     /// multiply–add and Rust never contracts — so both give the same bits.
     #[inline]
     fn chunk_dispatch(&self, p0: usize, fm: &mut [f64], fq: &mut [Vec2], fv: &mut [f64]) {
+        // std detects the feature once and caches it
         #[cfg(target_arch = "x86_64")]
-        if Self::has_avx2() {
+        if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the processor runs AVX2.
             return unsafe { self.chunk_avx2(p0, fm, fq, fv) };
         }
