@@ -17,7 +17,17 @@ fn bench(c: &mut Criterion) {
         g.bench_function(format!("pass_{n}_substeps"), |b| {
             b.iter(|| {
                 let mut state = st.clone();
-                a.apply(&mut search, &mut state, s.n_fluid(), &shift, n, AcsLines::All, &dom, &s.rhs.kernel)
+                a.apply(
+                    &mut search,
+                    &mut state,
+                    s.n_fluid(),
+                    &shift,
+                    n,
+                    AcsLines::All,
+                    &dom,
+                    &s.rhs.kernel,
+                    &mut |_| {},
+                )
             })
         });
         g.finish();

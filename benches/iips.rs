@@ -21,7 +21,20 @@ fn iips(c: &mut Criterion) {
         let active = vec![true; st.len()];
         g.throughput(Throughput::Elements(st.len() as u64));
         let (mut it, mut search) = (Iips::new(params, s.rhs.kernel), NeighborSearch::default());
-        g.bench_function("activation", |b| b.iter(|| it.solve(&mut search, &st.x, &st.vol, &active, &dom, true, None)));
+        g.bench_function("activation", |b| {
+            b.iter(|| {
+                it.solve(
+                    &mut search,
+                    &st.x,
+                    &st.vol,
+                    &active,
+                    &dom,
+                    true,
+                    None,
+                    &asphodel::shifting::across::OneProcess,
+                )
+            })
+        });
         // One product S x (the inner solve's cost per iteration is this and a few vector updates).
         let m = it.matrix_at(&mut search, &st.x, &st.vol, &dom).clone();
         let v: Vec<f64> = (0..m.dim()).map(|k| (k as f64 * 0.37).sin()).collect();
@@ -32,13 +45,15 @@ fn iips(c: &mut Criterion) {
         let mut y = vec![0.0; m.dim()];
         let mut ws = MinresWorkspace::default();
         let op = |x: &[f64], o: &mut [f64]| m.apply(x, o);
-        g.bench_function("minres_100", |b| b.iter(|| minres(&op, &Reductions, &v, &mut y, 0.0, 100, &mut ws, None)));
+        g.bench_function("minres_100", |b| {
+            b.iter(|| minres(&op, &Reductions::default(), &v, &mut y, 0.0, 100, &mut ws, None))
+        });
         // The same with an L∞ goal that is never met: what the goal's residual recurrence and
         // its test add per iteration.
         let scale = vec![1.0; m.dim() / 2];
         let goal = || Some(LinfGoal { scale: &scale, target: 0.0 });
         g.bench_function("minres_100_goal", |b| {
-            b.iter(|| minres(&op, &Reductions, &v, &mut y, 0.0, 100, &mut ws, goal()))
+            b.iter(|| minres(&op, &Reductions::default(), &v, &mut y, 0.0, 100, &mut ws, goal()))
         });
         g.finish();
     }

@@ -95,6 +95,7 @@ fn main() {
                 &dom,
                 true,
                 None,
+                &asphodel::shifting::across::OneProcess,
             );
             println!(
                 "| {label} | {hdx} | {solver:?} | {rtol} | {polish} | {} | {} | {:.2e} | {:.2} | {} |",

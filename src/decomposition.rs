@@ -31,15 +31,19 @@
 //! buffer row by position books the mass it gave the fluid, and only the owner of a removed
 //! particle books its removal ([`Rank::advance`], [`settle`]).
 //!
-//! IIPS runs on the whole state, the same on every rank: the trigger level h·L∞(∇C) is the
-//! largest over the ranks' owned unknowns ([`Rank::iips_level`]); when it passes the threshold,
-//! every rank gathers all owned particles, regularises that global state with the serial run's
-//! pass ([`regularise_global`]: the pass's input is the serial run's to the bit, so is its
-//! output) and takes its rows of the result ([`Rank::take_from`]). That is correct on any rank
-//! count but does not divide the IIPS work: each rank does all of it. A distributed solve (each
-//! rank its unknowns, the mat-vec exchanging the halo of δx, the dots all-reduced) is the next
-//! step; its sums in another order would make the IIPS trajectory differ from the serial one by
-//! round-off, which IIPS amplifies (docs/validation.md).
+//! IIPS is split over the ranks ([`split_iips`], crate::distributed): every rank runs the pass
+//! on its rows, assembles the rows of S of the unknowns it owns, takes the entries of the other
+//! unknowns from their owners before each product (the halo of the Lanczos vector) and after each
+//! solve (of the displacement), refreshes its halo's state before each ACS sub-step and after the
+//! update, and reduces over the ranks. Every sum of the pass is exact before its one rounding
+//! (crate::shifting::exact_sum), so the order of the terms does not matter: the result is the
+//! serial run's to the bit on any rank count. The cases the split pass does not cover (inflow and
+//! outflow, the solvers other than MINRES, the polish, localised unknowns) run it on the whole
+//! state, the same on every rank: when the trigger level h·L∞(∇C) (the largest over the ranks'
+//! owned unknowns, [`Rank::iips_level`]) passes the threshold, every rank gathers all owned
+//! particles, regularises that global state with the serial pass ([`regularise_global`]) and
+//! takes its rows of the result ([`Rank::take_from`]), also the serial run's to the bit but with
+//! each rank doing all of the IIPS work. [`Decomposed`] (in one process) runs that gathered form.
 
 use crate::case::Case;
 use crate::error::Result;
@@ -184,6 +188,21 @@ impl Rank {
         Rank { sim, owned: rows.owned, me: r }
     }
 
+    /// Gives this rank its own IIPS pass, for an IIPS split over the ranks ([`split_iips`]),
+    /// with the run's totals so far (those of a restart).
+    pub fn keep_pass(&mut self, global: &Simulation) {
+        let s = &mut self.sim;
+        let periodic = s.rhs.domain.periodic == [true, true];
+        let kernel = s.rhs.kernel;
+        s.shifting = s
+            .case
+            .iips
+            .map(|iips| crate::shifting::pass::ShiftingPass::new(&s.case, iips, kernel, &s.rhs.layout, periodic));
+        if let (Some(p), Some(g)) = (&mut s.shifting, &global.shifting) {
+            p.totals = g.totals;
+        }
+    }
+
     /// The IIPS trigger level h·L∞(∇C) over this rank's owned unknowns (the free rows outside
     /// the free-surface band) of the evaluated state; the largest over the ranks is the serial
     /// run's (a maximum is exact in any order).
@@ -315,6 +334,21 @@ pub fn settled(given: Vec<(Vec2, f64)>, mut removed: Vec<(usize, u64, f64)>, con
 fn particle(sim: &Simulation, i: usize) -> Particle {
     let s = &sim.fluid.state;
     Particle { id: sim.fluid.id[i], x: s.x[i], vol: s.vol[i], mass: s.mass[i], mom: s.mom[i] }
+}
+
+/// Whether a decomposed run splits the IIPS pass of `global` over its ranks
+/// ([`crate::shifting::across`]): every rank its rows, the reductions exact over the ranks, so
+/// the result is the serial run's to the bit. The inflow and outflow (whose ACS exchanges with
+/// the inlet buffer are booked by the buffer's owner), the solvers other than MINRES, the
+/// polish (an order-dependent sweep) and localised unknowns run on the gathered state instead.
+pub fn split_iips(global: &Simulation) -> bool {
+    global.shifting.as_ref().is_some_and(|sp| {
+        let p = &sp.iips.params;
+        global.open.is_none()
+            && p.solver == crate::shifting::krylov::KrylovSolver::Minres
+            && !p.polish
+            && sp.localise.is_none()
+    })
 }
 
 /// Whether the IIPS pass of `global` runs at the evaluated state of the ranks whose largest

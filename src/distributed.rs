@@ -20,17 +20,22 @@
 //! on any rank count. Walls, bodies and the jet's inlet buffer are held by every rank; the
 //! force on a body is the gathered state's, as in a serial run, and the inflow and outflow
 //! counters are settled over the ranks after every step (one all-reduce of the buffer's masses
-//! and one exchange of the removals: [`Comm::settle`]). IIPS runs on the gathered state, the
-//! same on every rank (correct, but each rank does all of the IIPS work; see
-//! crate::decomposition).
+//! and one exchange of the removals: [`Comm::settle`]). IIPS is split over the ranks
+//! ([`SplitPass`], crate::shifting::across): each rank its rows of S and of MINRES, its halo
+//! refreshed from the owners, the reductions exact over the ranks; the jet (and the settings
+//! crate::decomposition::split_iips names) runs it on the gathered state, the same on every
+//! rank. Either way the result is the serial run's to the bit.
 
 use crate::case::Case;
+use crate::decomposition::Slabs;
 use crate::decomposition::{self, Particle, Rank};
 use crate::driver::{self, RunOptions, RunReport};
 use crate::error::{Error, Result};
 use crate::open_boundary::Ledger;
 use crate::output::observers::{Snapshots, StepInfo};
 use crate::output::summary;
+use crate::shifting::across::Across;
+use crate::shifting::exact_sum::ExactSum;
 use crate::Vec2;
 use mpi::collective::SystemOperation;
 use mpi::datatype::{Partition, PartitionMut};
@@ -65,7 +70,7 @@ impl<C: Communicator> Comm<'_, C> {
     pub fn size(&self) -> usize {
         self.world.size() as usize
     }
-    fn all_reduce<T: Equivalence + Default>(&self, x: T, op: SystemOperation) -> T {
+    pub fn all_reduce<T: Equivalence + Default>(&self, x: T, op: SystemOperation) -> T {
         let t = Instant::now();
         let mut y = T::default();
         self.world.all_reduce_into(&x, &mut y, op);
@@ -101,15 +106,27 @@ impl<C: Communicator> Comm<'_, C> {
         let given = share.given.iter().zip(&total).map(|(&(x, _), &g)| (x, g)).collect();
         decomposition::settled(given, removed, share.converted)
     }
-    fn count(&self, since: Instant) {
+    pub fn count(&self, since: Instant) {
         self.spent.set(self.spent.get() + since.elapsed().as_secs_f64());
     }
     /// Sends `out[r]` to rank r and returns what every rank sent here, rank by rank.
     pub fn exchange(&self, out: &[Vec<Particle>]) -> Vec<Particle> {
+        let words: Vec<Vec<u64>> = out
+            .iter()
+            .map(|m| {
+                let mut w = Vec::with_capacity(m.len() * WORDS);
+                m.iter().for_each(|p| pack(p, &mut w));
+                w
+            })
+            .collect();
+        self.all_to_all(&words).iter().flat_map(|w| w.chunks_exact(WORDS).map(unpack)).collect()
+    }
+
+    /// Sends `out[r]` to rank r and returns what each rank sent here, by rank.
+    pub fn all_to_all(&self, out: &[Vec<u64>]) -> Vec<Vec<u64>> {
         let t = Instant::now();
-        let mut send = Vec::with_capacity(out.iter().map(|m| m.len() * WORDS).sum());
-        out.iter().flatten().for_each(|p| pack(p, &mut send));
-        let counts: Vec<Count> = out.iter().map(|m| (m.len() * WORDS) as Count).collect();
+        let send: Vec<u64> = out.concat();
+        let counts: Vec<Count> = out.iter().map(|m| m.len() as Count).collect();
         let mut rcounts = vec![0 as Count; self.size()];
         self.world.all_to_all_into(&counts[..], &mut rcounts[..]);
         let displs = |c: &[Count]| c.iter().scan(0, |a, &n| Some(std::mem::replace(a, *a + n))).collect::<Vec<Count>>();
@@ -120,9 +137,94 @@ impl<C: Communicator> Comm<'_, C> {
             let mut rp = PartitionMut::new(&mut recv[..], &rcounts[..], &rd[..]);
             self.world.all_to_all_varcount_into(&sp, &mut rp);
         }
-        let got = recv.chunks_exact(WORDS).map(unpack).collect();
+        let got = rcounts.iter().zip(&rd).map(|(&n, &d)| recv[d as usize..(d + n) as usize].to_vec()).collect();
         self.count(t);
         got
+    }
+}
+
+/// The IIPS pass split over the ranks ([`crate::shifting::across`]): each rank runs it on its
+/// rows, assembles and reduces the unknowns it owns, and takes the rest from their owners. A
+/// rank's halo rows are owned by the rank whose slab holds them, and both sides list the rows
+/// they exchange in id order (their rows ascend in id), so a refresh is one all-to-all.
+struct SplitPass<'a, 'b, C: Communicator> {
+    comm: &'a Comm<'b, C>,
+    owned: Vec<bool>,
+    /// For each rank: this rank's owned rows it holds, then the rows this rank holds that it
+    /// owns; both in id order.
+    send: Vec<Vec<usize>>,
+    recv: Vec<Vec<usize>>,
+}
+
+impl<'a, 'b, C: Communicator> SplitPass<'a, 'b, C> {
+    /// The exchange lists of `rank`'s rows (one all-to-all of the halo's ids).
+    fn new(comm: &'a Comm<'b, C>, rank: &Rank, slabs: &Slabs) -> Self {
+        let (k, n_free) = (comm.size(), rank.sim.n_free());
+        let (x, id) = (&rank.sim.fluid.state.x, &rank.sim.fluid.id);
+        let mut recv = vec![Vec::new(); k];
+        for i in (0..n_free).filter(|&i| !rank.owned[i]) {
+            recv[slabs.owner(x[i])].push(i);
+        }
+        let asks: Vec<Vec<u64>> = recv.iter().map(|rows| rows.iter().map(|&i| id[i]).collect()).collect();
+        let send = comm
+            .all_to_all(&asks)
+            .iter()
+            .map(|ids| {
+                ids.iter()
+                    .map(|want| {
+                        let i = id[..n_free].binary_search(want).expect("a halo row's owner holds it");
+                        assert!(rank.owned[i], "particle {want} asked of a rank that does not own it");
+                        i
+                    })
+                    .collect()
+            })
+            .collect();
+        SplitPass { comm, owned: rank.owned.clone(), send, recv }
+    }
+}
+
+impl<C: Communicator> Across for SplitPass<'_, '_, C> {
+    fn owned(&self) -> Option<&[bool]> {
+        Some(&self.owned)
+    }
+    fn max(&self, x: f64) -> f64 {
+        self.comm.max(x)
+    }
+    fn sum(&self, s: ExactSum) -> ExactSum {
+        let t = Instant::now();
+        let (d, special) = s.digits();
+        let mut total = d;
+        self.comm.world.all_reduce_into(&d[..], &mut total[..], SystemOperation::sum());
+        self.comm.count(t);
+        ExactSum::from_digits(total, self.comm.sum(special))
+    }
+    fn count(&self, n: u64) -> u64 {
+        self.comm.all_reduce(n, SystemOperation::sum())
+    }
+    fn refresh(&self, width: usize, slot: &dyn Fn(usize) -> Option<usize>, vals: &mut [f64]) {
+        let out: Vec<Vec<u64>> = self
+            .send
+            .iter()
+            .map(|rows| {
+                let mut w = Vec::with_capacity(rows.len() * width);
+                for &i in rows {
+                    match slot(i) {
+                        Some(s) => w.extend(vals[s * width..(s + 1) * width].iter().map(|v| v.to_bits())),
+                        None => w.extend(std::iter::repeat_n(0u64, width)),
+                    }
+                }
+                w
+            })
+            .collect();
+        let got = self.comm.all_to_all(&out);
+        for (rows, words) in self.recv.iter().zip(&got) {
+            debug_assert_eq!(rows.len() * width, words.len());
+            for (&i, w) in rows.iter().zip(words.chunks_exact(width)) {
+                if let Some(s) = slot(i) {
+                    vals[s * width..(s + 1) * width].iter_mut().zip(w).for_each(|(v, &b)| *v = f64::from_bits(b));
+                }
+            }
+        }
     }
 }
 
@@ -154,8 +256,15 @@ pub fn run<C: Communicator>(case: Case, opts: &RunOptions, world: &C) -> Result<
         started?;
         return Err(Error::Input("rank 0 could not start the output (see its message)".into()));
     }
+    // IIPS split over the ranks where the pass allows it (crate::decomposition::split_iips)
+    let split = decomposition::split_iips(&global);
+    if split {
+        rank.keep_pass(&global);
+    }
     if me == 0 && !opts.quiet {
-        log::info!("{k} MPI ranks, slabs along x, halo {depth:.4} m deep");
+        let how = if split { "split over the ranks" } else { "on the gathered state" };
+        let iips = if global.shifting.is_some() { format!(", IIPS {how}") } else { String::new() };
+        log::info!("{k} MPI ranks, slabs along x, halo {depth:.4} m deep{iips}");
     }
     let mut last_dt = 0.0;
     let mut min_dt: Option<f64> = None;
@@ -163,9 +272,20 @@ pub fn run<C: Communicator>(case: Case, opts: &RunOptions, world: &C) -> Result<
     let mut gathered_s = 0.0;
     loop {
         rank.sim.evaluate();
-        // IIPS on the gathered state, the same on every rank (crate::decomposition)
+        // IIPS split over the ranks, or on the gathered state (crate::decomposition)
         let mut activation = Ok(());
-        if decomposition::iips_due(&global, comm.max(rank.iips_level()), rank.sim.step) {
+        if split && decomposition::iips_due(&global, comm.max(rank.iips_level()), rank.sim.step) {
+            let across = SplitPass::new(&comm, &rank, &slabs);
+            let act = rank.sim.regularise_across(&across);
+            // the particles IIPS moved go to the ranks that own and hold them now
+            let got = comm.exchange(&rank.outgoing(&slabs, depth));
+            rank.incoming(got, &slabs);
+            rank.sim.evaluate();
+            if let (0, Some(act)) = (me, act) {
+                global.record_activation(&rank.sim, act.step);
+                activation = observers.iter_mut().try_for_each(|o| o.activation(&global, &act));
+            }
+        } else if decomposition::iips_due(&global, comm.max(rank.iips_level()), rank.sim.step) {
             let all = comm.exchange(&vec![rank.owned_particles(); k]);
             let act = decomposition::regularise_global(&mut global, all, &rank.sim);
             rank.take_from(&global, &slabs, depth);
@@ -293,8 +413,14 @@ pub fn run<C: Communicator>(case: Case, opts: &RunOptions, world: &C) -> Result<
     global.rhs.search.rebuilds = rank.sim.rhs.search.rebuilds;
     // rank 0's seconds in the collectives (with its waits for the others) and in the gathered
     // evaluations of the output
+    let iips_over_ranks = match (&global.shifting, split) {
+        (None, _) => serde_json::Value::Null,
+        (Some(_), true) => "split".into(),
+        (Some(_), false) => "gathered".into(),
+    };
     let extra = [
         ("ranks", serde_json::json!(k)),
+        ("iips_over_ranks", iips_over_ranks),
         ("exchange_s", serde_json::json!(comm.spent.get())),
         ("gathered_output_s", serde_json::json!(gathered_s)),
     ];

@@ -280,6 +280,16 @@ impl Simulation {
         if self.skip_regularise_at.take() == Some(self.step) {
             return None;
         }
+        let act = self.regularise_across(&crate::shifting::across::OneProcess)?;
+        // the pass ends with a prepare of the regularised state: reuse it
+        self.rhs.evaluate_prepared(&self.fluid.state, &mut self.k0);
+        Some(act)
+    }
+
+    /// The IIPS pass on the evaluated state, its reductions and halo over the processes of
+    /// `across` (a rank's rows of a decomposed run, crate::distributed); the caller evaluates the
+    /// new state. Returns the activation, if any.
+    pub fn regularise_across(&mut self, across: &dyn crate::shifting::across::Across) -> Option<Activation> {
         let sp = self.shifting.as_mut()?;
         let mut cx = PassInputs {
             rhs: &mut self.rhs,
@@ -290,15 +300,22 @@ impl Simulation {
             t: self.t,
             dx: self.case.dx,
             cfl: self.case.cfl,
+            across,
         };
         let act = sp.regularise(&mut cx)?;
         self.last_activation_step = Some(self.step);
-        // the pass ends with a prepare of the regularised state: reuse it
-        self.rhs.evaluate_prepared(&self.fluid.state, &mut self.k0);
         Some(act)
     }
 
-    /// Evaluate, pick Δt, advance: one complete step (for tests and benches).
+    /// Books, in the gathered state of a decomposed run, an activation that `rank` (rank 0's
+    /// part) ran split over the ranks at `step`: the run's IIPS totals are `rank`'s.
+    pub fn record_activation(&mut self, rank: &Simulation, step: u64) {
+        self.last_activation_step = Some(step);
+        if let (Some(g), Some(r)) = (&mut self.shifting, &rank.shifting) {
+            g.totals = r.totals;
+        }
+    }
+
     pub fn step_once(&mut self) -> f64 {
         self.evaluate_and_regularise();
         let dt = self.stable_dt();

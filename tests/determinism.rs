@@ -122,10 +122,28 @@ fn activation_reuse_equals_recomputation() {
             let mut a = asphodel::shifting::iips::Iips::new(params, kernel);
             let mut b = asphodel::shifting::iips::Iips::new(params, kernel);
             let mut fresh = asphodel::neighbors::NeighborSearch::default();
-            let (shift_b, rep_b) = b.solve(&mut fresh, &st.x, &st.vol, &active, &dom, false, None);
+            let (shift_b, rep_b) = b.solve(
+                &mut fresh,
+                &st.x,
+                &st.vol,
+                &active,
+                &dom,
+                false,
+                None,
+                &asphodel::shifting::across::OneProcess,
+            );
             let (search, nl, geo, aux) = sim.rhs.prepared_parts();
             let start = asphodel::shifting::iips::Start { nl, geo, grad_c: &aux.grad_c };
-            let (shift_a, rep_a) = a.solve(search, &st.x, &st.vol, &active, &dom, false, Some(start));
+            let (shift_a, rep_a) = a.solve(
+                search,
+                &st.x,
+                &st.vol,
+                &active,
+                &dom,
+                false,
+                Some(start),
+                &asphodel::shifting::across::OneProcess,
+            );
             assert!(rep_a.outer == 2 && (rep_a.outer, rep_a.inner) == (rep_b.outer, rep_b.inner), "{file} {kind}");
             assert!(vec2_bits(&shift_a) == vec2_bits(&shift_b), "{file} {kind}: IIPS from the start differs");
         }

@@ -63,6 +63,7 @@ fn summary(dir: &Path) -> serde_json::Value {
         "phases",
         "neighbour_rebuilds",
         "ranks",
+        "iips_over_ranks",
         "exchange_s",
         "gathered_output_s",
         "git_commit",
@@ -146,6 +147,11 @@ fn agrees_on_two_and_three_ranks(case: &str, sets: &[&str], what: &str, check: i
         let d = tmp.path().join(format!("np{np}"));
         run_case(case, sets, Some(np), &d);
         same_run(&serial, &d, &format!("{what}, {np} ranks"));
+        let s: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(d.join("summary.json")).unwrap()).unwrap();
+        if summary(&serial).get("iips").is_some_and(|v| !v.is_null()) {
+            assert_eq!(s["iips_over_ranks"], "split", "{what}: IIPS ran split over the ranks");
+        }
     }
 }
 
@@ -236,13 +242,26 @@ fn one_rank_under_mpirun_is_the_serial_run() {
     same_run(&serial, &one, "1 rank");
 }
 
-/// IIPS (the pass on the gathered state, the same on every rank): Taylor–Green at Δ/L = 0.05
-/// (the size: 400 particles, so each rank holds them all), IIPS-ACS to t = 1 s, with its
+/// IIPS split over the ranks (every rank its rows of S, its part of MINRES and of the field
+/// update, the reductions exact over the ranks): Taylor–Green at Δ/L = 0.0125 (6 400 particles;
+/// the halo's edge is inside the box on 2 and 3 ranks), IIPS-ACS to t = 0.1 s (102 steps, the
+/// first activations of 1–10 outer iterations, two rounds and up to 6 ACS sub-steps), with its
 /// iips.csv (less the wall-time columns) and the summary's IIPS counters.
 #[test]
-fn iips_on_two_and_three_ranks_equals_the_serial_run_to_the_bit() {
-    let sets = ["resolution.dx=0.05", "shifting.kind=iips-acs", "time.t_end=1.0", "output.dt=0.5"];
+fn iips_split_over_two_and_three_ranks_equals_the_serial_run_to_the_bit() {
+    let sets = ["resolution.dx=0.0125", "shifting.kind=iips-acs", "time.t_end=0.1", "output.dt=0.05"];
     agrees_on_two_and_three_ranks("taylor_green.toml", &sets, "IIPS", |d| {
+        let acts = &summary(d)["iips"]["activations"];
+        assert!(acts.as_u64().is_some_and(|a| a >= 10), "the serial run made {acts} activations");
+    });
+}
+
+/// IIPS-MLS split over the ranks with walls and a moving body: the moving square at Δ/L = 0.1
+/// to t = 1 s (10 activations), the MLS fit and its volume line on each rank's rows.
+#[test]
+fn iips_mls_with_walls_split_over_two_and_three_ranks_equals_the_serial_run_to_the_bit() {
+    let sets = ["resolution.dx=0.1", "shifting.kind=iips-mls", "time.t_end=1.0", "output.dt=0.5"];
+    agrees_on_two_and_three_ranks("moving_box.toml", &sets, "IIPS-MLS, moving square", |d| {
         let acts = &summary(d)["iips"]["activations"];
         assert!(acts.as_u64().is_some_and(|a| a > 0), "the serial run made {acts} activations");
     });

@@ -216,7 +216,7 @@ fn acs_keeps_a_uniform_field_uniform_at_walls() {
     shift[..nf].iter_mut().for_each(|x| *x = s);
     let x0 = st.x.clone();
     let dom = sim.rhs.domain;
-    Acs::default().apply(&mut sim.rhs.search, st, nf, &shift, 1, AcsLines::All, &dom, &sim.rhs.kernel);
+    Acs::default().apply(&mut sim.rhs.search, st, nf, &shift, 1, AcsLines::All, &dom, &sim.rhs.kernel, &mut |_| {});
     let (mut worst_rho, mut worst_v, mut count): (f64, f64, usize) = (0.0, 0.0, 0);
     for i in 0..nf {
         let x = x0[i];

@@ -28,5 +28,6 @@ pub fn iips_shift(s: &Simulation) -> (Vec<asphodel::Vec2>, asphodel::shifting::i
         &s.rhs.domain,
         true,
         None,
+        &asphodel::shifting::across::OneProcess,
     )
 }

@@ -59,7 +59,9 @@ pub fn substeps(shift: &[Vec2], cfl: f64, dx: f64) -> usize {
 
 impl Acs {
     /// Applies the displacement `shift` to the fluid rows `0..n_fluid` of `state` in `n`
-    /// sub-steps; positions end wrapped. Neighbours come from `search`.
+    /// sub-steps; positions end wrapped. Neighbours come from `search`. `between` runs before
+    /// every sub-step after the first (a rank refreshes its halo there,
+    /// [`crate::shifting::pass::refresh_state`]).
     #[allow(clippy::too_many_arguments)]
     pub fn apply(
         &mut self,
@@ -71,12 +73,16 @@ impl Acs {
         lines: AcsLines,
         domain: &Domain,
         kernel: &WendlandC2,
+        between: &mut dyn FnMut(&mut State),
     ) {
         use crate::kernel::Kernel;
         let np = state.len();
         debug_assert!(n_fluid <= np);
         let s: Vec<Vec2> = shift.iter().map(|v| v / n as f64).collect();
-        for _ in 0..n {
+        for sub in 0..n {
+            if sub > 0 {
+                between(state);
+            }
             search.update(&state.x, domain, kernel.support(), &mut self.nl);
             let nl = &self.nl;
             self.geo.compute(nl, &state.x, domain, kernel);
@@ -187,7 +193,17 @@ mod tests {
         let shift = vec![s; st.len()];
         let k = WendlandC2::new(1.5 * dx);
         let nf = st.len();
-        Acs::default().apply(&mut NeighborSearch::default(), &mut st, nf, &shift, 1, AcsLines::All, &dom, &k);
+        Acs::default().apply(
+            &mut NeighborSearch::default(),
+            &mut st,
+            nf,
+            &shift,
+            1,
+            AcsLines::All,
+            &dom,
+            &k,
+            &mut |_| {},
+        );
         let exact = g.dot(&s) * dx * dx;
         let mut worst: f64 = 0.0;
         for i in 0..st.len() {
@@ -229,6 +245,7 @@ mod tests {
             AcsLines::All,
             &dom,
             &WendlandC2::new(2.0 * dx),
+            &mut |_| {},
         );
         let m1: f64 = st.mass.iter().sum();
         let q1 = st.mom.iter().fold(Vec2::zeros(), |a, b| a + b);

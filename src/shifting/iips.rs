@@ -27,6 +27,7 @@
 //! 1.17Δ on smooth disorder; BiCGSTAB did not converge on random 20 %; LSMR converges but needs
 //! 4–10× MINRES's inner iterations (two mat-vecs each).
 
+use super::across::{owns, Across};
 use super::blockmat::{Block, BlockSym};
 use super::krylov::{self, InnerSettings, KrylovSolver, LinfGoal, MinresWorkspace, Reductions};
 use crate::geometry::Domain;
@@ -108,8 +109,11 @@ pub struct Iips {
     /// h/ω of each unknown (the inner goal's scale), set once per [`Iips::solve`].
     goal_scale: Vec<f64>,
     ws: MinresWorkspace,
-    /// Every global reduction of the Newton loop and the inner solves.
-    red: Reductions,
+}
+
+/// The active rows this process owns (all of them in one process).
+fn counted_rows<'a>(active: &'a [bool], across: &'a dyn Across) -> impl Iterator<Item = usize> + 'a {
+    (0..active.len()).filter(move |&i| active[i] && owns(across, i))
 }
 
 /// Hessian entries (H_xx, H_xy, H_yy) of pair p.
@@ -135,17 +139,18 @@ impl Iips {
             sol: Vec::new(),
             goal_scale: Vec::new(),
             ws: MinresWorkspace::default(),
-            red: Reductions,
         }
     }
 
-    /// h·max_i |∇C_i| over the active particles, for ∇C in `g`.
-    pub fn h_linf(&self, g: &[Vec2], active: &[bool]) -> f64 {
-        self.kernel.h() * self.red.max(g.iter().zip(active).filter(|(_, &a)| a).map(|(v, _)| v.norm()))
+    /// h·max_i |∇C_i| over the active particles (of every process: `across`), for ∇C in `g`.
+    pub fn h_linf(&self, g: &[Vec2], active: &[bool], across: &dyn Across) -> f64 {
+        let red = Reductions { across, counted: None };
+        self.kernel.h() * red.max(counted_rows(active, across).map(|i| g[i].norm()))
     }
 
+    /// ‖∇C‖₂ over the active particles of one process (the polish's measure).
     pub(super) fn l2(&self, g: &[Vec2], active: &[bool]) -> f64 {
-        self.red.sum(g.iter().zip(active).filter(|(_, &a)| a).map(|(v, _)| v.norm_squared())).sqrt()
+        Reductions::default().sum(g.iter().zip(active).filter(|(_, &a)| a).map(|(v, _)| v.norm_squared())).sqrt()
     }
 
     pub(super) fn update_grad_c(&mut self, search: &mut NeighborSearch, domain: &Domain, vol: &[f64]) {
@@ -161,6 +166,11 @@ impl Iips {
     /// `start`, when given, holds the neighbour list, pair geometry and ∇C of `x` with the
     /// volumes `vol` for this kernel's support, as the right-hand side has just computed them: the
     /// first outer iteration copies them instead of computing them again (the same bits).
+    ///
+    /// Split over processes (`across`), `active` holds the unknowns of every row this process
+    /// holds, as their owners mark them; the rows of the unknowns this one owns are assembled
+    /// and reduced, the others take their owners' values at each product and displacement
+    /// ([`Across::refresh`]). The polish is one process's only.
     #[allow(clippy::too_many_arguments)]
     pub fn solve(
         &mut self,
@@ -171,6 +181,7 @@ impl Iips {
         domain: &Domain,
         remove_mean: bool,
         start: Option<Start>,
+        across: &dyn Across,
     ) -> (Vec<Vec2>, IipsReport) {
         let p = self.params;
         let n = x.len();
@@ -187,22 +198,26 @@ impl Iips {
             }
             None => self.update_grad_c(search, domain, vol),
         }
-        rep.before = self.h_linf(&self.g, active);
+        rep.before = self.h_linf(&self.g, active, across);
         let mut cur = rep.before;
         let unk = self.number_unknowns(active);
+        // the unknowns this process owns (all in one process): its rows of S and its reductions
+        let counted: Vec<bool> = self.actives.iter().map(|&i| owns(across, i)).collect();
+        let red = Reductions { across, counted: across.owned().is_some().then_some(&counted[..]) };
         if p.inner_goal > 0.0 {
-            // the unknowns and their volumes are fixed for the whole activation
+            // the unknowns and their volumes are fixed for the whole activation; another
+            // process's unknowns have no part in this one's goal
             let h = self.kernel.h();
             self.goal_scale.clear();
-            self.goal_scale.extend(self.actives.iter().map(|&i| h / vol[i]));
+            self.goal_scale.extend(self.actives.iter().zip(&counted).map(|(&i, &c)| if c { h / vol[i] } else { 0.0 }));
         }
         while cur >= p.stop && rep.outer < p.max_outer {
             rep.outer += 1;
-            self.newton_step(vol, active, &unk, domain, remove_mean, &mut rep);
+            self.newton_step(vol, active, &unk, domain, remove_mean, &red, &mut rep);
             self.update_grad_c(search, domain, vol);
             let prev = cur;
-            cur = self.h_linf(&self.g, active);
-            if p.polish && cur >= p.stop {
+            cur = self.h_linf(&self.g, active, across);
+            if p.polish && across.owned().is_none() && cur >= p.stop {
                 rep.polish_accepted += self.polish(search, vol, active, domain, &mut cur) as usize;
             }
             if p.stall > 0.0 && cur >= p.stop && cur > (1.0 - p.stall) * prev {
@@ -214,13 +229,15 @@ impl Iips {
         rep.converged = cur < p.stop;
         let shift: Vec<Vec2> =
             (0..n).map(|i| if active[i] { domain.min_image(self.y[i] - x[i]) } else { Vec2::zeros() }).collect();
-        rep.max_shift = self.red.max(shift.iter().map(|v| v.norm()));
+        rep.max_shift = red.max(counted_rows(active, across).map(|i| shift[i].norm()));
         (shift, rep)
     }
 
     /// One outer iteration on the unknowns `active` (numbered `unk`, [`Iips::number_unknowns`]) from
     /// the current positions `y` and their ∇C `g`: assemble S, solve S d = −ω∘g, remove the mean
-    /// (`remove_mean`), cap by the trust region, move `y`. The caller updates ∇C.
+    /// (`remove_mean`), cap by the trust region, move `y`. The caller updates ∇C. With `red`
+    /// over several processes, the unknowns of the others take their owners' displacements.
+    #[allow(clippy::too_many_arguments)]
     fn newton_step(
         &mut self,
         vol: &[f64],
@@ -228,12 +245,13 @@ impl Iips {
         unk: &[u32],
         domain: &Domain,
         remove_mean: bool,
+        red: &Reductions,
         rep: &mut IipsReport,
     ) {
         let p = self.params;
         let (n, na) = (active.len(), self.actives.len());
         let t = Instant::now();
-        self.assemble(vol, active, unk);
+        self.assemble(vol, active, unk, red.counted);
         rep.t_assemble += t.elapsed().as_secs_f64();
         // b = −ω∘g on the unknowns.
         self.rhs.clear();
@@ -245,16 +263,20 @@ impl Iips {
         self.sol.clear();
         self.sol.resize(2 * na, 0.0);
         let t = Instant::now();
-        let (its, res) = self.inner_solve();
+        let sync = |v: &mut [f64]| red.across.refresh(2, &|i| (unk[i] != u32::MAX).then(|| unk[i] as usize), v);
+        let (its, res) = self.inner_solve(red, &sync);
+        sync(&mut self.sol);
         rep.t_solve += t.elapsed().as_secs_f64();
         rep.inner += its;
         rep.worst_inner_residual = rep.worst_inner_residual.max(res);
         let mut d: Vec<Vec2> = (0..na).map(|k| Vec2::new(self.sol[2 * k], self.sol[2 * k + 1])).collect();
+        let mine = |k: &usize| red.counted.is_none_or(|c| c[*k]);
         if remove_mean && na > 0 {
-            let mean = self.red.sum_vec2(d.iter().copied()) / self.red.count(na) as f64;
+            let owned = (0..na).filter(mine).count();
+            let mean = red.sum_vec2((0..na).filter(mine).map(|k| d[k])) / red.count(owned) as f64;
             d.iter_mut().for_each(|v| *v -= mean);
         }
-        let dmax = self.red.max(d.iter().map(|v| v.norm()));
+        let dmax = red.max((0..na).filter(mine).map(|k| d[k].norm()));
         if dmax > p.trust_region {
             let f = p.trust_region / dmax;
             d.iter_mut().for_each(|v| *v *= f);
@@ -281,8 +303,9 @@ impl Iips {
     /// Assembles S (S-13, row-scaled by ω) into `self.mat` on the neighbour pattern of the
     /// current positions: block row k (unknown k = particle `actives[k]`, numbered by
     /// [`Iips::number_unknowns`]) holds the blocks of its active neighbours and its diagonal
-    /// block, block columns ascending.
-    fn assemble(&mut self, vol: &[f64], active: &[bool], unk: &[u32]) {
+    /// block, block columns ascending. With `counted`, the rows of the unknowns it leaves out
+    /// are empty (another process assembles them).
+    fn assemble(&mut self, vol: &[f64], active: &[bool], unk: &[u32], counted: Option<&[bool]>) {
         let nl = &self.nl;
         let k = self.kernel;
         let geo = &self.geo;
@@ -293,9 +316,18 @@ impl Iips {
             .for_each(|(hp, (&x, &r))| *hp = hess_entries(&k, x, r));
         let hess = &self.hess;
         let actives = &self.actives;
-        self.mat
-            .set_layout(actives.iter().map(|&i| 1 + nl.col[nl.row(i)].iter().filter(|&&j| active[j as usize]).count()));
+        let assembled = |kk: usize| counted.is_none_or(|c| c[kk]);
+        self.mat.set_layout(actives.iter().enumerate().map(|(kk, &i)| {
+            if assembled(kk) {
+                1 + nl.col[nl.row(i)].iter().filter(|&&j| active[j as usize]).count()
+            } else {
+                0
+            }
+        }));
         self.mat.fill_rows(&|kk, row: &mut [Block]| {
+            if row.is_empty() {
+                return;
+            }
             let i = actives[kk];
             // Diagonal block ω_i Σ_j ω_j H_ij over all neighbours (active or not).
             let mut diag = [0.0f64; 3];
@@ -330,11 +362,13 @@ impl Iips {
     }
 
     /// Solves S sol = rhs for the assembled S; returns (iterations, true relative residual).
-    fn inner_solve(&mut self) -> (usize, f64) {
+    /// `sync` refreshes the entries of other processes' unknowns before each product.
+    fn inner_solve(&mut self, red: &Reductions, sync: &dyn Fn(&mut [f64])) -> (usize, f64) {
         let p = self.params;
         let set = InnerSettings { rtol: p.rtol, max_iter: p.max_inner, damping: p.damping };
         let goal = (p.inner_goal > 0.0).then(|| LinfGoal { scale: &self.goal_scale, target: p.inner_goal * p.stop });
-        krylov::solve(p.solver, &self.mat, &self.rhs, &mut self.sol, set, &self.red, &mut self.ws, goal)
+        let op = krylov::Synced { s: &self.mat, sync };
+        krylov::solve(p.solver, &op, &self.rhs, &mut self.sol, set, red, &mut self.ws, goal)
     }
 
     /// S at the positions `x`, every particle an unknown in index order (for tests and benches).
@@ -344,7 +378,7 @@ impl Iips {
         self.y.clear();
         self.y.extend_from_slice(x);
         self.update_grad_c(search, domain, vol);
-        self.assemble(vol, &active, &unk);
+        self.assemble(vol, &active, &unk, None);
         &self.mat
     }
 
@@ -358,6 +392,7 @@ impl Iips {
 mod tests {
     use super::*;
     use crate::rng::SplitMix64;
+    use crate::shifting::across::OneProcess;
     use faer::sparse::SparseColMat;
 
     fn cloud(n: usize, jitter: f64, seed: u64) -> (Vec<Vec2>, Vec<f64>, Domain, f64) {
@@ -507,7 +542,7 @@ mod tests {
             let mut it = iips(dx, 2.0);
             it.params.rtol = 1e-2;
             it.params.inner_goal = goal;
-            it.solve(&mut NeighborSearch::default(), &x, &vol, &vec![true; x.len()], &dom, true, None).1
+            it.solve(&mut NeighborSearch::default(), &x, &vol, &vec![true; x.len()], &dom, true, None, &OneProcess).1
         };
         let (plain, goal) = (run(0.0), run(0.9));
         eprintln!("without goal: {plain:?}\nwith goal 0.9: {goal:?}");
@@ -520,7 +555,8 @@ mod tests {
     fn perfect_lattice_gives_zero_shift() {
         let (x, vol, dom, dx) = cloud(16, 0.0, 1);
         let mut it = iips(dx, 2.0);
-        let (shift, rep) = it.solve(&mut NeighborSearch::default(), &x, &vol, &vec![true; x.len()], &dom, true, None);
+        let (shift, rep) =
+            it.solve(&mut NeighborSearch::default(), &x, &vol, &vec![true; x.len()], &dom, true, None, &OneProcess);
         assert!(rep.before < 1e-12, "h|∇C| = {}", rep.before);
         assert_eq!(rep.outer, 0);
         assert!(shift.iter().all(|v| v.norm() == 0.0));
@@ -537,8 +573,16 @@ mod tests {
                 let (x, vol, dom, dx) = cloud(24, 0.2, 7);
                 let mut it = iips(dx, hdx);
                 it.params.polish = polish;
-                let (shift, rep) =
-                    it.solve(&mut NeighborSearch::default(), &x, &vol, &vec![true; x.len()], &dom, true, None);
+                let (shift, rep) = it.solve(
+                    &mut NeighborSearch::default(),
+                    &x,
+                    &vol,
+                    &vec![true; x.len()],
+                    &dom,
+                    true,
+                    None,
+                    &OneProcess,
+                );
                 eprintln!("h/dx {hdx} polish {polish}: {rep:?}, max shift {:.3} dx", rep.max_shift / dx);
                 assert!(rep.converged && rep.after < 5e-4, "{rep:?}");
                 assert!(rep.outer <= 20);
@@ -547,7 +591,7 @@ mod tests {
                 let y: Vec<Vec2> = x.iter().zip(&shift).map(|(p, s)| dom.wrap(p + s)).collect();
                 it.y = y;
                 it.update_grad_c(&mut NeighborSearch::default(), &dom, &vol);
-                assert!(it.h_linf(&it.g, &vec![true; x.len()]) < 5e-4);
+                assert!(it.h_linf(&it.g, &vec![true; x.len()], &OneProcess) < 5e-4);
             }
         }
     }

@@ -18,7 +18,9 @@
 //! solves with the residual barely reduced (method.md §9.1b). The true residual is recomputed once
 //! at exit and reported.
 
+use super::across::{Across, OneProcess};
 use super::blockmat::BlockSym;
+use super::exact_sum::ExactSum;
 use crate::Vec2;
 use rayon::prelude::*;
 
@@ -53,12 +55,29 @@ pub struct LinfGoal<'a> {
     pub target: f64,
 }
 
+/// The block matrix S with the refresh of other processes' entries before each product
+/// ([`LinearOperator::sync`]).
+pub struct Synced<'a> {
+    pub s: &'a BlockSym,
+    pub sync: &'a dyn Fn(&mut [f64]),
+}
+
+impl LinearOperator for Synced<'_> {
+    fn apply(&self, x: &[f64], out: &mut [f64]) {
+        self.s.apply(x, out)
+    }
+    fn sync(&self, x: &mut [f64]) {
+        (self.sync)(x)
+    }
+}
+
 /// Solves S y = b (y overwritten, from zero) for the symmetric sparse S with `solver`. Returns
-/// the iterations and the true relative residual ‖b − S y‖/‖b‖. `goal` applies to MINRES only.
+/// the iterations and the true relative residual ‖b − S y‖/‖b‖. `goal` applies to MINRES only;
+/// only MINRES refreshes other processes' entries (the others are one process's).
 #[allow(clippy::too_many_arguments)]
 pub fn solve(
     solver: KrylovSolver,
-    s: &BlockSym,
+    op: &Synced,
     b: &[f64],
     y: &mut [f64],
     set: InnerSettings,
@@ -66,17 +85,17 @@ pub fn solve(
     ws: &mut MinresWorkspace,
     goal: Option<LinfGoal>,
 ) -> (usize, f64) {
-    let op = |x: &[f64], out: &mut [f64]| s.apply(x, out);
+    let s = op.s;
     match solver {
         KrylovSolver::Minres => {
-            let info = minres(&op, red, b, y, set.rtol, set.max_iter, ws, goal);
+            let info = minres(op, red, b, y, set.rtol, set.max_iter, ws, goal);
             (info.iterations, info.rel_residual)
         }
         KrylovSolver::TikhonovCg => {
             let n = b.len();
             let diag = red.sum(s.abs_diagonal());
             let mu = set.damping * diag / red.count(n).max(1) as f64;
-            let info = tikhonov_cg(&op, red, b, y, mu, set.rtol, set.max_iter);
+            let info = tikhonov_cg(op, red, b, y, mu, set.rtol, set.max_iter);
             (info.iterations, info.rel_residual)
         }
         KrylovSolver::Cg | KrylovSolver::Bicgstab | KrylovSolver::Lsmr => {
@@ -87,7 +106,7 @@ pub fn solve(
             };
             let its = faer_solve(method, s.to_csc().as_ref(), b, y, set.rtol, set.max_iter);
             let mut sy = vec![0.0; y.len()];
-            op(y, &mut sy);
+            s.apply(y, &mut sy);
             let bn = red.dot(b, b).sqrt();
             (its, if bn > 0.0 { red.distance(&sy, b) / bn } else { 0.0 })
         }
@@ -117,40 +136,96 @@ pub struct MinresWorkspace {
 }
 
 /// The global reductions of IIPS and its Krylov solvers. Each takes the values of this
-/// process's particles or unknowns, in index order, and returns the reduction over all of them.
-#[derive(Clone, Copy, Debug, Default)]
-pub struct Reductions;
+/// process's particles or unknowns, in index order, and returns the reduction over all of them
+/// and over every process ([`Across`]). Sums are exact before their one rounding
+/// ([`ExactSum`]), so they do not depend on the order of the terms, on the thread count or on
+/// how the terms are split over processes: a run split over ranks sums to the serial run's bits.
+/// `counted` (per unknown, when given) leaves out the entries of the unknowns another process
+/// owns from [`Reductions::dot`] and [`Reductions::distance`].
+#[derive(Clone, Copy)]
+pub struct Reductions<'a> {
+    pub across: &'a dyn Across,
+    pub counted: Option<&'a [bool]>,
+}
 
-impl Reductions {
+impl Default for Reductions<'static> {
+    fn default() -> Self {
+        Reductions { across: &OneProcess, counted: None }
+    }
+}
+
+impl Reductions<'_> {
     pub fn sum(&self, local: impl Iterator<Item = f64>) -> f64 {
-        local.sum()
+        let mut s = ExactSum::new();
+        local.for_each(|x| s.add(x));
+        self.across.sum(s).value()
     }
     /// The largest of non-negative values (0 when there are none).
     pub fn max(&self, local: impl Iterator<Item = f64>) -> f64 {
-        local.fold(0.0, f64::max)
+        self.across.max(local.fold(0.0, f64::max))
     }
     pub fn sum_vec2(&self, local: impl Iterator<Item = Vec2>) -> Vec2 {
-        local.fold(Vec2::zeros(), |a, b| a + b)
+        let (mut x, mut y) = (ExactSum::new(), ExactSum::new());
+        local.for_each(|v| {
+            x.add(v[0]);
+            y.add(v[1]);
+        });
+        Vec2::new(self.across.sum(x).value(), self.across.sum(y).value())
     }
     /// The number of items counted over all processes.
     pub fn count(&self, local: usize) -> usize {
-        local
+        self.across.count(local as u64) as usize
     }
     pub fn dot(&self, a: &[f64], b: &[f64]) -> f64 {
-        self.sum(a.iter().zip(b).map(|(x, y)| x * y))
+        self.sum_pairs(a, b, |x, y| x * y)
     }
     /// ‖a − b‖₂.
     pub fn distance(&self, a: &[f64], b: &[f64]) -> f64 {
-        self.sum(a.iter().zip(b).map(|(x, y)| (y - x) * (y - x))).sqrt()
+        self.sum_pairs(a, b, |x, y| (y - x) * (y - x)).sqrt()
+    }
+    /// Σ_c f(a_c, b_c) over the counted entries, in parallel chunks (exact, so the same bits on
+    /// any thread count). The vectors hold two entries per unknown (x and y), and the two terms
+    /// of an unknown are added in floating point first: a particle's pair is on one process, and
+    /// the exact sum has half the terms.
+    fn sum_pairs(&self, a: &[f64], b: &[f64], f: impl Fn(f64, f64) -> f64 + Sync) -> f64 {
+        debug_assert_eq!(a.len(), b.len());
+        let counted = self.counted;
+        let part = a
+            .par_chunks(CHUNK)
+            .zip(b.par_chunks(CHUNK))
+            .enumerate()
+            .fold(ExactSum::new, |mut s, (c, (ac, bc))| {
+                // (an odd tail, outside IIPS, is a term of its own)
+                let pair = |(x, y): (&[f64], &[f64])| match x.len() {
+                    2 => f(x[0], y[0]) + f(x[1], y[1]),
+                    _ => f(x[0], y[0]),
+                };
+                let terms = ac.chunks(2).zip(bc.chunks(2)).map(pair);
+                match counted {
+                    None => terms.for_each(|t| s.add(t)),
+                    Some(m) => {
+                        terms.zip(&m[c * CHUNK / 2..]).filter(|(_, &mine)| mine).for_each(|(t, _)| s.add(t));
+                    }
+                }
+                s
+            })
+            .reduce(ExactSum::new, |mut s, t| {
+                s.merge(&t);
+                s
+            });
+        self.across.sum(part).value()
     }
 }
 
 /// A linear system's product out = S x (for a distributed S: of this process's rows).
-pub trait LinearOperator: Sync {
+pub trait LinearOperator {
     fn apply(&self, x: &[f64], out: &mut [f64]);
+    /// Makes the entries of `x` that other processes own theirs (before a product); nothing in
+    /// one process.
+    fn sync(&self, _x: &mut [f64]) {}
 }
 
-impl<F: Fn(&[f64], &mut [f64]) + Sync> LinearOperator for F {
+impl<F: Fn(&[f64], &mut [f64])> LinearOperator for F {
     fn apply(&self, x: &[f64], out: &mut [f64]) {
         self(x, out)
     }
@@ -160,7 +235,7 @@ impl<F: Fn(&[f64], &mut [f64]) + Sync> LinearOperator for F {
 type GoalChunk<'a> = (&'a mut [f64], &'a mut [f64], &'a [f64]);
 
 /// Entries per task of MINRES's element-wise vector updates (run in parallel; the same
-/// arithmetic per entry, so the same bits as in order). The dot products stay in index order.
+/// arithmetic per entry, so the same bits as in order). The dot products are exact sums ([`Reductions`]).
 const CHUNK: usize = 4096;
 
 /// Solves S y = b for y (overwritten; starts from 0) for the operator `s`, stopping on the true
@@ -208,6 +283,7 @@ pub fn minres(
     while it < max_iter {
         it += 1;
         // Lanczos step.
+        s.sync(v);
         s.apply(v, p);
         let alpha = red.dot(v, p);
         p.par_chunks_mut(CHUNK).zip(v.par_chunks(CHUNK).zip(v_prev.par_chunks(CHUNK))).for_each(|(pc, (vc, uc))| {
@@ -301,6 +377,7 @@ pub fn minres(
         }
     }
     // True residual, recomputed.
+    s.sync(y);
     s.apply(y, p);
     let rel = red.distance(p, b) / beta1;
     MinresInfo { iterations: it, rel_residual: rel, converged: converged && rel <= 2.0 * rtol }
@@ -440,7 +517,7 @@ mod tests {
         let b = [1.0, 2.0, -1.0];
         let mut y = [0.0; 3];
         let mut ws = MinresWorkspace::default();
-        let info = minres(&dense_apply(&a), &Reductions, &b, &mut y, 1e-12, 50, &mut ws, None);
+        let info = minres(&dense_apply(&a), &Reductions::default(), &b, &mut y, 1e-12, 50, &mut ws, None);
         assert!(info.converged && info.rel_residual < 1e-11, "{info:?}");
         // 1-D periodic Laplacian (singular, null space = constants), consistent rhs (zero mean).
         let n = 8;
@@ -463,7 +540,7 @@ mod tests {
         let mean = b.iter().sum::<f64>() / n as f64;
         let b: Vec<f64> = b.iter().map(|v| v - mean).collect();
         let mut y = vec![0.0; n];
-        let info = minres(&dense_apply(&l), &Reductions, &b, &mut y, 1e-10, 100, &mut ws, None);
+        let info = minres(&dense_apply(&l), &Reductions::default(), &b, &mut y, 1e-10, 100, &mut ws, None);
         assert!(info.converged && info.rel_residual < 1e-9, "{info:?}");
         // Started from 0 with a zero-mean rhs, the iterate stays in the range: zero mean.
         assert!(y.iter().sum::<f64>().abs() < 1e-9);
@@ -494,9 +571,9 @@ mod tests {
         let scale = vec![1.0; n / 2];
         let mut ws = MinresWorkspace::default();
         let (mut y0, mut y1) = (vec![0.0; n], vec![0.0; n]);
-        minres(&dense_apply(&a), &Reductions, &b, &mut y0, 1e-14, 7, &mut ws, None);
+        minres(&dense_apply(&a), &Reductions::default(), &b, &mut y0, 1e-14, 7, &mut ws, None);
         let never = LinfGoal { scale: &scale, target: 0.0 };
-        minres(&dense_apply(&a), &Reductions, &b, &mut y1, 1e-14, 7, &mut ws, Some(never));
+        minres(&dense_apply(&a), &Reductions::default(), &b, &mut y1, 1e-14, 7, &mut ws, Some(never));
         assert_eq!(y0, y1);
         let mut sy = vec![0.0; n];
         dense_apply(&a)(&y1, &mut sy);
@@ -508,7 +585,7 @@ mod tests {
         let mut y2 = vec![0.0; n];
         let info = minres(
             &dense_apply(&a),
-            &Reductions,
+            &Reductions::default(),
             &b,
             &mut y2,
             1e-14,
@@ -529,7 +606,7 @@ mod tests {
         let b = [1.0, 1.0, 1.0, -2.0];
         let mut y = [0.0; 4];
         let mu = 0.5;
-        let info = tikhonov_cg(&dense_apply(&a), &Reductions, &b, &mut y, mu, 1e-12, 50);
+        let info = tikhonov_cg(&dense_apply(&a), &Reductions::default(), &b, &mut y, mu, 1e-12, 50);
         assert!(info.converged);
         for k in 0..4 {
             let exact = lam[k] * b[k] / (lam[k] * lam[k] + mu * mu);

@@ -8,8 +8,10 @@
 //!   one operator and one set of global reductions; [`blockmat`]: the matrix S in 2×2 symmetric blocks.
 //! * [`pass`]: the IIPS pass of a time step: trigger, rounds of IIPS + field update, its log and totals.
 
+pub mod across;
 pub mod acs;
 pub mod blockmat;
+pub mod exact_sum;
 pub mod iips;
 pub mod krylov;
 pub mod mls;

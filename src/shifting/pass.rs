@@ -7,8 +7,10 @@ use crate::free_surface;
 use crate::open_boundary::OpenBoundaries;
 use crate::particles::State;
 use crate::semidiscretization::SemiDiscretization;
+use crate::shifting::across::{owns, Across};
 use crate::shifting::acs::{self, Acs, AcsLines};
 use crate::shifting::iips::{Iips, IipsReport};
+use crate::shifting::krylov::Reductions;
 use crate::shifting::mls::{self, MlsReport};
 use crate::shifting::Correction;
 use crate::timing::{Phase, PhaseTimers};
@@ -126,8 +128,52 @@ pub struct IipsTotals {
     pub stalled: u64,
 }
 
-fn count(mask: &[bool]) -> usize {
-    mask.iter().filter(|&&m| m).count()
+/// The marked rows, over all ranks (each counts the rows it owns).
+fn count(mask: &[bool], across: &dyn Across) -> usize {
+    let mine = mask.iter().enumerate().filter(|&(i, &m)| m && owns(across, i)).count();
+    across.count(mine as u64) as usize
+}
+
+/// The ACS sub-steps of `shift` ([`acs::substeps`]), from its largest displacement over all
+/// ranks (of the fluid rows `..nf`).
+fn substeps(shift: &[crate::Vec2], across: &dyn Across, (cfl, dx): (f64, f64), nf: usize) -> usize {
+    let largest =
+        Reductions { across, counted: None }.max((0..nf).filter(|&i| owns(across, i)).map(|i| shift[i].norm()));
+    acs::substeps(&[crate::Vec2::new(largest, 0.0)], cfl, dx)
+}
+
+/// The mass of the rows `..n`, over all ranks (an exact sum: the same bits on any split).
+fn fluid_mass(st: &State, n: usize, across: &dyn Across) -> f64 {
+    Reductions { across, counted: None }.sum((0..n).filter(|&i| owns(across, i)).map(|i| st.mass[i]))
+}
+
+/// Split over ranks: the rows another rank owns take its marks.
+fn refresh_mask(across: &dyn Across, mask: &mut [bool]) {
+    if across.owned().is_none() {
+        return;
+    }
+    let mut v: Vec<f64> = mask.iter().map(|&m| m as u8 as f64).collect();
+    across.refresh(1, &Some, &mut v);
+    mask.iter_mut().zip(&v).for_each(|(m, &f)| *m = f != 0.0);
+}
+
+/// Split over ranks: the rows another rank owns take its state (position, volume, mass,
+/// momentum).
+pub fn refresh_state(across: &dyn Across, st: &mut State) {
+    if across.owned().is_none() {
+        return;
+    }
+    let n = st.len();
+    let mut v = Vec::with_capacity(6 * n);
+    for i in 0..n {
+        v.extend([st.x[i][0], st.x[i][1], st.vol[i], st.mass[i], st.mom[i][0], st.mom[i][1]]);
+    }
+    across.refresh(6, &Some, &mut v);
+    for (i, r) in v.chunks_exact(6).enumerate() {
+        st.x[i] = crate::Vec2::new(r[0], r[1]);
+        (st.vol[i], st.mass[i]) = (r[2], r[3]);
+        st.mom[i] = crate::Vec2::new(r[4], r[5]);
+    }
 }
 
 /// What the pass works on: the parts of the simulation it reads and changes.
@@ -142,6 +188,9 @@ pub struct PassInputs<'a> {
     pub t: f64,
     pub dx: f64,
     pub cfl: f64,
+    /// The other processes of a run split over ranks ([`crate::shifting::across::OneProcess`]
+    /// in a serial run).
+    pub across: &'a dyn Across,
 }
 
 impl ShiftingPass {
@@ -157,9 +206,11 @@ impl ShiftingPass {
         self.active.clear();
         self.active.extend((0..n).map(|i| i < n_free && free_surface::interior(flags, i)));
         let threshold = self.iips.params.threshold;
-        if self.iips.h_linf(&cx.rhs.aux.grad_c, &self.active) <= threshold {
+        if self.iips.h_linf(&cx.rhs.aux.grad_c, &self.active, cx.across) <= threshold {
             return None;
         }
+        // split over ranks: a row another rank owns is an unknown when its owner says so
+        refresh_mask(cx.across, &mut self.active);
         let rounds = self.max_rounds;
         let mut act: Option<Activation> = None;
         for _ in 0..rounds {
@@ -195,7 +246,7 @@ impl ShiftingPass {
             cx.rhs.prepare(cx.state);
             cx.rhs.timers.take_since(&before, &[Phase::Neighbours, Phase::Gradients]);
             cx.timers.add_seconds(Phase::Iips, t.elapsed().as_secs_f64());
-            let level = self.iips.h_linf(&cx.rhs.aux.grad_c, &self.active);
+            let level = self.iips.h_linf(&cx.rhs.aux.grad_c, &self.active, cx.across);
             act.as_mut().unwrap().after_update = level;
             if level <= threshold {
                 break;
@@ -262,18 +313,26 @@ impl ShiftingPass {
         let st = &mut *cx.state;
         let localised = sp.choose_unknowns(&cx.rhs.aux.grad_c, &cx.rhs.nl);
         let unknowns = if localised { &sp.unknowns } else { &sp.active };
-        let (n_unknowns, eligible) = (count(unknowns), count(&sp.active));
+        let across = cx.across;
+        let (n_unknowns, eligible) = (count(unknowns, across), count(&sp.active, across));
         // the translation null space of a periodic box exists only when nothing is frozen
         let remove_mean = sp.remove_mean && n_unknowns == eligible;
         // the right-hand side has just prepared this state (the step's evaluation, or the last
         // round's prepare): IIPS starts from its list, geometry and ∇C
         let (search, nl, geo, aux) = cx.rhs.prepared_parts();
         let start = crate::shifting::iips::Start { nl, geo, grad_c: &aux.grad_c };
-        let (mut shift, report) = sp.iips.solve(search, &st.x, &st.vol, unknowns, &dom, remove_mean, Some(start));
+        let (mut shift, report) =
+            sp.iips.solve(search, &st.x, &st.vol, unknowns, &dom, remove_mean, Some(start), across);
         let mut clipped = 0;
         if let Some(w) = &cx.rhs.walls {
             // the rhs neighbour list is that of the current positions (evaluated before)
+            let before = across.owned().map(|_| shift.clone());
             clipped = w.clip_shift(cx.rhs.layout.n_fluid, &st.x, &mut shift, cx.rhs.neighbors(), &dom, cx.dx);
+            if let Some(b) = before {
+                // the rows this rank owns, counted over the ranks
+                let mine = (0..shift.len()).filter(|&i| owns(across, i) && shift[i] != b[i]).count();
+                clipped = across.count(mine as u64) as usize;
+            }
         }
         let layout = cx.rhs.layout;
         let nf = layout.n_fluid;
@@ -305,11 +364,12 @@ impl ShiftingPass {
                 }
             }
             Correction::Acs => {
-                let n = acs::substeps(&shift, cx.cfl, cx.dx);
-                let before: f64 = st.mass[..nf].iter().sum();
-                sp.acs.apply(&mut cx.rhs.search, st, nf, &shift, n, AcsLines::All, &dom, &kernel);
+                let n = substeps(&shift, across, (cx.cfl, cx.dx), nf);
+                let before = fluid_mass(st, nf, across);
+                let between = &mut |s: &mut State| refresh_state(across, s);
+                sp.acs.apply(&mut cx.rhs.search, st, nf, &shift, n, AcsLines::All, &dom, &kernel, between);
                 // pairs among fluid and buffer rows conserve mass; the wall terms (§9.1) do not
-                act.mass_change = st.mass[..nf].iter().sum::<f64>() - before;
+                act.mass_change = fluid_mass(st, nf, across) - before;
                 act.acs_substeps = n;
                 if let Some(ob) = cx.open.as_deref_mut() {
                     // the pairwise ACS exchanges with the buffer are inflow (or its reverse)
@@ -323,11 +383,17 @@ impl ShiftingPass {
                 // the old neighbours within R of x̄_i are within R + max|δx| of x_i
                 let radius = crate::kernel::Kernel::support(&kernel) + report.max_shift * (1.0 + 1e-9);
                 cx.rhs.search.update(&st.x, &dom, radius, &mut sp.mls_nl);
-                let (rho, vel, rep) = mls::remap(&cloud, &x_new, unknowns, &sp.mls_nl, sp.mls_form, &dom, &kernel);
+                // the rows this rank owns (the halo takes its owners' values after the update)
+                let mine: Vec<bool> = (0..unknowns.len()).map(|i| unknowns[i] && owns(across, i)).collect();
+                let (rho, vel, mut rep) = mls::remap(&cloud, &x_new, &mine, &sp.mls_nl, sp.mls_form, &dom, &kernel);
+                rep.first_order = across.count(rep.first_order as u64) as usize;
+                rep.shepard = across.count(rep.shepard as u64) as usize;
                 act.acs_substeps = match sp.mls_volume {
                     mls::MlsVolume::VolumeLine => {
-                        let n = acs::substeps(&shift, cx.cfl, cx.dx);
-                        sp.acs.apply(&mut cx.rhs.search, st, nf, &shift, n, AcsLines::VolumeOnly, &dom, &kernel);
+                        let n = substeps(&shift, across, (cx.cfl, cx.dx), nf);
+                        let between = &mut |s: &mut State| refresh_state(across, s);
+                        let lines = AcsLines::VolumeOnly;
+                        sp.acs.apply(&mut cx.rhs.search, st, nf, &shift, n, lines, &dom, &kernel, between);
                         n
                     }
                     // the volumes IIPS made ∇C vanish with stay, so the update does not re-create it
@@ -336,12 +402,12 @@ impl ShiftingPass {
                         0
                     }
                 };
-                let before: f64 = st.mass[..n_free].iter().sum();
+                let before = fluid_mass(st, n_free, across);
                 for i in 0..nf {
                     st.mass[i] = rho[i] * st.vol[i];
                     st.mom[i] = vel[i] * st.mass[i];
                 }
-                act.mass_change = st.mass[..n_free].iter().sum::<f64>() - before;
+                act.mass_change = fluid_mass(st, n_free, across) - before;
                 if let Some(ob) = cx.open.as_deref_mut() {
                     // the buffer's volume line changed its mass, an exchange with nobody
                     ob.restore(st, &layout, false);
@@ -349,6 +415,8 @@ impl ShiftingPass {
                 act.mls = rep;
             }
         }
+        // the halo takes its owners' updated state
+        refresh_state(across, st);
         act.t_update = tu.elapsed().as_secs_f64();
         cx.timers.add_seconds(if sp.correction == Correction::Mls { Phase::Mls } else { Phase::Acs }, act.t_update);
         act

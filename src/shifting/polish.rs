@@ -81,7 +81,7 @@ impl Iips {
             }
             self.update_grad_c(search, domain, vol);
         }
-        let linf = self.h_linf(&self.g, active);
+        let linf = self.h_linf(&self.g, active, &super::across::OneProcess);
         let l2 = self.l2(&self.g, active);
         if linf < linf0 && l2 <= l20 {
             *cur = linf;

@@ -1,0 +1,51 @@
+//! What IIPS needs from the other processes of a run split over ranks (crate::distributed), in
+//! one interface: the reductions (a maximum, an exact sum, a count) and the refresh of the rows
+//! a process holds but another owns (its halo). In one process ([`OneProcess`]) every row is
+//! owned, the reductions are the identity and there is nothing to refresh.
+//!
+//! A process runs the IIPS pass on every row it holds. The values of its owned rows are the
+//! serial run's when every row within the reach of the next operation holds its owner's values:
+//! the pass refreshes the halo before each product of MINRES (the Lanczos vector), after each
+//! solve (the displacement), before each ACS sub-step and after the field update (the state).
+
+use super::exact_sum::ExactSum;
+
+pub trait Across {
+    /// Which of this process's rows it owns (rows past the slice's end: none); `None`: all.
+    fn owned(&self) -> Option<&[bool]>;
+    /// The largest of the processes' values.
+    fn max(&self, x: f64) -> f64;
+    /// The exact sum of the processes' sums.
+    fn sum(&self, s: ExactSum) -> ExactSum;
+    /// The sum of the processes' counts.
+    fn count(&self, n: u64) -> u64;
+    /// For every row this process holds and another owns, with `slot(row) = Some(s)`: writes
+    /// `vals[s·width..(s + 1)·width]` with what the owner holds in its slot of that row (zeros
+    /// where the owner has no slot for it). Every process calls it at the same point.
+    fn refresh(&self, width: usize, slot: &dyn Fn(usize) -> Option<usize>, vals: &mut [f64]);
+}
+
+/// Whether `row` is one `across` owns.
+pub fn owns(across: &dyn Across, row: usize) -> bool {
+    across.owned().is_none_or(|o| o.get(row).copied().unwrap_or(false))
+}
+
+/// One process: it owns every row.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct OneProcess;
+
+impl Across for OneProcess {
+    fn owned(&self) -> Option<&[bool]> {
+        None
+    }
+    fn max(&self, x: f64) -> f64 {
+        x
+    }
+    fn sum(&self, s: ExactSum) -> ExactSum {
+        s
+    }
+    fn count(&self, n: u64) -> u64 {
+        n
+    }
+    fn refresh(&self, _width: usize, _slot: &dyn Fn(usize) -> Option<usize>, _vals: &mut [f64]) {}
+}
