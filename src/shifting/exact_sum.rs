@@ -189,7 +189,7 @@ mod tests {
     #[test]
     fn any_order_and_split_gives_the_same_bits() {
         let mut rng = SplitMix64(7);
-        let terms: Vec<f64> = (0..20_000).map(|k| rng.uniform_pm1() * 10f64.powi((k % 40) as i32 - 20)).collect();
+        let terms: Vec<f64> = (0..20_000).map(|k| rng.uniform_pm1() * 10f64.powi(k % 40 - 20)).collect();
         let forward = exact_sum(terms.iter().copied());
         let backward = exact_sum(terms.iter().rev().copied());
         assert_eq!(forward.to_bits(), backward.to_bits());
