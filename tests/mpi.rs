@@ -26,12 +26,20 @@ fn run(np: Option<usize>, out: &Path, extra: &[&str]) {
 
 /// `asphodel run CASE --set SETS…` on one thread per rank, under `mpirun -np` when `np` is given.
 fn run_case(case: &str, sets: &[&str], np: Option<usize>, out: &Path) {
+    run_from(case, sets, np, out, None)
+}
+
+/// [`run_case`], restarted from `restart` when given.
+fn run_from(case: &str, sets: &[&str], np: Option<usize>, out: &Path, restart: Option<&Path>) {
     let case = common::case_path(case);
     let mut args: Vec<String> = vec![BIN.into(), "-q".into(), "run".into(), case.display().to_string()];
     for s in sets {
         args.extend(["--set".into(), s.to_string()]);
     }
     args.extend(["--threads".into(), "1".into(), "--out".into(), out.display().to_string()]);
+    if let Some(r) = restart {
+        args.extend(["--restart".into(), r.display().to_string()]);
+    }
     let mut cmd = match np {
         Some(n) => {
             let mut c = Command::new("mpirun");
@@ -182,27 +190,29 @@ fn the_jet_on_two_and_three_ranks_equals_the_serial_run_to_the_bit() {
 
 #[test]
 fn a_restart_on_another_rank_count_continues_the_serial_run() {
+    let tg = ["resolution.dx=0.00625", "shifting.kind=explicit", "output.dt=0.005"];
+    restart_on_three_ranks_continues(&tg, ("time.t_end=0.005", "time.t_end=0.01"), "explicit");
+}
+
+/// The same with IIPS split over the ranks: Taylor–Green at Δ/L = 0.0125, IIPS-ACS, t = 0.05 s
+/// on 2 ranks, then from that snapshot to t = 0.1 s on 3 (the IIPS totals carried through).
+#[test]
+fn a_restart_on_another_rank_count_continues_the_serial_iips_run() {
+    let tg = ["resolution.dx=0.0125", "shifting.kind=iips-acs", "output.dt=0.05"];
+    restart_on_three_ranks_continues(&tg, ("time.t_end=0.05", "time.t_end=0.1"), "IIPS-ACS");
+}
+
+/// Taylor–Green with `sets` serially to `t_end`, and to `t_half` on 2 ranks and from its
+/// snapshot there on 3, in one folder: the summary, every diagnostics row and the last
+/// snapshot equal the uninterrupted serial run's to the bit.
+fn restart_on_three_ranks_continues(sets: &[&str], (t_half, t_end): (&str, &str), what: &str) {
     let tmp = tempfile::tempdir().unwrap();
     let serial = tmp.path().join("serial");
-    run(None, &serial, &[]);
-    // the first half on 2 ranks, the second from its snapshot at t = 0.005 on 3, in one folder
+    run_case("taylor_green.toml", &[sets, &[t_end]].concat(), None, &serial);
     let d = tmp.path().join("np2_np3");
-    run(Some(2), &d, &["time.t_end=0.005"]);
+    run_case("taylor_green.toml", &[sets, &[t_half]].concat(), Some(2), &d);
     let snap = d.join("snapshots").join("snap_000001.h5");
-    let case = common::case_path("taylor_green.toml");
-    let st = Command::new("mpirun")
-        .args(["--oversubscribe", "-np", "3", BIN, "-q", "run"])
-        .arg(&case)
-        .args(["--set", "resolution.dx=0.00625", "--set", "shifting.kind=explicit", "--set", "time.t_end=0.01"])
-        .args(["--set", "output.dt=0.005", "--threads", "1", "--out"])
-        .arg(&d)
-        .arg("--restart")
-        .arg(&snap)
-        .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
-        .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
-        .status()
-        .unwrap();
-    assert!(st.success(), "the restart on 3 ranks failed");
+    run_from("taylor_green.toml", &[sets, &[t_end]].concat(), Some(3), &d, Some(&snap));
     let mut a = summary(&serial);
     let mut b = summary(&d);
     for s in [&mut a, &mut b] {
@@ -210,7 +220,7 @@ fn a_restart_on_another_rank_count_continues_the_serial_run() {
         o.remove("restart");
         o.remove("wall_time_before_restart_s");
     }
-    assert_eq!(a, b, "the restarted run's summary differs from the uninterrupted one");
+    assert_eq!(a, b, "{what}: the restarted run's summary differs from the uninterrupted one");
     // every row, except that the restart's first row has no step before it (dt = 0), as in a
     // serial restart
     let restart_step = snapshot::read(&snap).unwrap().step.to_string();
@@ -226,10 +236,13 @@ fn a_restart_on_another_rank_count_continues_the_serial_run() {
             })
             .collect()
     };
-    assert_eq!(csv(&serial), csv(&d), "diagnostics.csv differs");
+    assert_eq!(csv(&serial), csv(&d), "{what}: diagnostics.csv differs");
     let last = |d: &Path| snapshot::read(&d.join("snapshots").join("snap_000002.h5")).unwrap();
     let (p, q) = (last(&serial), last(&d));
-    assert!(p.position == q.position && p.mass == q.mass && p.momentum == q.momentum && p.volume == q.volume);
+    assert!(
+        p.position == q.position && p.mass == q.mass && p.momentum == q.momentum && p.volume == q.volume,
+        "{what}: the last snapshot differs"
+    );
     assert_eq!(p.id, q.id);
 }
 
