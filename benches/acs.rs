@@ -12,7 +12,7 @@ fn bench(c: &mut Criterion) {
         let dom = s.rhs.domain;
         let st = s.fluid.state.clone();
         let (shift, _) = common::iips_shift(&s);
-        let n = acs::substeps(&shift, s.case.cfl, s.case.dx);
+        let n = acs::substeps(shift.iter().map(|v| v.norm()).fold(0.0, f64::max), s.case.cfl, s.case.dx);
         let (mut a, mut search) = (Acs::default(), asphodel::neighbors::NeighborSearch::default());
         g.bench_function(format!("pass_{n}_substeps"), |b| {
             b.iter(|| {

@@ -192,12 +192,7 @@ impl Rank {
     /// with the run's totals so far (those of a restart).
     pub fn keep_pass(&mut self, global: &Simulation) {
         let s = &mut self.sim;
-        let periodic = s.rhs.domain.periodic == [true, true];
-        let kernel = s.rhs.kernel;
-        s.shifting = s
-            .case
-            .iips
-            .map(|iips| crate::shifting::pass::ShiftingPass::new(&s.case, iips, kernel, &s.rhs.layout, periodic));
+        s.shifting = s.fresh_pass();
         if let (Some(p), Some(g)) = (&mut s.shifting, &global.shifting) {
             p.totals = g.totals;
         }

@@ -27,8 +27,7 @@
 //! rank. Either way the result is the serial run's to the bit.
 
 use crate::case::Case;
-use crate::decomposition::Slabs;
-use crate::decomposition::{self, Particle, Rank};
+use crate::decomposition::{self, Particle, Rank, Slabs};
 use crate::driver::{self, RunOptions, RunReport};
 use crate::error::{Error, Result};
 use crate::open_boundary::Ledger;
@@ -70,7 +69,7 @@ impl<C: Communicator> Comm<'_, C> {
     pub fn size(&self) -> usize {
         self.world.size() as usize
     }
-    pub fn all_reduce<T: Equivalence + Default>(&self, x: T, op: SystemOperation) -> T {
+    fn all_reduce<T: Equivalence + Default>(&self, x: T, op: SystemOperation) -> T {
         let t = Instant::now();
         let mut y = T::default();
         self.world.all_reduce_into(&x, &mut y, op);
@@ -106,7 +105,7 @@ impl<C: Communicator> Comm<'_, C> {
         let given = share.given.iter().zip(&total).map(|(&(x, _), &g)| (x, g)).collect();
         decomposition::settled(given, removed, share.converted)
     }
-    pub fn count(&self, since: Instant) {
+    fn count(&self, since: Instant) {
         self.spent.set(self.spent.get() + since.elapsed().as_secs_f64());
     }
     /// Sends `out[r]` to rank r and returns what every rank sent here, rank by rank.
@@ -274,7 +273,8 @@ pub fn run<C: Communicator>(case: Case, opts: &RunOptions, world: &C) -> Result<
         rank.sim.evaluate();
         // IIPS split over the ranks, or on the gathered state (crate::decomposition)
         let mut activation = Ok(());
-        if split && decomposition::iips_due(&global, comm.max(rank.iips_level()), rank.sim.step) {
+        let due = decomposition::iips_due(&global, comm.max(rank.iips_level()), rank.sim.step);
+        if due && split {
             let across = SplitPass::new(&comm, &rank, &slabs);
             let act = rank.sim.regularise_across(&across);
             // the particles IIPS moved go to the ranks that own and hold them now
@@ -285,7 +285,7 @@ pub fn run<C: Communicator>(case: Case, opts: &RunOptions, world: &C) -> Result<
                 global.record_activation(&rank.sim, act.step);
                 activation = observers.iter_mut().try_for_each(|o| o.activation(&global, &act));
             }
-        } else if decomposition::iips_due(&global, comm.max(rank.iips_level()), rank.sim.step) {
+        } else if due {
             let all = comm.exchange(&vec![rank.owned_particles(); k]);
             let act = decomposition::regularise_global(&mut global, all, &rank.sim);
             rank.take_from(&global, &slabs, depth);

@@ -77,9 +77,7 @@ impl Simulation {
         rhs.walls = walls;
         rhs.free_surface = case.free_surface;
         rhs.inflow = open.as_ref().map(|ob| InflowState { velocity: ob.inlet.velocity, rho: ob.inlet.rho });
-        let periodic = rhs.domain.periodic == [true, true];
-        let shifting = case.iips.map(|iips| ShiftingPass::new(&case, iips, kernel, &layout, periodic));
-        Self {
+        let mut sim = Self {
             case,
             rhs,
             fluid,
@@ -87,13 +85,23 @@ impl Simulation {
             t: 0.0,
             step: 0,
             timers: PhaseTimers::default(),
-            shifting,
+            shifting: None,
             open,
             prior_wall_s: 0.0,
             last_activation_step: None,
             skip_regularise_at: None,
             ws: RkWorkspace::default(),
-        }
+        };
+        sim.shifting = sim.fresh_pass();
+        sim
+    }
+
+    /// A new IIPS pass for this simulation's case and rows (`None` without IIPS); the mean
+    /// displacement is removed in a bi-periodic box.
+    pub fn fresh_pass(&self) -> Option<ShiftingPass> {
+        let periodic = self.rhs.domain.periodic == [true, true];
+        let case = &self.case;
+        case.iips.map(|iips| ShiftingPass::new(case, iips, self.rhs.kernel, &self.rhs.layout, periodic))
     }
 
     /// Which rows are fluid, inlet buffer and walls (the right-hand side holds the one copy).

@@ -51,10 +51,10 @@ pub struct Acs {
     pair_mom: Vec<Vec2>,
 }
 
-/// Number of sub-steps of (eq. 16): N = max(1, ⌈max_i |δx_i| / (CFL·Δ)⌉).
-pub fn substeps(shift: &[Vec2], cfl: f64, dx: f64) -> usize {
-    let m = shift.iter().map(|v| v.norm()).fold(0.0, f64::max);
-    ((m / (cfl * dx)).ceil() as usize).max(1)
+/// Number of sub-steps of (eq. 16): N = max(1, ⌈max_i |δx_i| / (CFL·Δ)⌉), for the largest
+/// displacement `largest` = max_i |δx_i| (over every rank of a decomposed run).
+pub fn substeps(largest: f64, cfl: f64, dx: f64) -> usize {
+    ((largest / (cfl * dx)).ceil() as usize).max(1)
 }
 
 impl Acs {
@@ -233,7 +233,7 @@ mod tests {
         let m0: f64 = st.mass.iter().sum();
         let q0 = st.mom.iter().fold(Vec2::zeros(), |a, b| a + b);
         let qs: f64 = st.mom.iter().map(|q| q.norm()).sum();
-        let n = substeps(&shift, 0.4, dx);
+        let n = substeps(shift.iter().map(|v| v.norm()).fold(0.0, f64::max), 0.4, dx);
         assert!(n >= 1);
         let nf = st.len();
         Acs::default().apply(
@@ -255,8 +255,7 @@ mod tests {
 
     #[test]
     fn substep_count() {
-        let s = vec![Vec2::new(0.0, 0.0), Vec2::new(0.09, 0.0)];
-        assert_eq!(substeps(&s, 0.4, 0.1), 3);
-        assert_eq!(substeps(&[Vec2::zeros()], 0.4, 0.1), 1);
+        assert_eq!(substeps(0.09, 0.4, 0.1), 3);
+        assert_eq!(substeps(0.0, 0.4, 0.1), 1);
     }
 }

@@ -5,10 +5,11 @@
 //! this way (the dot products and norms of MINRES, the mean displacement), which is what makes
 //! a run split over ranks give the serial run's bits (crate::distributed).
 //!
-//! A term costs a few integer operations (its exponent picks three digits, its mantissa is added
-//! into them); the digits are normalised (carries propagated) every 2³⁰ terms, so they never
-//! overflow. Non-finite terms are summed apart in floating point (inf + inf = inf, inf − inf =
-//! NaN: the same in any order) and override the finite total.
+//! A term costs a few integer operations (its exponent's high bits pick an i128 slot, its
+//! mantissa, shifted by the low bits, is added into it; about 4 ns here); a slot holds 2⁴¹
+//! terms, and the slots are spread into base-2³² digits only to merge or round. Non-finite
+//! terms are summed apart in floating point (inf + inf = inf, inf − inf = NaN: the same in any
+//! order) and override the finite total.
 
 /// Digits of 32 bits of a total, at 2^(32k − 1075): the largest double times 2⁴¹ terms needs
 /// fewer than 68. A term's mantissa (< 2⁵³) is shifted by its exponent's low five bits into the
@@ -157,17 +158,24 @@ fn scale2(x: f64, e: i32) -> f64 {
     v * pow(e)
 }
 
-/// Σ terms, exactly, then rounded.
-pub fn exact_sum(terms: impl Iterator<Item = f64>) -> f64 {
-    let mut s = ExactSum::new();
-    terms.for_each(|x| s.add(x));
-    s.value()
+impl FromIterator<f64> for ExactSum {
+    /// The exact sum of the terms.
+    fn from_iter<I: IntoIterator<Item = f64>>(terms: I) -> Self {
+        let mut s = ExactSum::new();
+        terms.into_iter().for_each(|x| s.add(x));
+        s
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::rng::SplitMix64;
+
+    /// Σ terms, exactly, then rounded.
+    fn exact_sum(terms: impl Iterator<Item = f64>) -> f64 {
+        terms.collect::<ExactSum>().value()
+    }
 
     /// Exact for sums whose exact total is representable: integers, powers of two far apart.
     #[test]
@@ -194,14 +202,7 @@ mod tests {
         let backward = exact_sum(terms.iter().rev().copied());
         assert_eq!(forward.to_bits(), backward.to_bits());
         // split into uneven parts, merged in another order
-        let mut parts: Vec<ExactSum> = terms
-            .chunks(3_331)
-            .map(|c| {
-                let mut s = ExactSum::new();
-                c.iter().for_each(|&x| s.add(x));
-                s
-            })
-            .collect();
+        let mut parts: Vec<ExactSum> = terms.chunks(3_331).map(|c| c.iter().copied().collect()).collect();
         parts.reverse();
         let mut total = ExactSum::new();
         parts.iter().for_each(|p| total.merge(p));

@@ -251,7 +251,7 @@ impl Iips {
         let p = self.params;
         let (n, na) = (active.len(), self.actives.len());
         let t = Instant::now();
-        self.assemble(vol, active, unk, red.counted);
+        self.assemble(vol, active, unk, red);
         rep.t_assemble += t.elapsed().as_secs_f64();
         // b = −ω∘g on the unknowns.
         self.rhs.clear();
@@ -270,7 +270,7 @@ impl Iips {
         rep.inner += its;
         rep.worst_inner_residual = rep.worst_inner_residual.max(res);
         let mut d: Vec<Vec2> = (0..na).map(|k| Vec2::new(self.sol[2 * k], self.sol[2 * k + 1])).collect();
-        let mine = |k: &usize| red.counted.is_none_or(|c| c[*k]);
+        let mine = |k: &usize| red.counts(*k);
         if remove_mean && na > 0 {
             let owned = (0..na).filter(mine).count();
             let mean = red.sum_vec2((0..na).filter(mine).map(|k| d[k])) / red.count(owned) as f64;
@@ -303,9 +303,9 @@ impl Iips {
     /// Assembles S (S-13, row-scaled by ω) into `self.mat` on the neighbour pattern of the
     /// current positions: block row k (unknown k = particle `actives[k]`, numbered by
     /// [`Iips::number_unknowns`]) holds the blocks of its active neighbours and its diagonal
-    /// block, block columns ascending. With `counted`, the rows of the unknowns it leaves out
-    /// are empty (another process assembles them).
-    fn assemble(&mut self, vol: &[f64], active: &[bool], unk: &[u32], counted: Option<&[bool]>) {
+    /// block, block columns ascending. The rows of the unknowns `red` does not count are empty
+    /// (another process assembles them).
+    fn assemble(&mut self, vol: &[f64], active: &[bool], unk: &[u32], red: &Reductions) {
         let nl = &self.nl;
         let k = self.kernel;
         let geo = &self.geo;
@@ -316,9 +316,8 @@ impl Iips {
             .for_each(|(hp, (&x, &r))| *hp = hess_entries(&k, x, r));
         let hess = &self.hess;
         let actives = &self.actives;
-        let assembled = |kk: usize| counted.is_none_or(|c| c[kk]);
         self.mat.set_layout(actives.iter().enumerate().map(|(kk, &i)| {
-            if assembled(kk) {
+            if red.counts(kk) {
                 1 + nl.col[nl.row(i)].iter().filter(|&&j| active[j as usize]).count()
             } else {
                 0
@@ -378,7 +377,7 @@ impl Iips {
         self.y.clear();
         self.y.extend_from_slice(x);
         self.update_grad_c(search, domain, vol);
-        self.assemble(vol, &active, &unk, None);
+        self.assemble(vol, &active, &unk, &Reductions::default());
         &self.mat
     }
 

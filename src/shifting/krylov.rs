@@ -156,9 +156,11 @@ impl Default for Reductions<'static> {
 
 impl Reductions<'_> {
     pub fn sum(&self, local: impl Iterator<Item = f64>) -> f64 {
-        let mut s = ExactSum::new();
-        local.for_each(|x| s.add(x));
-        self.across.sum(s).value()
+        self.across.sum(local.collect()).value()
+    }
+    /// Whether unknown `k` is one this process counts (its own).
+    pub fn counts(&self, k: usize) -> bool {
+        self.counted.is_none_or(|c| c[k])
     }
     /// The largest of non-negative values (0 when there are none).
     pub fn max(&self, local: impl Iterator<Item = f64>) -> f64 {

@@ -139,7 +139,7 @@ fn count(mask: &[bool], across: &dyn Across) -> usize {
 fn substeps(shift: &[crate::Vec2], across: &dyn Across, (cfl, dx): (f64, f64), nf: usize) -> usize {
     let largest =
         Reductions { across, counted: None }.max((0..nf).filter(|&i| owns(across, i)).map(|i| shift[i].norm()));
-    acs::substeps(&[crate::Vec2::new(largest, 0.0)], cfl, dx)
+    acs::substeps(largest, cfl, dx)
 }
 
 /// The mass of the rows `..n`, over all ranks (an exact sum: the same bits on any split).
