@@ -31,7 +31,8 @@ fn state(path: &Path) -> Vec<Vec<f64>> {
     v
 }
 
-/// A run split in two by --restart ends in the same state as one uninterrupted run, bitwise: the
+/// A run split in two by --restart ends in the same state as one uninterrupted run, bitwise (its
+/// logs too, though the first segment's were left with a line cut short, as a kill leaves them): the
 /// snapshot holds the integrated state (x, ω, m, q) exactly, the neighbour list is exact whatever
 /// its rebuild history, and det B_ref comes from the ideal lattice, not from the state.
 #[test]
@@ -64,6 +65,10 @@ fn restart_is_bitwise() {
         for f in ["diagnostics.csv", "forces.csv", "stagnation.csv", "iips.csv"] {
             if a.join(f).exists() {
                 std::fs::copy(a.join(f), b.join(f)).unwrap();
+                // a kill in the middle of a buffered write leaves a last line without its end
+                use std::io::Write;
+                let mut log = std::fs::OpenOptions::new().append(true).open(b.join(f)).unwrap();
+                log.write_all(b"0.1034,0.0005").unwrap();
             }
         }
         let snap = b.join("snapshots/snap_000001.h5");

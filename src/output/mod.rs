@@ -144,7 +144,30 @@ pub fn csv_text<R: CsvRow>(rows: &[R]) -> Result<String> {
 
 /// The header and records of a CSV file with a header row.
 pub fn read_records(path: &Path) -> Result<(csv::StringRecord, Vec<csv::StringRecord>)> {
-    let mut r = csv::ReaderBuilder::new().from_path(path).map_err(|e| csv_error(path, e))?;
+    let r = csv::ReaderBuilder::new().from_path(path).map_err(|e| csv_error(path, e))?;
+    records_of(path, r)
+}
+
+/// The header and the whole rows of a log a killed run may have left: a last line without its
+/// line end (the process stopped in the middle of a buffered write) is dropped with a warning,
+/// since a restart writes that step's row again.
+pub fn read_whole_records(path: &Path) -> Result<(csv::StringRecord, Vec<csv::StringRecord>)> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let whole = bytes.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
+    if whole < bytes.len() {
+        log::warn!(
+            "{}: its last line was cut short ({} bytes without a line end); dropped",
+            path.display(),
+            bytes.len() - whole
+        );
+    }
+    records_of(path, csv::ReaderBuilder::new().from_reader(&bytes[..whole]))
+}
+
+fn records_of<R: std::io::Read>(
+    path: &Path,
+    mut r: csv::Reader<R>,
+) -> Result<(csv::StringRecord, Vec<csv::StringRecord>)> {
     let header = r.headers().map_err(|e| csv_error(path, e))?.clone();
     let rows = r.records().collect::<std::result::Result<Vec<_>, _>>().map_err(|e| csv_error(path, e))?;
     Ok((header, rows))

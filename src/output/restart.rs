@@ -104,12 +104,13 @@ impl Simulation {
 }
 
 /// The rows of a log whose integer column `col` is below `step` (the rows a restarted run will
-/// write again are dropped); `None` when there is no log.
+/// write again are dropped); `None` when there is no log. A last line a kill cut short is dropped
+/// too (a row at or after the snapshot's step, which the restarted run writes again).
 pub(crate) fn truncate_log(path: &Path, col: &str, step: u64) -> Result<Option<Vec<csv::StringRecord>>> {
     if !path.is_file() {
         return Ok(None);
     }
-    let (header, rows) = output::read_records(path)?;
+    let (header, rows) = output::read_whole_records(path)?;
     let c = output::column_of(path, &header, col)?;
     let keep = |r: &csv::StringRecord| r.get(c).and_then(|v| v.parse::<f64>().ok()).is_some_and(|s| (s as u64) < step);
     Ok(Some(rows.into_iter().filter(keep).collect()))
