@@ -4,6 +4,7 @@
 //! unknowns (particles) per second: their ratio between the sizes is the growth of the cost with N.
 //! `matvec` times one product with the assembled S, `minres_100` a hundred MINRES iterations
 //! on it, `minres_100_goal` the same with the inner goal's residual test (never met).
+//! `sum_25600` times one exact sum of a dot product's terms against the plain f64 sum.
 use asphodel::neighbors::NeighborSearch;
 use asphodel::shifting::iips::Iips;
 use asphodel::shifting::krylov::{minres, LinfGoal, MinresWorkspace, Reductions};
@@ -59,5 +60,19 @@ fn iips(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, iips);
+/// The exact sum of MINRES's dot products against the plain f64 sum, one thread, 25 600 terms
+/// (one dot product at Δ/L = 0.00625, each unknown's x and y terms added first).
+fn exact_sum(c: &mut Criterion) {
+    use asphodel::shifting::exact_sum::ExactSum;
+    let terms: Vec<f64> = (0..25_600).map(|k| (k as f64 * 0.37).sin() * (k as f64 * 0.11).cos()).collect();
+    let mut g = c.benchmark_group("sum_25600");
+    g.throughput(Throughput::Elements(terms.len() as u64));
+    g.bench_function("f64", |b| b.iter(|| std::hint::black_box(&terms).iter().sum::<f64>()));
+    g.bench_function("exact", |b| {
+        b.iter(|| std::hint::black_box(&terms).iter().copied().collect::<ExactSum>().value())
+    });
+    g.finish();
+}
+
+criterion_group!(benches, iips, exact_sum);
 criterion_main!(benches);

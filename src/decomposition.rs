@@ -236,23 +236,30 @@ impl Rank {
         let ids_before: Vec<u64> = self.sim.fluid.id[..self.sim.n_free()].to_vec();
         debug_assert!(ids_before.windows(2).all(|w| w[0] < w[1]), "free rows out of id order");
         self.sim.advance(dt);
-        let ob = self.sim.open.as_mut()?;
-        let mut share = std::mem::take(&mut ob.ledger);
-        let me = self.me;
-        for (x, g) in &mut share.given {
-            if slabs.owner(*x) != me {
-                *g = 0.0;
-            }
-        }
+        let mut share = self.ledger_share(slabs)?;
         share.removed.retain(|&(row, _, _)| self.owned[row]);
         let (id, x) = (&self.sim.fluid.id, &self.sim.fluid.state.x);
         let owned: Vec<bool> = (0..self.sim.rhs.layout.n_free)
             .map(|i| match ids_before.binary_search(&id[i]) {
                 Ok(k) => self.owned[k],
-                Err(_) => slabs.owner(x[i]) == me,
+                Err(_) => slabs.owner(x[i]) == self.me,
             })
             .collect();
         self.owned = owned;
+        Some(share)
+    }
+
+    /// This rank's share of the [`Ledger`] its rows recorded since the last one (a step's, or
+    /// an IIPS pass's: ACS's exchanges with the inlet buffer): the mass given by the buffer rows
+    /// in its slab, zero for the others. `None` without open boundaries.
+    pub fn ledger_share(&mut self, slabs: &Slabs) -> Option<Ledger> {
+        let ob = self.sim.open.as_mut()?;
+        let mut share = std::mem::take(&mut ob.ledger);
+        for (x, g) in &mut share.given {
+            if slabs.owner(*x) != self.me {
+                *g = 0.0;
+            }
+        }
         Some(share)
     }
 
@@ -333,16 +340,14 @@ fn particle(sim: &Simulation, i: usize) -> Particle {
 
 /// Whether a decomposed run splits the IIPS pass of `global` over its ranks
 /// ([`crate::shifting::across`]): every rank its rows, the reductions exact over the ranks, so
-/// the result is the serial run's to the bit. The inflow and outflow (whose ACS exchanges with
-/// the inlet buffer are booked by the buffer's owner), the solvers other than MINRES, the
-/// polish (an order-dependent sweep) and localised unknowns run on the gathered state instead.
+/// the result is the serial run's to the bit (the inlet buffer's rows are owned by position
+/// too, and ACS's exchanges with them are settled over the ranks like a step's). The solvers
+/// other than MINRES, the polish (an order-dependent sweep) and localised unknowns run on the
+/// gathered state instead.
 pub fn split_iips(global: &Simulation) -> bool {
     global.shifting.as_ref().is_some_and(|sp| {
         let p = &sp.iips.params;
-        global.open.is_none()
-            && p.solver == crate::shifting::krylov::KrylovSolver::Minres
-            && !p.polish
-            && sp.localise.is_none()
+        p.solver == crate::shifting::krylov::KrylovSolver::Minres && !p.polish && sp.localise.is_none()
     })
 }
 

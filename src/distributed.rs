@@ -22,8 +22,9 @@
 //! counters are settled over the ranks after every step (one all-reduce of the buffer's masses
 //! and one exchange of the removals: [`Comm::settle`]). IIPS is split over the ranks
 //! ([`SplitPass`], crate::shifting::across): each rank its rows of S and of MINRES, its halo
-//! refreshed from the owners, the reductions exact over the ranks; the jet (and the settings
-//! crate::decomposition::split_iips names) runs it on the gathered state, the same on every
+//! refreshed from the owners (the inlet buffer's rows too, owned by position), the reductions
+//! exact over the ranks, ACS's exchanges with the buffer settled like a step's; the settings
+//! crate::decomposition::split_iips names run it on the gathered state, the same on every
 //! rank. Either way the result is the serial run's to the bit.
 
 use crate::case::Case;
@@ -157,28 +158,36 @@ struct SplitPass<'a, 'b, C: Communicator> {
 
 impl<'a, 'b, C: Communicator> SplitPass<'a, 'b, C> {
     /// The exchange lists of `rank`'s rows (one all-to-all of the halo's ids).
+    /// The inlet buffer's rows, which every rank holds, are owned by position like the free
+    /// rows, so that ACS's exchanges with them are the owner's.
     fn new(comm: &'a Comm<'b, C>, rank: &Rank, slabs: &Slabs) -> Self {
-        let (k, n_free) = (comm.size(), rank.sim.n_free());
+        let (k, me, n_free) = (comm.size(), comm.rank(), rank.sim.n_free());
+        let n_fluid = rank.sim.rhs.layout.n_fluid;
         let (x, id) = (&rank.sim.fluid.state.x, &rank.sim.fluid.id);
+        let mut owned = rank.owned.clone();
+        owned.extend((n_free..n_fluid).map(|i| slabs.owner(x[i]) == me));
         let mut recv = vec![Vec::new(); k];
-        for i in (0..n_free).filter(|&i| !rank.owned[i]) {
+        for i in (0..n_fluid).filter(|&i| !owned[i]) {
             recv[slabs.owner(x[i])].push(i);
         }
         let asks: Vec<Vec<u64>> = recv.iter().map(|rows| rows.iter().map(|&i| id[i]).collect()).collect();
+        // the free rows ascend in id; the buffer's few rows are searched
+        let row_of =
+            |want: &u64| id[..n_free].binary_search(want).ok().or_else(|| (n_free..n_fluid).find(|&i| id[i] == *want));
         let send = comm
             .all_to_all(&asks)
             .iter()
             .map(|ids| {
                 ids.iter()
                     .map(|want| {
-                        let i = id[..n_free].binary_search(want).expect("a halo row's owner holds it");
-                        assert!(rank.owned[i], "particle {want} asked of a rank that does not own it");
+                        let i = row_of(want).expect("a halo row's owner holds it");
+                        assert!(owned[i], "particle {want} asked of a rank that does not own it");
                         i
                     })
                     .collect()
             })
             .collect();
-        SplitPass { comm, owned: rank.owned.clone(), send, recv }
+        SplitPass { comm, owned, send, recv }
     }
 }
 
@@ -277,6 +286,10 @@ pub fn run<C: Communicator>(case: Case, opts: &RunOptions, world: &C) -> Result<
         if due && split {
             let across = SplitPass::new(&comm, &rank, &slabs);
             let act = rank.sim.regularise_across(&across);
+            // ACS's exchanges with the inlet buffer, booked as the serial run books them
+            if let Some(share) = rank.ledger_share(&slabs) {
+                rank.book(&comm.settle(share));
+            }
             // the particles IIPS moved go to the ranks that own and hold them now
             let got = comm.exchange(&rank.outgoing(&slabs, depth));
             rank.incoming(got, &slabs);

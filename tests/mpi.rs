@@ -176,15 +176,19 @@ fn the_moving_square_on_two_and_three_ranks_equals_the_serial_run_to_the_bit() {
 
 /// Inflow and outflow (every rank holds the inlet buffer; the counters are settled over the
 /// ranks after every step): the impinging jet at H/Δ = 5 to tU/L = 3 (t = 0.15 s, 1 284 steps,
-/// 750 particles converted from the buffer and created, 134 removed at the outlet since
-/// t ≈ 0.1 s), explicit shifting, with its stagnation and plate-pressure files and the mass
-/// balance in the summary.
+/// 750 particles converted from the buffer and created, 126 removed at the outlet since
+/// t ≈ 0.1 s), with the case's IIPS-ACS split over the ranks (327 activations; the buffer's
+/// rows are owned by position, and ACS's exchanges with them settled over the ranks), its
+/// stagnation and plate-pressure files and the mass balance in the summary.
 #[test]
 fn the_jet_on_two_and_three_ranks_equals_the_serial_run_to_the_bit() {
-    let sets = ["resolution.dx=0.2", "shifting.kind=explicit", "time.t_end=0.15", "output.dt=0.05"];
+    let sets = ["resolution.dx=0.2", "shifting.kind=iips-acs", "time.t_end=0.15", "output.dt=0.05"];
     agrees_on_two_and_three_ranks("impinging_jet.toml", &sets, "jet", |d| {
-        let removed = &summary(d)["open_boundaries"]["removed"];
+        let s = summary(d);
+        let removed = &s["open_boundaries"]["removed"];
         assert!(removed.as_u64().is_some_and(|r| r > 0), "the serial jet removed {removed} particles");
+        let acts = &s["iips"]["activations"];
+        assert!(acts.as_u64().is_some_and(|a| a > 0), "the serial jet had {acts} IIPS activations");
     });
 }
 
