@@ -5,26 +5,32 @@
 //! this way (the dot products and norms of MINRES, the mean displacement), which is what makes
 //! a run split over ranks give the serial run's bits (crate::distributed).
 //!
-//! A term costs a few integer operations (its exponent's high bits pick an i128 slot, its
-//! mantissa, shifted by the low bits, is added into it; about 4 ns here); a slot holds 2⁴¹
-//! terms, and the slots are spread into base-2³² digits only to merge or round. Non-finite
+//! A term costs a few integer operations (its exponent's high bits pick a u128 slot among
+//! those of its sign, its mantissa, shifted by the low bits, is added into it; 3.4 ns here,
+//! `cargo bench --bench iips -- sum_25600`, against 0.9 ns for a plain f64 sum); a slot holds
+//! 2⁴³ terms, and the slots are spread into base-2³² digits only to merge or round. Non-finite
 //! terms are summed apart in floating point (inf + inf = inf, inf − inf = NaN: the same in any
 //! order) and override the finite total.
 
-/// Digits of 32 bits of a total, at 2^(32k − 1075): the largest double times 2⁴¹ terms needs
+/// Digits of 32 bits of a total, at 2^(32k − 1075): the largest double times 2⁴³ terms needs
 /// fewer than 68. A term's mantissa (< 2⁵³) is shifted by its exponent's low five bits into the
-/// slot of its high bits (k < 64); a slot holds any i128, i.e. up to four digits.
+/// slot of its high bits (k < 64); a slot holds any u128, i.e. up to four digits.
 const DIGITS: usize = 68;
 /// Digits a set of slots spreads over before the top ones are folded back.
 const SPREAD: usize = DIGITS + 3;
 
+/// Sets of slots, half for the positive terms and half for the negative ones.
+const SETS: usize = 4;
+
 /// An exact sum of f64 terms ([`ExactSum::add`]), rounded to f64 by [`ExactSum::value`].
 #[derive(Clone, Debug)]
 pub struct ExactSum {
-    /// Two interleaved sets of slots (consecutive terms go to different ones, so their
-    /// additions do not wait for each other): the total is Σ_k (a_k + b_k) 2^(32k − 1075). Each
-    /// term adds less than 2⁸⁵ to one slot, so 2⁴¹ terms fit.
-    slots: [[i128; DIGITS]; 2],
+    /// Four sets of unsigned slots: the magnitudes of the positive terms (sets 0 and 2) and of
+    /// the negative ones (1 and 3), consecutive terms alternating between the two pairs so that
+    /// their additions do not wait for each other (eight sets were no faster). The total is
+    /// Σ_k (a0_k − a1_k + a2_k − a3_k) 2^(32k − 1075). Each term adds less than 2⁸⁵ to one
+    /// slot, so 2⁴³ terms fit.
+    slots: [[u128; DIGITS]; SETS],
     flip: usize,
     /// Sum of the non-finite terms (0 when there were none).
     special: f64,
@@ -32,7 +38,7 @@ pub struct ExactSum {
 
 impl Default for ExactSum {
     fn default() -> Self {
-        ExactSum { slots: [[0; DIGITS]; 2], flip: 0, special: 0.0 }
+        ExactSum { slots: [[0; DIGITS]; SETS], flip: 0, special: 0.0 }
     }
 }
 
@@ -51,13 +57,11 @@ impl ExactSum {
             return;
         }
         let frac = b & ((1u64 << 52) - 1);
-        // x = ±m 2^(p − 1075), m < 2^53 (subnormals: no implicit bit, p = 1)
+        // |x| = m 2^(p − 1075), m < 2^53 (subnormals: no implicit bit, p = 1)
         let (m, p) = if e == 0 { (frac, 1) } else { (frac | (1u64 << 52), e) };
-        let v = ((m as u128) << (p % 32)) as i128;
-        // branch-free sign: (v ^ s) − s is v or −v
-        let s = -((b >> 63) as i128);
-        self.slots[self.flip][p / 32] += (v ^ s) - s;
-        self.flip ^= 1;
+        let set = self.flip | (b >> 63) as usize;
+        self.slots[set][p / 32] += (m as u128) << (p % 32);
+        self.flip = (self.flip + 2) % SETS;
     }
 
     /// Adds another exact sum (exact, so the order of merging does not matter).
@@ -72,14 +76,16 @@ impl ExactSum {
     /// the total Σ_k d_k 2^(32k − 1075)), and the non-finite terms' sum: what a reduction over
     /// processes adds up digit by digit ([`ExactSum::from_digits`]).
     pub fn digits(&self) -> ([i64; DIGITS], f64) {
-        // Σ_k slot_k 2^(32k), with |slot_k| < 2^127: spread each slot over four digits
+        // Σ_k slot_k 2^(32k), with slot_k < 2^128: spread each slot over four digits
         let mut d = [0i128; SPREAD];
-        for set in &self.slots {
-            for (k, &v) in set.iter().enumerate() {
-                d[k] += v & 0xffff_ffff;
-                d[k + 1] += (v >> 32) & 0xffff_ffff;
-                d[k + 2] += (v >> 64) & 0xffff_ffff;
-                d[k + 3] += v >> 96;
+        for (set, slots) in self.slots.iter().enumerate() {
+            let sign = if set & 1 == 0 { 1 } else { -1 };
+            for (k, &v) in slots.iter().enumerate() {
+                for (j, part) in
+                    [v as u32, (v >> 32) as u32, (v >> 64) as u32, (v >> 96) as u32].into_iter().enumerate()
+                {
+                    d[k + j] += sign * part as i128;
+                }
             }
         }
         (normalised(d), self.special)
@@ -88,9 +94,11 @@ impl ExactSum {
     /// The sum of normalised accumulators whose digits were added up digit by digit (an
     /// all-reduce; no digit comes near overflow for any realistic number of them).
     pub fn from_digits(d: [i64; DIGITS], special: f64) -> Self {
-        // back into slots: digit k at slot k
+        // back into slots: digit k at slot k, its magnitude in the set of its sign
         let mut s = ExactSum { special, ..Default::default() };
-        s.slots[0].iter_mut().zip(d).for_each(|(a, v)| *a = v as i128);
+        for (k, v) in d.into_iter().enumerate() {
+            s.slots[(v < 0) as usize][k] = v.unsigned_abs() as u128;
+        }
         s
     }
 
