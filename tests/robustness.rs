@@ -119,6 +119,40 @@ fn restart_is_bitwise() {
     }
 }
 
+/// `asphodel report` on a run without summary.json (still going, or killed): how far it came
+/// (the last whole diagnostics row, the last snapshot) and the same C_D history as the report of
+/// the finished run, though every log ends in a line cut short, as a running run's may.
+#[test]
+fn report_of_a_run_without_a_summary() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("box");
+    let case = common::case_path("moving_box.toml");
+    let sets = ["resolution.dx=0.1", "shifting.kind=iips-acs", "time.t_end=0.6", "output.dt=0.3"];
+    let mut args = vec!["run", case.to_str().unwrap(), "--quiet", "--out", out.to_str().unwrap()];
+    sets.iter().for_each(|s| args.extend(["--set", s]));
+    let o = asphodel(&args);
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let report = || {
+        let o = asphodel(&["report", out.to_str().unwrap()]);
+        assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+        String::from_utf8(o.stdout).unwrap()
+    };
+    let body = |text: &str| text[text.find("body square: C_D").expect("a C_D history")..].to_string();
+    let finished = report();
+    std::fs::remove_file(out.join("summary.json")).unwrap();
+    for f in ["diagnostics.csv", "forces.csv", "iips.csv"] {
+        use std::io::Write;
+        std::fs::OpenOptions::new().append(true).open(out.join(f)).unwrap().write_all(b"0.61,0.00").unwrap();
+    }
+    let going = report();
+    assert!(going.contains("no summary.json"), "{going}");
+    let diag = std::fs::read_to_string(out.join("diagnostics.csv")).unwrap();
+    let last_t: f64 = diag.lines().rev().nth(1).unwrap().split(',').next().unwrap().parse().unwrap();
+    assert!(going.contains(&format!("last diagnostics row: t {last_t:.6} s of 0.6 s (100.0 %)")), "{going}");
+    assert!(going.contains("snap_000002.h5"), "{going}");
+    assert_eq!(body(&going), body(&finished), "the C_D history differs from the finished run's");
+}
+
 #[test]
 fn restart_with_another_resolution_is_an_input_error() {
     let dir = tempfile::tempdir().unwrap();

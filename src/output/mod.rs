@@ -148,20 +148,14 @@ pub fn read_records(path: &Path) -> Result<(csv::StringRecord, Vec<csv::StringRe
     records_of(path, r)
 }
 
-/// The header and the whole rows of a log a killed run may have left: a last line without its
-/// line end (the process stopped in the middle of a buffered write) is dropped with a warning,
-/// since a restart writes that step's row again.
-pub fn read_whole_records(path: &Path) -> Result<(csv::StringRecord, Vec<csv::StringRecord>)> {
+/// The header and the whole rows of a log that a run is writing or a killed run left, and the
+/// bytes of a last line without its line end (the middle of a buffered write), which is left
+/// out.
+pub fn read_whole_records(path: &Path) -> Result<(csv::StringRecord, Vec<csv::StringRecord>, usize)> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
     let whole = bytes.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
-    if whole < bytes.len() {
-        log::warn!(
-            "{}: its last line was cut short ({} bytes without a line end); dropped",
-            path.display(),
-            bytes.len() - whole
-        );
-    }
-    records_of(path, csv::ReaderBuilder::new().from_reader(&bytes[..whole]))
+    let (header, rows) = records_of(path, csv::ReaderBuilder::new().from_reader(&bytes[..whole]))?;
+    Ok((header, rows, bytes.len() - whole))
 }
 
 fn records_of<R: std::io::Read>(

@@ -110,7 +110,11 @@ pub(crate) fn truncate_log(path: &Path, col: &str, step: u64) -> Result<Option<V
     if !path.is_file() {
         return Ok(None);
     }
-    let (header, rows) = output::read_whole_records(path)?;
+    let (header, rows, cut) = output::read_whole_records(path)?;
+    if cut > 0 {
+        // a restart writes that step's row again
+        log::warn!("{}: its last line was cut short ({cut} bytes without a line end); dropped", path.display());
+    }
     let c = output::column_of(path, &header, col)?;
     let keep = |r: &csv::StringRecord| r.get(c).and_then(|v| v.parse::<f64>().ok()).is_some_and(|s| (s as u64) < step);
     Ok(Some(rows.into_iter().filter(keep).collect()))

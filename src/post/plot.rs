@@ -245,7 +245,8 @@ pub fn all(t: &Table, dir: &Path) -> Result<Vec<&'static str>> {
 /// One body's C_D(t) from a run folder's forces.csv: (label, points).
 pub fn read_cd(dir: &Path) -> Result<Vec<Series>> {
     let path = dir.join("forces.csv");
-    let (header, rows) = crate::output::read_records(&path)?;
+    // (a running run's last line may be half written)
+    let (header, rows, _) = crate::output::read_whole_records(&path)?;
     let col = |name: &str| crate::output::column_of(&path, &header, name);
     let (ct, cb, cc) = (col("t")?, col("body")?, col("cd")?);
     let mut m: BTreeMap<String, Vec<(f64, f64)>> = BTreeMap::new();

@@ -1,4 +1,5 @@
-//! `asphodel report DIR`: a readable table of a finished run (summary.json) or sweep (sweep.csv).
+//! `asphodel report DIR`: a readable table of a finished run (summary.json) or sweep (sweep.csv),
+//! or how far a run without a summary has come (diagnostics.csv, forces.csv).
 
 use crate::error::{Error, Result};
 use crate::post::table::Table;
@@ -23,9 +24,65 @@ pub fn report(dir: &Path, cd_window: f64) -> Result<String> {
             text.push_str(&body_history(&crate::post::plot::read_cd(dir)?, cd_window));
         }
         Ok(text)
+    } else if dir.join("diagnostics.csv").exists() {
+        // a run still going (or killed before it could write its summary)
+        let mut text = progress_report(dir)?;
+        if dir.join("forces.csv").exists() {
+            text.push_str(&body_history(&crate::post::plot::read_cd(dir)?, cd_window));
+        }
+        Ok(text)
     } else {
-        Err(Error::Input(format!("{}: neither sweep.csv nor summary.json found", dir.display())))
+        Err(Error::Input(format!("{}: neither sweep.csv, summary.json nor diagnostics.csv found", dir.display())))
     }
+}
+
+/// How far a run without summary.json has come: its last diagnostics row, t_end from
+/// case.resolved.toml, its IIPS activations so far (iips.csv) and the last snapshot to restart
+/// from. Each log's last line may be one the run is writing; it is left out.
+fn progress_report(dir: &Path) -> Result<String> {
+    let mut o = String::new();
+    let path = dir.join("diagnostics.csv");
+    let (header, rows, _) = crate::output::read_whole_records(&path)?;
+    let col = |name: &str| crate::output::column_of(&path, &header, name);
+    let (ct, cs, ch) = (col("t")?, col("step")?, col("h_linf_grad_c")?);
+    let num = |r: &csv::StringRecord, c: usize| r.get(c).and_then(|v| v.parse::<f64>().ok()).unwrap_or(f64::NAN);
+    let t_end = std::fs::read_to_string(dir.join("case.resolved.toml"))
+        .ok()
+        .and_then(|text| text.parse::<toml::Table>().ok())
+        .and_then(|c| c.get("time")?.get("t_end")?.as_float());
+    let _ = writeln!(o, "no summary.json: the run is still going, or stopped before it could write one");
+    match rows.last() {
+        Some(r) => {
+            let end = t_end.map_or(String::new(), |e| format!(" of {e} s ({:.1} %)", 100.0 * num(r, ct) / e));
+            let _ = writeln!(
+                o,
+                "last diagnostics row: t {:.6} s{end}  step {}  h·L∞(∇C) {:.4e}",
+                num(r, ct),
+                num(r, cs),
+                num(r, ch)
+            );
+        }
+        None => {
+            let _ = writeln!(o, "no diagnostics row yet");
+        }
+    }
+    let iips = dir.join("iips.csv");
+    if iips.exists() {
+        let (header, rows, _) = crate::output::read_whole_records(&iips)?;
+        let c = crate::output::column_of(&iips, &header, "converged")?;
+        let unconverged = rows.iter().filter(|r| r.get(c).is_some_and(|v| v != "1")).count();
+        let _ = writeln!(o, "iips: {} activations so far ({unconverged} unconverged)", rows.len());
+    }
+    let last = std::fs::read_dir(dir.join("snapshots"))
+        .into_iter()
+        .flatten()
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "h5"))
+        .max();
+    if let Some(p) = last {
+        let _ = writeln!(o, "last snapshot: {} (to go on: asphodel run CASE --out DIR --restart it)", p.display());
+    }
+    Ok(o)
 }
 
 fn f(v: &serde_json::Value) -> f64 {
