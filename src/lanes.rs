@@ -53,7 +53,7 @@ impl Real for F4 {
 /// operations on `[f64; 4]` came out largely scalar — one `divsd`, `maxsd` or `blendvpd` per
 /// lane — in the pair flux. Each instruction is the IEEE operation of its scalar counterpart,
 /// so a lane's result is the scalar one to the bit.
-#[cfg(target_arch = "x86_64")]
+#[cfg(all(target_arch = "x86_64", not(target_feature = "avx")))]
 mod simd {
     use super::F4;
     use std::arch::x86_64::*;
@@ -93,6 +93,50 @@ mod simd {
         let h = halves(m);
         // SAFETY: SSE2 is always enabled on x86_64
         unsafe { (_mm_movemask_pd(h[0]) | _mm_movemask_pd(h[1])) != 0 }
+    }
+}
+
+/// The same operations as one 256-bit AVX instruction each, where the whole build targets a
+/// processor with AVX (`-C target-cpu=native` on one that has it): the IEEE operations again,
+/// so the same bits, at twice the width.
+#[cfg(all(target_arch = "x86_64", target_feature = "avx"))]
+mod simd {
+    use super::F4;
+    use std::arch::x86_64::*;
+
+    #[inline(always)]
+    fn v(a: F4) -> __m256d {
+        // SAFETY: [f64; 4] and __m256d are 32 plain bytes, every bit pattern valid in both
+        unsafe { std::mem::transmute::<[f64; 4], __m256d>(a.0) }
+    }
+    #[inline(always)]
+    fn f(a: __m256d) -> F4 {
+        // SAFETY: as in `v`
+        F4(unsafe { std::mem::transmute::<__m256d, [f64; 4]>(a) })
+    }
+    macro_rules! binary {
+        ($($name:ident => $e:expr),* $(,)?) => {$(
+            #[inline(always)]
+            pub fn $name(a: F4, b: F4) -> F4 {
+                // SAFETY: the build targets AVX
+                unsafe { f($e(v(a), v(b))) }
+            }
+        )*};
+    }
+    binary!(add => _mm256_add_pd, sub => _mm256_sub_pd, mul => _mm256_mul_pd, div => _mm256_div_pd,
+        and => _mm256_and_pd, or => _mm256_or_pd, xor => _mm256_xor_pd, andnot => _mm256_andnot_pd,
+        gt => _mm256_cmp_pd::<_CMP_GT_OS>, ge => _mm256_cmp_pd::<_CMP_GE_OS>,
+        lt => _mm256_cmp_pd::<_CMP_LT_OS>, le => _mm256_cmp_pd::<_CMP_LE_OS>,
+        unord => _mm256_cmp_pd::<_CMP_UNORD_Q>);
+    #[inline(always)]
+    pub fn sqrt(a: F4) -> F4 {
+        // SAFETY: the build targets AVX
+        unsafe { f(_mm256_sqrt_pd(v(a))) }
+    }
+    #[inline(always)]
+    pub fn any(m: F4) -> bool {
+        // SAFETY: the build targets AVX
+        unsafe { _mm256_movemask_pd(v(m)) != 0 }
     }
 }
 
