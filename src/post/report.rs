@@ -14,26 +14,26 @@ pub fn report(dir: &Path, cd_window: f64) -> Result<String> {
         return Err(Error::Input(format!("--cd-window = {cd_window}: a window width in seconds > 0 is expected")));
     }
     if dir.join("sweep.csv").exists() {
-        sweep_report(&Table::read(&dir.join("sweep.csv"))?)
-    } else if dir.join("summary.json").exists() {
+        return sweep_report(&Table::read(&dir.join("sweep.csv"))?);
+    }
+    let mut text = if dir.join("summary.json").exists() {
         let p = dir.join("summary.json");
         let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&p).map_err(|e| Error::io(&p, e))?)
             .map_err(|e| Error::Input(format!("{}: {e}", p.display())))?;
-        let mut text = run_report(&s);
-        if dir.join("forces.csv").exists() {
-            text.push_str(&body_history(&crate::post::plot::read_cd(dir)?, cd_window));
-        }
-        Ok(text)
+        run_report(&s)
     } else if dir.join("diagnostics.csv").exists() {
         // a run still going (or killed before it could write its summary)
-        let mut text = progress_report(dir)?;
-        if dir.join("forces.csv").exists() {
-            text.push_str(&body_history(&crate::post::plot::read_cd(dir)?, cd_window));
-        }
-        Ok(text)
+        progress_report(dir)?
     } else {
-        Err(Error::Input(format!("{}: neither sweep.csv, summary.json nor diagnostics.csv found", dir.display())))
+        return Err(Error::Input(format!(
+            "{}: neither sweep.csv, summary.json nor diagnostics.csv found",
+            dir.display()
+        )));
+    };
+    if dir.join("forces.csv").exists() {
+        text.push_str(&body_history(&crate::post::plot::read_cd(dir)?, cd_window));
     }
+    Ok(text)
 }
 
 /// How far a run without summary.json has come: its last diagnostics row, t_end from
@@ -73,13 +73,7 @@ fn progress_report(dir: &Path) -> Result<String> {
         let unconverged = rows.iter().filter(|r| r.get(c).is_some_and(|v| v != "1")).count();
         let _ = writeln!(o, "iips: {} activations so far ({unconverged} unconverged)", rows.len());
     }
-    let last = std::fs::read_dir(dir.join("snapshots"))
-        .into_iter()
-        .flatten()
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|x| x == "h5"))
-        .max();
-    if let Some(p) = last {
+    if let Some(p) = crate::output::last_snapshot(dir) {
         let _ = writeln!(o, "last snapshot: {} (to go on: asphodel run CASE --out DIR --restart it)", p.display());
     }
     Ok(o)
