@@ -6,7 +6,8 @@
 # square moves and the flow is not at rest). Diagnostics every 1000 steps (so that the gathered
 # output is the snapshots), one thread per rank, REPEATS times in turn (default 2); prints the
 # best wall time of each, particle-steps per second, and rank 0's share of the wall time in the
-# collectives (its waits included) and in the gathered output.
+# collectives (its waits included) and in the gathered output, and the halo's depth and the
+# particles the ranks hold over those they own.
 # Needs the MPI build: cargo build --release --features mpi.
 #   [CASE=moving_box] scripts/mpi_scaling.sh [REPEATS] [OUT] [--set key=value ...]
 set -euo pipefail
@@ -59,5 +60,7 @@ for how in ("serial_t1", "serial_t2", "np1", "np2"):
     extra = ""
     if "exchange_s" in s:
         extra = f", collectives {100 * s['exchange_s'] / w:.0f} %, gathered output {100 * s['gathered_output_s'] / w:.0f} % of rank 0's time"
+        if "held_over_owned" in s:
+            extra += f", halo {s['halo_depth_m']:.4g} m, held/owned {s['held_over_owned']:.3f}"
     print(f"{how:9}: {w:7.2f} s, {s['fluid_particles'] * steps / w:.3e} fluid particle-steps/s ({steps} steps){extra}")
 PY

@@ -7,18 +7,23 @@
 //! orientation and row sum of an owned particle is the serial run's restricted to what it reads,
 //! and the owned rows advance exactly as in the serial run, to the bit.
 //!
-//! The halo is deep enough for a whole time step ([`halo_depth`]): an evaluation of particle i
-//! reads the state within two supports (its neighbours' MUSCL gradients, ∇C and transport
-//! velocities reach one support further), three with the free surface (a neighbour's flag
-//! depends on whether a particle within its band, itself within one support, is on the surface,
-//! which reads that particle's kernel sum and ∇C: one support more), so after the `stages`
-//! evaluations of a step the rows within reach·R·stages of the halo's outer edge are the only
-//! ones that differ from the serial run.
-//! One exchange per step therefore suffices (the owned rows to whoever holds them next; their
-//! new owners by position) at the price of a wide halo; a halo of one support plus the Verlet
-//! skin with an exchange per stage is the next step for strong scaling. The rows a rank keeps
-//! through an exchange keep their neighbour candidates (carried by id), so the cell list is
-//! rebuilt as rarely as in the serial run.
+//! The halo covers what the owned rows read ([`halo_depth`]): an evaluation of particle i reads
+//! the state within two supports (its neighbours' MUSCL gradients, ∇C and transport velocities
+//! reach one support further), three with the free surface (a neighbour's flag depends on
+//! whether a particle within its band, itself within one support, is on the surface, which reads
+//! that particle's kernel sum and ∇C: one support more). The halo's own rows read a truncated
+//! support, so their evaluations are wrong from its outer edge inwards by reach·R per stage.
+//! Two ways keep the owned rows exact:
+//! - [`Exchange::PerStep`]: a halo of reach·R·stages plus the step's travel, one exchange per
+//!   step; [`Decomposed`] (the ranks in turn, in one process) does this;
+//! - [`Exchange::PerStage`]: a halo of reach·R plus the step's travel whose rows take their
+//!   owners' stage state before each stage ([`Rank::advance`]'s `between`); the MPI run
+//!   (crate::distributed) does this, so a rank holds about a third of the halo the other way
+//!   needs, for one all-to-all of the halo's state per stage.
+//!
+//! After each step the owned rows go to whoever holds them next (their new owners by
+//! position). The rows a rank keeps through an exchange keep their neighbour candidates
+//! (carried by id), so the cell list is rebuilt as rarely as in the serial run.
 //!
 //! [`Decomposed`] runs K ranks in turn in one process with exactly that data flow — persistent
 //! ranks, a Δt offered by each and the smallest taken, messages of particles between them — the
@@ -29,7 +34,9 @@
 //! to the inflow state after every step, so every rank has them to the bit, converts the same
 //! ones into fluid and creates the same new rows with the same ids; only the rank that owns a
 //! buffer row by position books the mass it gave the fluid, and only the owner of a removed
-//! particle books its removal ([`Rank::advance`], [`settle`]).
+//! particle books its removal ([`Rank::advance`], [`settle`]). Under the per-stage exchange a
+//! buffer row's stage state is its owner's by position too (its mass gathers the fluxes of the
+//! fluid near it, which only its owner holds whole).
 //!
 //! IIPS is split over the ranks ([`split_iips`], crate::distributed): every rank runs the pass
 //! on its rows, assembles the rows of S of the unknowns it owns, takes the entries of the other
@@ -37,10 +44,10 @@
 //! solve (of the displacement), refreshes its halo's state before each ACS sub-step and after the
 //! update, and reduces over the ranks. Every sum of the pass is exact before its one rounding
 //! (crate::shifting::exact_sum), so the order of the terms does not matter: the result is the
-//! serial run's to the bit on any rank count. The cases the split pass does not cover (inflow and
-//! outflow, the solvers other than MINRES, the polish, localised unknowns) run it on the whole
-//! state, the same on every rank: when the trigger level h·L∞(∇C) (the largest over the ranks'
-//! owned unknowns, [`Rank::iips_level`]) passes the threshold, every rank gathers all owned
+//! serial run's to the bit on any rank count. The cases the split pass does not cover (the
+//! solvers other than MINRES, the polish, localised unknowns) run it on the whole state, the
+//! same on every rank: when the trigger level h·L∞(∇C) (the largest over the ranks' owned
+//! unknowns, [`Rank::iips_level`]) passes the threshold, every rank gathers all owned
 //! particles, regularises that global state with the serial pass ([`regularise_global`]) and
 //! takes its rows of the result ([`Rank::take_from`]), also the serial run's to the bit but with
 //! each rank doing all of the IIPS work. [`Decomposed`] (in one process) runs that gathered form.
@@ -49,6 +56,7 @@ use crate::case::Case;
 use crate::error::Result;
 use crate::geometry::Domain;
 use crate::open_boundary::Ledger;
+use crate::particles::State;
 use crate::shifting::pass::Activation;
 use crate::simulation::Simulation;
 use crate::Vec2;
@@ -140,11 +148,32 @@ pub struct RankRows {
     pub owned: Vec<bool>,
 }
 
-/// Depth of a halo that keeps the owned rows exact through one step of `stages` evaluations,
-/// each reading the state within `reach` supports of size `support`, in which no particle moves
-/// further than `travel`.
-pub fn halo_depth(support: f64, reach: usize, stages: usize, travel: f64) -> f64 {
-    support * (reach * stages) as f64 + travel
+/// Depth of a halo that keeps the owned rows exact through one step in which no particle moves
+/// further than `travel`, each evaluation reading the state within `reach` supports of size
+/// `support`, when the halo's rows are exchanged once per step (`Exchange::PerStep`: the
+/// `stages` evaluations of the step read reach·stages supports) or take their owners' state
+/// before every stage (`Exchange::PerStage`: reach supports).
+pub fn halo_depth(support: f64, reach: usize, stages: usize, travel: f64, exchange: Exchange) -> f64 {
+    let evaluations = match exchange {
+        Exchange::PerStep => stages,
+        Exchange::PerStage => 1,
+    };
+    support * (reach * evaluations) as f64 + travel
+}
+
+/// The room a halo leaves beyond the supports it must cover: the fastest particle moves by
+/// u_max Δt ≤ cfl·h per step, and 2 × that is a bound with room (two particles closing in).
+pub fn halo_travel(case: &Case) -> f64 {
+    2.0 * case.cfl * case.h
+}
+
+/// How often a rank's halo rows take their owners' state (see [`halo_depth`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Exchange {
+    /// Once per step, with the exchange of the particles ([`Decomposed`] in one process).
+    PerStep,
+    /// Also before every Runge–Kutta stage (the MPI run, crate::distributed).
+    PerStage,
 }
 
 /// How many supports one evaluation of `sim` reads (see the module doc): 2, or 3 with the free
@@ -223,19 +252,20 @@ impl Rank {
         self.sim.evaluate();
     }
 
-    /// Advances the rows by `dt` ([`Simulation::advance`]) and, with open boundaries, returns
-    /// this rank's share of the step's [`Ledger`]: the mass given by the buffer rows in its slab
-    /// (zero for the others) and the removal of the particles it owned. The particles converted
-    /// from the buffer are owned by position.
-    pub fn advance(&mut self, dt: f64, slabs: &Slabs) -> Option<Ledger> {
+    /// Advances the rows by `dt` ([`Simulation::advance_between`], `between` seeing each stage
+    /// state before its evaluation) and, with open boundaries, returns this rank's share of the
+    /// step's [`Ledger`]: the mass given by the buffer rows in its slab (zero for the others) and
+    /// the removal of the particles it owned. The particles converted from the buffer are owned
+    /// by position.
+    pub fn advance(&mut self, dt: f64, slabs: &Slabs, between: &mut dyn FnMut(&mut State)) -> Option<Ledger> {
         if self.sim.open.is_none() {
             // no row is created or removed: the owned rows stay as they are
-            self.sim.advance(dt);
+            self.sim.advance_between(dt, between);
             return None;
         }
         let ids_before: Vec<u64> = self.sim.fluid.id[..self.sim.n_free()].to_vec();
         debug_assert!(ids_before.windows(2).all(|w| w[0] < w[1]), "free rows out of id order");
-        self.sim.advance(dt);
+        self.sim.advance_between(dt, between);
         let mut share = self.ledger_share(slabs)?;
         share.removed.retain(|&(row, _, _)| self.owned[row]);
         let (id, x) = (&self.sim.fluid.id, &self.sim.fluid.state.x);
@@ -389,19 +419,20 @@ pub fn plan(
     case: Case,
     k: usize,
     restart: Option<&std::path::Path>,
+    exchange: Exchange,
 ) -> Result<(Simulation, Slabs, f64, Option<usize>)> {
     let mut global = Simulation::new(case);
     let index = match restart {
         Some(p) => Some(global.restart_from(p)?),
         None => None,
     };
-    let (slabs, depth) = cut(&global, k)?;
+    let (slabs, depth) = cut(&global, k, exchange)?;
     Ok((global, slabs, depth, index))
 }
 
-/// The slabs of `k` ranks over the free fluid of `global` and the halo depth; refused when the
-/// ranks outnumber the particles (a slab would be empty).
-pub fn cut(global: &Simulation, k: usize) -> Result<(Slabs, f64)> {
+/// The slabs of `k` ranks over the free fluid of `global` and the halo depth for `exchange`;
+/// refused when the ranks outnumber the particles (a slab would be empty).
+pub fn cut(global: &Simulation, k: usize, exchange: Exchange) -> Result<(Slabs, f64)> {
     let n_free = global.n_free();
     if n_free < k {
         return Err(crate::error::Error::Input(format!(
@@ -409,10 +440,9 @@ pub fn cut(global: &Simulation, k: usize) -> Result<(Slabs, f64)> {
         )));
     }
     let c = &global.case;
-    // the fastest particle moves by u_max Δt ≤ cfl·h per step; 2 × that is a bound with room
-    let travel = 2.0 * c.cfl * c.h;
+    let travel = halo_travel(c);
     let support = crate::kernel::Kernel::support(&global.rhs.kernel);
-    let depth = halo_depth(support, evaluation_reach(global), c.integrator.stages(), travel);
+    let depth = halo_depth(support, evaluation_reach(global), c.integrator.stages(), travel, exchange);
     // the rank rows keep the global order, which is the ids' for the free rows
     // (tests/decomposition.rs)
     debug_assert!(global.fluid.id[..n_free].windows(2).all(|w| w[0] < w[1]), "rows out of id order");
@@ -448,7 +478,7 @@ impl Decomposed {
 
     /// The state and clock of `global` over `k` ranks (see [`cut`] for what is refused).
     pub fn split(global: &Simulation, k: usize) -> Result<Self> {
-        let (slabs, depth) = cut(global, k)?;
+        let (slabs, depth) = cut(global, k, Exchange::PerStep)?;
         let ranks = (0..k).map(|r| Rank::new(global, &slabs, r, depth)).collect();
         // a copy of the global state with a fresh IIPS pass (its counters start at zero)
         let copy = global.shifting.is_some().then(|| {
@@ -488,7 +518,8 @@ impl Decomposed {
         }
         let dt = self.ranks.iter().map(|r| r.offer()).fold(f64::INFINITY, f64::min);
         // every rank advances (a collect into Option would stop at the first None)
-        let shares: Vec<Option<Ledger>> = self.ranks.iter_mut().map(|r| r.advance(dt, &self.slabs)).collect();
+        let shares: Vec<Option<Ledger>> =
+            self.ranks.iter_mut().map(|r| r.advance(dt, &self.slabs, &mut |_| {})).collect();
         if let Some(shares) = shares.into_iter().collect::<Option<Vec<Ledger>>>() {
             let settled = settle(&shares);
             self.ranks.iter_mut().for_each(|r| r.book(&settled));

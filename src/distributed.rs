@@ -1,10 +1,15 @@
 //! `asphodel run` over MPI ranks (cargo feature `mpi`; `mpirun -np K asphodel run case.toml`).
 //!
 //! Every rank steps its part of the decomposition of [`crate::decomposition`] — its slab and a
-//! halo deep enough for a whole step — with the unchanged engine, and the ranks meet three times
-//! per step: the smallest offered Δt (an all-reduce, exact), the interrupt flag (an all-reduce),
-//! and one all-to-all of the particles each rank needs next. Because every owned row reads the
-//! same rows in the same order as the serial run, the state is the serial run's to the bit.
+//! halo of the supports one evaluation reads plus the step's travel — with the unchanged
+//! engine. Per step the ranks take the smallest offered Δt (an all-reduce, exact) and the
+//! interrupt flag (an all-reduce), exchange the ids of the halo's rows with their owners
+//! ([`Halo`], one all-to-all), before each Runge–Kutta stage after the first give their halo
+//! the owners' stage state (one all-to-all of six words per halo row,
+//! [`Simulation::advance_between`](crate::simulation::Simulation::advance_between)), and after
+//! the step send each rank the particles it owns and holds next (one all-to-all). Because every
+//! owned row reads the same rows in the same order as the serial run, the state is the serial
+//! run's to the bit.
 //!
 //! Output is gathered: at every step the serial run's observers would look at (the diagnostics
 //! interval, the snapshot times, the last step) the owned particles go to rank 0, which
@@ -21,14 +26,14 @@
 //! force on a body is the gathered state's, as in a serial run, and the inflow and outflow
 //! counters are settled over the ranks after every step (one all-reduce of the buffer's masses
 //! and one exchange of the removals: [`Comm::settle`]). IIPS is split over the ranks
-//! ([`SplitPass`], crate::shifting::across): each rank its rows of S and of MINRES, its halo
+//! ([`Halo`], crate::shifting::across): each rank its rows of S and of MINRES, its halo
 //! refreshed from the owners (the inlet buffer's rows too, owned by position), the reductions
 //! exact over the ranks, ACS's exchanges with the buffer settled like a step's; the settings
 //! crate::decomposition::split_iips names run it on the gathered state, the same on every
 //! rank. Either way the result is the serial run's to the bit.
 
 use crate::case::Case;
-use crate::decomposition::{self, Particle, Rank, Slabs};
+use crate::decomposition::{self, Exchange, Particle, Rank, Slabs};
 use crate::driver::{self, RunOptions, RunReport};
 use crate::error::{Error, Result};
 use crate::open_boundary::Ledger;
@@ -36,6 +41,7 @@ use crate::output::observers::{Snapshots, StepInfo};
 use crate::output::summary;
 use crate::shifting::across::Across;
 use crate::shifting::exact_sum::ExactSum;
+use crate::shifting::pass::refresh_state;
 use crate::Vec2;
 use mpi::collective::SystemOperation;
 use mpi::datatype::{Partition, PartitionMut};
@@ -143,11 +149,13 @@ impl<C: Communicator> Comm<'_, C> {
     }
 }
 
-/// The IIPS pass split over the ranks ([`crate::shifting::across`]): each rank runs it on its
-/// rows, assembles and reduces the unknowns it owns, and takes the rest from their owners. A
-/// rank's halo rows are owned by the rank whose slab holds them, and both sides list the rows
-/// they exchange in id order (their rows ascend in id), so a refresh is one all-to-all.
-struct SplitPass<'a, 'b, C: Communicator> {
+/// A rank's halo and who owns it, for the refreshes of the Runge–Kutta stages and of the IIPS
+/// pass split over the ranks ([`crate::shifting::across`]: each rank runs it on its rows,
+/// assembles and reduces the unknowns it owns, and takes the rest from their owners). A rank's
+/// halo rows are owned by the rank whose slab holds them, and both sides list the rows they
+/// exchange in id order (their rows ascend in id), so a refresh is one all-to-all. Valid until
+/// the rows change (the exchange after a step or a pass).
+struct Halo<'a, 'b, C: Communicator> {
     comm: &'a Comm<'b, C>,
     owned: Vec<bool>,
     /// For each rank: this rank's owned rows it holds, then the rows this rank holds that it
@@ -156,7 +164,7 @@ struct SplitPass<'a, 'b, C: Communicator> {
     recv: Vec<Vec<usize>>,
 }
 
-impl<'a, 'b, C: Communicator> SplitPass<'a, 'b, C> {
+impl<'a, 'b, C: Communicator> Halo<'a, 'b, C> {
     /// The exchange lists of `rank`'s rows (one all-to-all of the halo's ids).
     /// The inlet buffer's rows, which every rank holds, are owned by position like the free
     /// rows, so that ACS's exchanges with them are the owner's.
@@ -187,11 +195,11 @@ impl<'a, 'b, C: Communicator> SplitPass<'a, 'b, C> {
                     .collect()
             })
             .collect();
-        SplitPass { comm, owned, send, recv }
+        Halo { comm, owned, send, recv }
     }
 }
 
-impl<C: Communicator> Across for SplitPass<'_, '_, C> {
+impl<C: Communicator> Across for Halo<'_, '_, C> {
     fn owned(&self) -> Option<&[bool]> {
         Some(&self.owned)
     }
@@ -246,7 +254,8 @@ pub fn run<C: Communicator>(case: Case, opts: &RunOptions, world: &C) -> Result<
     let out_dir = case.output_dir.clone();
     driver::check_out_dir(&out_dir)?;
     // every rank reads the restart snapshot and keeps its rows of it
-    let (mut global, mut slabs, depth, restart_index) = decomposition::plan(case, k, opts.restart.as_deref())?;
+    let (mut global, mut slabs, depth, restart_index) =
+        decomposition::plan(case, k, opts.restart.as_deref(), Exchange::PerStage)?;
     let mut rank = Rank::new(&global, &slabs, me, depth);
     let particles_initial = global.particles();
     let t_end = global.case.t_end;
@@ -278,14 +287,32 @@ pub fn run<C: Communicator>(case: Case, opts: &RunOptions, world: &C) -> Result<
     let mut min_dt: Option<f64> = None;
     let mut failure: Option<Error> = None;
     let mut gathered_s = 0.0;
+    let mut warned_room = false;
     loop {
         rank.sim.evaluate();
         // IIPS split over the ranks, or on the gathered state (crate::decomposition)
         let mut activation = Ok(());
         let due = decomposition::iips_due(&global, comm.max(rank.iips_level()), rank.sim.step);
         if due && split {
-            let across = SplitPass::new(&comm, &rank, &slabs);
+            let across = Halo::new(&comm, &rank, &slabs);
+            let before = rank.sim.fluid.state.x[..rank.sim.n_free()].to_vec();
             let act = rank.sim.regularise_across(&across);
+            // the pass reads the halo at the positions it moves the rows to: exact while no
+            // two rows close in by more than the halo's room beyond the supports
+            let dom = rank.sim.rhs.domain;
+            let moved = before.iter().zip(&rank.sim.fluid.state.x).map(|(a, b)| dom.min_image(b - a).norm());
+            let moved = comm.max(moved.fold(0.0, f64::max));
+            let room = decomposition::halo_travel(&global.case);
+            if 2.0 * moved > room && me == 0 && !warned_room {
+                warned_room = true;
+                log::warn!(
+                    "step {}: IIPS moved a particle by {moved:.3e} m, more than half the halo's room \
+                     beyond the supports ({room:.3e} m): rows near the slab edges may have read a \
+                     truncated support in this activation, and the run may leave the serial \
+                     run's bits (warned once)",
+                    rank.sim.step
+                );
+            }
             // ACS's exchanges with the inlet buffer, booked as the serial run books them
             if let Some(share) = rank.ledger_share(&slabs) {
                 rank.book(&comm.settle(share));
@@ -387,7 +414,11 @@ pub fn run<C: Communicator>(case: Case, opts: &RunOptions, world: &C) -> Result<
             break;
         }
         let dt = stable.min(snapshots.next_time() - t).min(t_end - t);
-        if let Some(share) = rank.advance(dt, &slabs) {
+        // the halo's stage state from its owners before each stage (the halo is one
+        // evaluation's reach deep, crate::decomposition::halo_depth)
+        let halo = Halo::new(&comm, &rank, &slabs);
+        let advanced = rank.advance(dt, &slabs, &mut |s| refresh_state(&halo, s));
+        if let Some(share) = advanced {
             let settled = comm.settle(share);
             rank.book(&settled);
         }
@@ -404,6 +435,9 @@ pub fn run<C: Communicator>(case: Case, opts: &RunOptions, world: &C) -> Result<
         let got = comm.exchange(&rank.outgoing(&slabs, depth));
         rank.incoming(got, &slabs);
     }
+    // the rows all ranks hold over the rows they own, at the end (the halo's overhead + 1)
+    let held = comm.sum(rank.owned.len() as f64);
+    let held_over_owned = held / comm.sum(rank.owned.iter().filter(|&&o| o).count() as f64).max(1.0);
     if me != 0 {
         return match failure {
             Some(f) => Err(f),
@@ -433,6 +467,8 @@ pub fn run<C: Communicator>(case: Case, opts: &RunOptions, world: &C) -> Result<
     };
     let extra = [
         ("ranks", serde_json::json!(k)),
+        ("halo_depth_m", serde_json::json!(depth)),
+        ("held_over_owned", serde_json::json!(held_over_owned)),
         ("iips_over_ranks", iips_over_ranks),
         ("exchange_s", serde_json::json!(comm.spent.get())),
         ("gathered_output_s", serde_json::json!(gathered_s)),

@@ -7,7 +7,7 @@ use crate::case::Case;
 use crate::free_surface;
 use crate::kernel::WendlandC2;
 use crate::open_boundary::OpenBoundaries;
-use crate::particles::{Fluid, Rates, RowLayout};
+use crate::particles::{Fluid, Rates, RowLayout, State};
 use crate::semidiscretization::{InflowState, SemiDiscretization};
 use crate::shifting::pass::{Activation, PassInputs, ShiftingPass};
 use crate::time::{self, RkWorkspace};
@@ -250,9 +250,16 @@ impl Simulation {
 
     /// One step of size dt from the evaluated state; positions wrapped afterwards.
     pub fn advance(&mut self, dt: f64) {
+        self.advance_between(dt, &mut |_| {});
+    }
+
+    /// [`Simulation::advance`] with `between` called on each stage state before its evaluation
+    /// (see [`time::step`]).
+    pub fn advance_between(&mut self, dt: f64, between: &mut dyn FnMut(&mut State)) {
         let t0 = Instant::now();
         let before = self.rhs.timers.clone();
-        time::step(self.case.integrator, &mut self.rhs, &mut self.fluid.state, &self.k0, self.t, dt, &mut self.ws);
+        let (u, ws) = (&mut self.fluid.state, &mut self.ws);
+        time::step(self.case.integrator, &mut self.rhs, u, &self.k0, self.t, dt, ws, between);
         let dom = self.rhs.domain;
         for x in &mut self.fluid.state.x {
             *x = dom.wrap(*x);

@@ -76,6 +76,11 @@ pub fn stable_dt(
 /// Advances `u` from time `t` by one step of size `dt`. `k0` must hold L(u) (evaluated by the
 /// caller, which also needed it for the time step and the diagnostics). Each stage is evaluated
 /// at its own time (the wall motion laws depend on it). Positions are not wrapped here.
+///
+/// `between` sees every stage state just before it is evaluated (a rank of a decomposed run
+/// takes its halo rows' stage state from their owners there, crate::distributed); the state
+/// the step ends with is not passed to it.
+#[allow(clippy::too_many_arguments)]
 pub fn step(
     integrator: Integrator,
     rhs: &mut SemiDiscretization,
@@ -84,9 +89,11 @@ pub fn step(
     t: f64,
     dt: f64,
     ws: &mut RkWorkspace,
+    between: &mut dyn FnMut(&mut State),
 ) {
     let RkWorkspace { u1, u2, k, acc } = ws;
-    let mut eval = |c: f64, s: &State, k: &mut Rates| {
+    let mut eval = |c: f64, s: &mut State, k: &mut Rates| {
+        between(s);
         rhs.t = t + c * dt;
         rhs.evaluate(s, k);
     };

@@ -6,7 +6,7 @@
 //! did not (a truncated halo) or summed in another order. A halo one stage too thin must break
 //! the agreement, which shows that the comparison can fail and that the depth is needed.
 mod common;
-use asphodel::decomposition::{fluid_of, halo_depth, Decomposed, Slabs};
+use asphodel::decomposition::{fluid_of, halo_depth, Decomposed, Exchange, Slabs};
 use asphodel::kernel::Kernel;
 use asphodel::particles::Fluid;
 use asphodel::simulation::Simulation;
@@ -72,7 +72,7 @@ fn compare_from(
         let c = &d.ranks[0].sim.case;
         let support = d.ranks[0].sim.rhs.kernel.support();
         // from the first exchange on (the first step's rows were cut with the full depth)
-        d.depth = halo_depth(support, 2, c.integrator.stages() - 1, 2.0 * c.cfl * c.h);
+        d.depth = halo_depth(support, 2, c.integrator.stages() - 1, 2.0 * c.cfl * c.h, Exchange::PerStep);
     }
     let mut held: f64 = 0.0;
     for n in 1..=steps {

@@ -1,8 +1,9 @@
 //! `mpirun -np K asphodel run` against the serial run of the same build (cargo feature `mpi`;
 //! run by the README's test command as `cargo test --release --features mpi --test mpi`).
 //!
-//! Taylor–Green at Δ/L = 0.00625 (25 600 particles: 2 and 3 ranks each hold 65–80 % of them, so
-//! the halo's edge is inside the box), explicit shifting, 41 steps with a snapshot in between:
+//! Taylor–Green at Δ/L = 0.00625 (25 600 particles: 2 and 3 ranks each hold 62 % and 45 % of
+//! them, so the halo's edge is inside the box; its rows take their owners' state before each
+//! Runge–Kutta stage), explicit shifting, 41 steps with a snapshot in between:
 //! every rank's owned rows read the rows the serial run reads, in the same order, so the
 //! tolerance is zero — the snapshots' state and ids, every diagnostics row and every summary
 //! value except the wall-clock and performance counters must be identical to the bit; so must a
@@ -71,6 +72,8 @@ fn summary(dir: &Path) -> serde_json::Value {
         "phases",
         "neighbour_rebuilds",
         "ranks",
+        "halo_depth_m",
+        "held_over_owned",
         "iips_over_ranks",
         "exchange_s",
         "gathered_output_s",
@@ -141,6 +144,14 @@ fn two_and_three_ranks_equal_the_serial_run_to_the_bit() {
         let s: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(d.join("summary.json")).unwrap()).unwrap();
         assert_eq!(s["ranks"], np, "the summary names the rank count");
+        // the halo of one evaluation (two supports, 0.0375 L, and the step's travel, 0.0225 L:
+        // 0.06 L) about slabs of L/np: the ranks hold 1 + 2·0.06·np of the particles
+        // (1.24, 1.36; a halo for the whole step, 0.135 L, would hold 1.54 and 1.81), so the
+        // halo's edge is inside the box and its rows take their owners' stage state
+        let held = s["held_over_owned"].as_f64().unwrap();
+        let model = 1.0 + 2.0 * s["halo_depth_m"].as_f64().unwrap() * np as f64;
+        assert!((held - model).abs() < 0.02, "{np} ranks hold {held} × the particles, the model {model}");
+        assert!(held < 1.0 + 0.15 * np as f64, "{np} ranks hold {held} × the particles: a halo for the whole step?");
     }
 }
 
