@@ -217,30 +217,25 @@ impl<C: Communicator> Across for Halo<'_, '_, C> {
     fn count(&self, n: u64) -> u64 {
         self.comm.all_reduce(n, SystemOperation::sum())
     }
-    fn refresh(&self, width: usize, slot: &dyn Fn(usize) -> Option<usize>, vals: &mut [f64]) {
+    fn refresh_rows(&self, width: usize, pack: &dyn Fn(usize, &mut [f64])) -> (Vec<usize>, Vec<f64>) {
+        let mut buf = vec![0.0; width];
         let out: Vec<Vec<u64>> = self
             .send
             .iter()
             .map(|rows| {
                 let mut w = Vec::with_capacity(rows.len() * width);
                 for &i in rows {
-                    match slot(i) {
-                        Some(s) => w.extend(vals[s * width..(s + 1) * width].iter().map(|v| v.to_bits())),
-                        None => w.extend(std::iter::repeat_n(0u64, width)),
-                    }
+                    pack(i, &mut buf);
+                    w.extend(buf.iter().map(|v| v.to_bits()));
                 }
                 w
             })
             .collect();
         let got = self.comm.all_to_all(&out);
-        for (rows, words) in self.recv.iter().zip(&got) {
-            debug_assert_eq!(rows.len() * width, words.len());
-            for (&i, w) in rows.iter().zip(words.chunks_exact(width)) {
-                if let Some(s) = slot(i) {
-                    vals[s * width..(s + 1) * width].iter_mut().zip(w).for_each(|(v, &b)| *v = f64::from_bits(b));
-                }
-            }
-        }
+        let rows: Vec<usize> = self.recv.iter().flatten().copied().collect();
+        let vals: Vec<f64> = got.iter().flatten().map(|&b| f64::from_bits(b)).collect();
+        debug_assert_eq!(rows.len() * width, vals.len());
+        (rows, vals)
     }
 }
 
@@ -298,7 +293,8 @@ pub fn run<C: Communicator>(case: Case, opts: &RunOptions, world: &C) -> Result<
             let before = rank.sim.fluid.state.x[..rank.sim.n_free()].to_vec();
             let act = rank.sim.regularise_across(&across);
             // the pass reads the halo at the positions it moves the rows to: exact while no
-            // two rows close in by more than the halo's room beyond the supports
+            // two rows close in by more than the halo's room beyond the supports (checked on
+            // the displacements the pass ends with, not on those of its inner iterations)
             let dom = rank.sim.rhs.domain;
             let moved = before.iter().zip(&rank.sim.fluid.state.x).map(|(a, b)| dom.min_image(b - a).norm());
             let moved = comm.max(moved.fold(0.0, f64::max));

@@ -19,10 +19,27 @@ pub trait Across {
     fn sum(&self, s: ExactSum) -> ExactSum;
     /// The sum of the processes' counts.
     fn count(&self, n: u64) -> u64;
+    /// The owners' values of the rows this process holds and another owns: every process
+    /// packs `width` values of each of its owned rows another holds (`pack(row, out)`), and
+    /// gets back each of its halo rows with the `width` values its owner packed, as
+    /// (rows, values row after row). Only the rows exchanged are packed and returned. Every
+    /// process calls it at the same point.
+    fn refresh_rows(&self, width: usize, pack: &dyn Fn(usize, &mut [f64])) -> (Vec<usize>, Vec<f64>);
+
     /// For every row this process holds and another owns, with `slot(row) = Some(s)`: writes
     /// `vals[s·width..(s + 1)·width]` with what the owner holds in its slot of that row (zeros
     /// where the owner has no slot for it). Every process calls it at the same point.
-    fn refresh(&self, width: usize, slot: &dyn Fn(usize) -> Option<usize>, vals: &mut [f64]);
+    fn refresh(&self, width: usize, slot: &dyn Fn(usize) -> Option<usize>, vals: &mut [f64]) {
+        let (rows, got) = self.refresh_rows(width, &|i, out: &mut [f64]| match slot(i) {
+            Some(s) => out.copy_from_slice(&vals[s * width..(s + 1) * width]),
+            None => out.fill(0.0),
+        });
+        for (&i, w) in rows.iter().zip(got.chunks_exact(width)) {
+            if let Some(s) = slot(i) {
+                vals[s * width..(s + 1) * width].copy_from_slice(w);
+            }
+        }
+    }
 }
 
 /// Whether `row` is one `across` owns.
@@ -47,5 +64,7 @@ impl Across for OneProcess {
     fn count(&self, n: u64) -> u64 {
         n
     }
-    fn refresh(&self, _width: usize, _slot: &dyn Fn(usize) -> Option<usize>, _vals: &mut [f64]) {}
+    fn refresh_rows(&self, _width: usize, _pack: &dyn Fn(usize, &mut [f64])) -> (Vec<usize>, Vec<f64>) {
+        (Vec::new(), Vec::new())
+    }
 }

@@ -163,13 +163,10 @@ pub fn refresh_state(across: &dyn Across, st: &mut State) {
     if across.owned().is_none() {
         return;
     }
-    let n = st.len();
-    let mut v = Vec::with_capacity(6 * n);
-    for i in 0..n {
-        v.extend([st.x[i][0], st.x[i][1], st.vol[i], st.mass[i], st.mom[i][0], st.mom[i][1]]);
-    }
-    across.refresh(6, &Some, &mut v);
-    for (i, r) in v.chunks_exact(6).enumerate() {
+    let (rows, got) = across.refresh_rows(6, &|i, out: &mut [f64]| {
+        out.copy_from_slice(&[st.x[i][0], st.x[i][1], st.vol[i], st.mass[i], st.mom[i][0], st.mom[i][1]]);
+    });
+    for (&i, r) in rows.iter().zip(got.chunks_exact(6)) {
         st.x[i] = crate::Vec2::new(r[0], r[1]);
         (st.vol[i], st.mass[i]) = (r[2], r[3]);
         st.mom[i] = crate::Vec2::new(r[4], r[5]);
