@@ -42,7 +42,9 @@
 //! on its rows, assembles the rows of S of the unknowns it owns, takes the entries of the other
 //! unknowns from their owners before each product (the halo of the Lanczos vector) and after each
 //! solve (of the displacement), refreshes its halo's state before each ACS sub-step and after the
-//! update, and reduces over the ranks. Every sum of the pass is exact before its one rounding
+//! update, and reduces over the ranks; it reads one support around a row, so its moves have the
+//! halo's depth less one support as room ([`pass_room`]), and a pass that moves particles
+//! further runs again from its start on a deeper halo (crate::distributed). Every sum of the pass is exact before its one rounding
 //! (crate::shifting::exact_sum), so the order of the terms does not matter: the result is the
 //! serial run's to the bit on any rank count. The cases the split pass does not cover (the
 //! solvers other than MINRES, the polish, localised unknowns) run it on the whole state, the
@@ -165,6 +167,23 @@ pub fn halo_depth(support: f64, reach: usize, stages: usize, travel: f64, exchan
 /// u_max Δt ≤ cfl·h per step, and 2 × that is a bound with room (two particles closing in).
 pub fn halo_travel(case: &Case) -> f64 {
     2.0 * case.cfl * case.h
+}
+
+/// The room a halo `depth` deep leaves an IIPS pass split over the ranks: every operation of
+/// the pass reads one support around a row (∇C and the rows of S at the iterated positions,
+/// ACS's pairs at each sub-step, MLS's fit around the new position, the wall clip), and the
+/// halo's rows take their owners' values before each, so an owned row reads every particle it
+/// would read in the serial run while no two particles close in by more than
+/// `depth − support`: while twice the pass's largest excursion ([`crate::shifting::iips::IipsReport::max_excursion`]) stays within it.
+pub fn pass_room(depth: f64, support: f64) -> f64 {
+    depth - support
+}
+
+/// The halo depth an IIPS pass whose particles move at most `excursion` from where it started
+/// them needs ([`pass_room`]), with a quarter more for a pass run again on it (its excursion
+/// is its own, not that of the pass read on the shallower halo).
+pub fn pass_depth(support: f64, excursion: f64) -> f64 {
+    support + 2.5 * excursion
 }
 
 /// How often a rank's halo rows take their owners' state (see [`halo_depth`]).
@@ -304,6 +323,40 @@ impl Rank {
         self.owned.iter().enumerate().filter(|(_, &o)| o).map(|(i, _)| i)
     }
 
+    /// Rows held and rows owned (of the free fluid).
+    pub fn held_and_owned(&self) -> (usize, usize) {
+        (self.owned.len(), self.owned_rows().count())
+    }
+
+    /// What an IIPS pass changes on this rank, as it is before the pass: to run the pass again
+    /// from the same start ([`Rank::back_to`]).
+    pub fn pass_start(&self) -> PassStart {
+        let s = &self.sim;
+        let l = s.rhs.layout;
+        PassStart {
+            free: (0..l.n_free).map(|i| particle(s, i)).collect(),
+            buffer: (l.n_free..l.n_fluid).map(|i| particle(s, i)).collect(),
+            open: s.open.clone(),
+            totals: s.shifting.as_ref().map(|p| p.totals),
+        }
+    }
+
+    /// Back to the rows and counters of `start` ([`Rank::pass_start`]); the caller evaluates.
+    pub fn back_to(&mut self, start: &PassStart, slabs: &Slabs) {
+        self.incoming(start.free.clone(), slabs);
+        let n_free = self.sim.n_free();
+        let (id, st) = (&self.sim.fluid.id, &mut self.sim.fluid.state);
+        for (k, p) in start.buffer.iter().enumerate() {
+            let i = n_free + k;
+            assert_eq!(id[i], p.id, "the inlet buffer changed in an IIPS pass");
+            (st.x[i], st.vol[i], st.mass[i], st.mom[i]) = (p.x, p.vol, p.mass, p.mom);
+        }
+        self.sim.open.clone_from(&start.open);
+        if let (Some(p), Some(t)) = (&mut self.sim.shifting, start.totals) {
+            p.totals = t;
+        }
+    }
+
     /// The particles this rank owns, in id order.
     pub fn owned_particles(&self) -> Vec<Particle> {
         self.owned_rows().map(|i| particle(&self.sim, i)).collect()
@@ -337,6 +390,14 @@ impl Rank {
         self.owned = got.iter().map(|p| slabs.owner(p.x) == self.me).collect();
         self.sim.replace_free(fluid_of(&got));
     }
+}
+
+/// A rank's rows and counters before an IIPS pass ([`Rank::pass_start`]).
+pub struct PassStart {
+    free: Vec<Particle>,
+    buffer: Vec<Particle>,
+    open: Option<crate::open_boundary::OpenBoundaries>,
+    totals: Option<crate::shifting::pass::IipsTotals>,
 }
 
 /// The serial run's ledger of a step from the ranks' shares ([`Rank::advance`]): each buffer
@@ -493,8 +554,7 @@ impl Decomposed {
 
     /// Rows held by all ranks over the rows owned (the halo overhead + 1).
     pub fn held_over_owned(&self) -> f64 {
-        let held: usize = self.ranks.iter().map(|r| r.owned.len()).sum();
-        let owned: usize = self.ranks.iter().map(|r| r.owned_rows().count()).sum();
+        let (held, owned) = self.ranks.iter().map(Rank::held_and_owned).fold((0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
         held as f64 / owned as f64
     }
 

@@ -11,19 +11,19 @@
 //! owned row reads the same rows in the same order as the serial run, the state is the serial
 //! run's to the bit.
 //!
-//! Output is gathered: at every step the serial run's observers would look at (the diagnostics
-//! interval, the snapshot times, the last step) the owned particles go to rank 0, which
-//! evaluates the gathered state with the serial engine and hands it to the serial observers, the
-//! snapshot writer and, at the end, the summary. The files are therefore those of a serial run:
-//! one HDF5 file per output time, the same `snapshots.xmf`, `diagnostics.csv` and
-//! `summary.json` (which adds `ranks`; its `phases` are rank 0's part of the stepping). Gathering
-//! costs one serial evaluation per observed step on rank 0: cheap at the default intervals of a
-//! few hundred ranks' worth of particles, and the first thing to replace (by observers that
-//! reduce over ranks) for large runs.
+//! The observers see every step, as in a serial run, through reductions over the ranks: each
+//! rank sums its own rows' part of the diagnostics, the bodies' forces and the jet's plate
+//! probes into exact sums ([`Partial`]), one all-reduce merges them, and rank 0 hands the
+//! serial run's totals to the serial observers (crate::simulation::Simulation::partial). Only
+//! a snapshot and the last state are gathered: the owned particles go to rank 0, which
+//! evaluates the gathered state with the serial engine and writes the snapshot and, at the end,
+//! the summary. The files are therefore those of a serial run: one HDF5 file per output time,
+//! the same `snapshots.xmf`, `diagnostics.csv` and `summary.json` (which adds `ranks`; its
+//! `phases` are rank 0's part of the stepping).
 //!
 //! `--restart` reads the snapshot on every rank, which keeps its rows of it, so a run restarts
 //! on any rank count. Walls, bodies and the jet's inlet buffer are held by every rank; the
-//! force on a body is the gathered state's, as in a serial run, and the inflow and outflow
+//! force on a body is summed over the ranks' own fluid rows, and the inflow and outflow
 //! counters are settled over the ranks after every step (one all-reduce of the buffer's masses
 //! and one exchange of the removals: [`Comm::settle`]). IIPS is split over the ranks
 //! ([`Halo`], crate::shifting::across): each rank its rows of S and of MINRES, its halo
@@ -42,6 +42,7 @@ use crate::output::summary;
 use crate::shifting::across::Across;
 use crate::shifting::exact_sum::ExactSum;
 use crate::shifting::pass::refresh_state;
+use crate::simulation::Partial;
 use crate::Vec2;
 use mpi::collective::SystemOperation;
 use mpi::datatype::{Partition, PartitionMut};
@@ -95,6 +96,30 @@ impl<C: Communicator> Comm<'_, C> {
     pub fn sum(&self, x: f64) -> f64 {
         self.all_reduce(x, SystemOperation::sum())
     }
+    /// The exact totals over the ranks of each rank's `sums` (the same number on every rank).
+    pub fn exact_sums(&self, sums: &[ExactSum]) -> Vec<ExactSum> {
+        let t = Instant::now();
+        let (d, special) = ExactSum::to_words(sums);
+        let (mut dt, mut st) = (d.clone(), special.clone());
+        self.world.all_reduce_into(&d[..], &mut dt[..], SystemOperation::sum());
+        self.world.all_reduce_into(&special[..], &mut st[..], SystemOperation::sum());
+        self.count(t);
+        ExactSum::from_words(&dt, &st)
+    }
+
+    /// Every rank's `part` of the reductions merged ([`Partial::merge`]): the sums and maxima
+    /// on every rank, the fluid near the jet's plate on rank 0.
+    pub fn merged(&self, part: Partial) -> Partial {
+        let t = Instant::now();
+        let mut maxima = part.maxima;
+        self.world.all_reduce_into(&part.maxima[..], &mut maxima[..], SystemOperation::max());
+        self.count(t);
+        let near: Vec<u64> = part.plate.iter().flat_map(|q| q.words()).collect();
+        let out: Vec<Vec<u64>> = (0..self.size()).map(|r| if r == 0 { near.clone() } else { Vec::new() }).collect();
+        let plate = self.all_to_all(&out).concat().chunks_exact(5).map(crate::plate::NearPlate::from_words).collect();
+        Partial { sums: self.exact_sums(&part.sums), maxima, plate }
+    }
+
     /// The step's ledger over all ranks from this rank's share, as
     /// [`crate::decomposition::settle`] makes it: the buffer rows' given masses summed over the
     /// ranks (one of them non-zero per row, so the sum is exact), the removals gathered and put
@@ -161,7 +186,8 @@ struct Halo<'a, 'b, C: Communicator> {
     /// For each rank: this rank's owned rows it holds, then the rows this rank holds that it
     /// owns; both in id order.
     send: Vec<Vec<usize>>,
-    recv: Vec<Vec<usize>>,
+    /// The halo rows by owner, flattened (the order a refresh returns their values in).
+    recv: Vec<usize>,
 }
 
 impl<'a, 'b, C: Communicator> Halo<'a, 'b, C> {
@@ -195,6 +221,7 @@ impl<'a, 'b, C: Communicator> Halo<'a, 'b, C> {
                     .collect()
             })
             .collect();
+        let recv = recv.into_iter().flatten().collect();
         Halo { comm, owned, send, recv }
     }
 }
@@ -207,17 +234,12 @@ impl<C: Communicator> Across for Halo<'_, '_, C> {
         self.comm.max(x)
     }
     fn sum(&self, s: ExactSum) -> ExactSum {
-        let t = Instant::now();
-        let (d, special) = s.digits();
-        let mut total = d;
-        self.comm.world.all_reduce_into(&d[..], &mut total[..], SystemOperation::sum());
-        self.comm.count(t);
-        ExactSum::from_digits(total, self.comm.sum(special))
+        self.comm.exact_sums(&[s]).pop().expect("one sum")
     }
     fn count(&self, n: u64) -> u64 {
         self.comm.all_reduce(n, SystemOperation::sum())
     }
-    fn refresh_rows(&self, width: usize, pack: &dyn Fn(usize, &mut [f64])) -> (Vec<usize>, Vec<f64>) {
+    fn refresh_rows(&self, width: usize, pack: &dyn Fn(usize, &mut [f64])) -> (&[usize], Vec<f64>) {
         let mut buf = vec![0.0; width];
         let out: Vec<Vec<u64>> = self
             .send
@@ -232,11 +254,86 @@ impl<C: Communicator> Across for Halo<'_, '_, C> {
             })
             .collect();
         let got = self.comm.all_to_all(&out);
-        let rows: Vec<usize> = self.recv.iter().flatten().copied().collect();
         let vals: Vec<f64> = got.iter().flatten().map(|&b| f64::from_bits(b)).collect();
-        debug_assert_eq!(rows.len() * width, vals.len());
-        (rows, vals)
+        debug_assert_eq!(self.recv.len() * width, vals.len());
+        (&self.recv, vals)
     }
+}
+
+/// How many times an IIPS pass runs again on a deeper halo before it goes on with a warning.
+const MAX_PASS_RETRIES: usize = 3;
+
+/// The halo of the IIPS passes split over the ranks: as deep as the step's, deepened when a
+/// pass moves particles further than its room ([`split_pass`]), and how much of its room the
+/// passes have used (for the summary).
+struct PassHalo {
+    /// The step's halo depth [m].
+    step: f64,
+    /// The passes' [m] (≥ `step`; kept once deepened).
+    depth: f64,
+    /// Passes run again on a deeper halo.
+    retries: u64,
+    /// The largest 2 × excursion / room of the passes that stood.
+    used: f64,
+}
+
+/// The IIPS pass split over the ranks, on the halo of `halo`. When the pass moves particles
+/// further than that halo's room ([`decomposition::pass_room`]: an owned row may then have
+/// missed a particle from beyond the halo), every rank goes back to its rows before the pass,
+/// takes a halo deep enough for that excursion ([`decomposition::pass_depth`]) and runs the
+/// pass again: the same pass from the same start, so the serial run's result to the bit. The
+/// deeper halo is kept for the later passes.
+fn split_pass<C: Communicator>(
+    comm: &Comm<'_, C>,
+    rank: &mut Rank,
+    slabs: &Slabs,
+    halo: &mut PassHalo,
+) -> Option<crate::shifting::pass::Activation> {
+    let support = crate::kernel::Kernel::support(&rank.sim.rhs.kernel);
+    // a test hook (tests/mpi.rs): the room of a pass on the step's halo taken as at most this
+    // many metres, so that the pass runs again on a deeper one
+    let forced_room =
+        std::env::var("ASPHODEL_TEST_PASS_ROOM").ok().and_then(|v| v.parse().ok()).unwrap_or(f64::INFINITY);
+    let start = rank.pass_start();
+    for attempt in 0.. {
+        if halo.depth > halo.step {
+            let got = comm.exchange(&rank.outgoing(slabs, halo.depth));
+            rank.incoming(got, slabs);
+            rank.sim.evaluate();
+        }
+        let across = Halo::new(comm, rank, slabs);
+        let act = rank.sim.regularise_across(&across);
+        let excursion = act.as_ref().map_or(0.0, |a| a.report.max_excursion);
+        let mut room = decomposition::pass_room(halo.depth, support);
+        if halo.depth == halo.step {
+            room = room.min(forced_room);
+        }
+        let step = rank.sim.step;
+        if 2.0 * excursion <= room || attempt == MAX_PASS_RETRIES {
+            if 2.0 * excursion > room && comm.rank() == 0 {
+                log::warn!(
+                    "step {step}: IIPS moved a particle by up to {excursion:.3e} m, more than half the \
+                     room of its halo ({room:.3e} m) after {MAX_PASS_RETRIES} deeper halos: rows near \
+                     the slab edges may have missed a neighbour, and the run may leave the serial \
+                     run's bits"
+                );
+            }
+            halo.used = halo.used.max(2.0 * excursion / room);
+            return act;
+        }
+        halo.retries += 1;
+        halo.depth = decomposition::pass_depth(support, excursion).max(1.5 * halo.depth);
+        if comm.rank() == 0 {
+            log::info!(
+                "step {step}: IIPS moved a particle by up to {excursion:.3e} m, more than half the room \
+                 of its halo ({room:.3e} m); it runs again from its start on a halo {:.4} m deep \
+                 (kept for the later passes)",
+                halo.depth
+            );
+        }
+        rank.back_to(&start, slabs);
+    }
+    unreachable!()
 }
 
 /// Runs `case` over the ranks of `world` with the serial run's output, written by rank 0 through
@@ -255,7 +352,6 @@ pub fn run<C: Communicator>(case: Case, opts: &RunOptions, world: &C) -> Result<
     let particles_initial = global.particles();
     let t_end = global.case.t_end;
     let eps = 1e-12 * t_end;
-    let every = global.case.diagnostics_every.max(1);
     // the schedule of the output times is every rank's; only rank 0 writes
     let mut snapshots = Snapshots::new(&global, &out_dir, restart_index);
     let restart_step = restart_index.map(|_| global.step);
@@ -282,33 +378,15 @@ pub fn run<C: Communicator>(case: Case, opts: &RunOptions, world: &C) -> Result<
     let mut min_dt: Option<f64> = None;
     let mut failure: Option<Error> = None;
     let mut gathered_s = 0.0;
-    let mut warned_room = false;
+    // the halo of the IIPS passes, deepened when a pass moves particles further than its room
+    let mut pass_halo = PassHalo { step: depth, depth, retries: 0, used: 0.0 };
     loop {
         rank.sim.evaluate();
         // IIPS split over the ranks, or on the gathered state (crate::decomposition)
         let mut activation = Ok(());
         let due = decomposition::iips_due(&global, comm.max(rank.iips_level()), rank.sim.step);
         if due && split {
-            let across = Halo::new(&comm, &rank, &slabs);
-            let before = rank.sim.fluid.state.x[..rank.sim.n_free()].to_vec();
-            let act = rank.sim.regularise_across(&across);
-            // the pass reads the halo at the positions it moves the rows to: exact while no
-            // two rows close in by more than the halo's room beyond the supports (checked on
-            // the displacements the pass ends with, not on those of its inner iterations)
-            let dom = rank.sim.rhs.domain;
-            let moved = before.iter().zip(&rank.sim.fluid.state.x).map(|(a, b)| dom.min_image(b - a).norm());
-            let moved = comm.max(moved.fold(0.0, f64::max));
-            let room = decomposition::halo_travel(&global.case);
-            if 2.0 * moved > room && me == 0 && !warned_room {
-                warned_room = true;
-                log::warn!(
-                    "step {}: IIPS moved a particle by {moved:.3e} m, more than half the halo's room \
-                     beyond the supports ({room:.3e} m): rows near the slab edges may have read a \
-                     truncated support in this activation, and the run may leave the serial \
-                     run's bits (warned once)",
-                    rank.sim.step
-                );
-            }
+            let act = split_pass(&comm, &mut rank, &slabs, &mut pass_halo);
             // ACS's exchanges with the inlet buffer, booked as the serial run books them
             if let Some(share) = rank.ledger_share(&slabs) {
                 rank.book(&comm.settle(share));
@@ -342,9 +420,16 @@ pub fn run<C: Communicator>(case: Case, opts: &RunOptions, world: &C) -> Result<
         let bad = comm.any(rank.sim.check().is_some());
         let due = snapshots.due(t);
         let last = done || interrupted || bad;
-        // rank 0's part: the observers where the serial run's look, the snapshot when due
+        // the observers' reductions over the ranks' own rows, merged on every rank (exact)
+        // (a wall's pairs with the inlet buffer's rows, which every rank holds, are counted by
+        // the owner by position)
+        let mine =
+            |i: usize| rank.owned.get(i).copied().unwrap_or_else(|| slabs.owner(rank.sim.fluid.state.x[i]) == me);
+        let mut merged = comm.merged(rank.sim.partial(&mine));
+        // rank 0's part: the observers at every step, as the serial run's; the whole state
+        // gathered for a snapshot and at the end
         let mut output = || -> Result<()> {
-            if last || due || step % every == 0 {
+            if last || due {
                 let out: Vec<Vec<Particle>> =
                     (0..k).map(|r| if r == 0 { rank.owned_particles() } else { Vec::new() }).collect();
                 let mut got = comm.exchange(&out);
@@ -354,15 +439,18 @@ pub fn run<C: Communicator>(case: Case, opts: &RunOptions, world: &C) -> Result<
                     global.assemble(decomposition::fluid_of(&got), &rank.sim);
                     global.set_clock(t, step);
                     global.evaluate();
-                    let reduced = global.reduce();
-                    let info = StepInfo { dt: last_dt, last, reduced: &reduced };
-                    for o in observers.iter_mut() {
-                        o.state(&global, &info)?;
-                    }
                     if let Some(b) = global.check() {
                         failure = Some(driver::state_failure(&global, b, snapshots.next_index(), "{}"));
                     }
                     gathered_s += tg.elapsed().as_secs_f64();
+                }
+            }
+            if me == 0 {
+                global.set_clock(t, step);
+                let reduced = merged.finish(&global);
+                let info = StepInfo { dt: last_dt, last, reduced: &reduced };
+                for o in observers.iter_mut() {
+                    o.state(&global, &info)?;
                 }
             }
             if (due || interrupted) && !bad {
@@ -432,8 +520,8 @@ pub fn run<C: Communicator>(case: Case, opts: &RunOptions, world: &C) -> Result<
         rank.incoming(got, &slabs);
     }
     // the rows all ranks hold over the rows they own, at the end (the halo's overhead + 1)
-    let held = comm.sum(rank.owned.len() as f64);
-    let held_over_owned = held / comm.sum(rank.owned.iter().filter(|&&o| o).count() as f64).max(1.0);
+    let (held, owned) = rank.held_and_owned();
+    let held_over_owned = comm.sum(held as f64) / comm.sum(owned as f64).max(1.0);
     if me != 0 {
         return match failure {
             Some(f) => Err(f),
@@ -466,6 +554,9 @@ pub fn run<C: Communicator>(case: Case, opts: &RunOptions, world: &C) -> Result<
         ("halo_depth_m", serde_json::json!(depth)),
         ("held_over_owned", serde_json::json!(held_over_owned)),
         ("iips_over_ranks", iips_over_ranks),
+        ("iips_pass_halo_depth_m", serde_json::json!(pass_halo.depth)),
+        ("iips_pass_retries", serde_json::json!(pass_halo.retries)),
+        ("iips_pass_room_used", serde_json::json!(pass_halo.used)),
         ("exchange_s", serde_json::json!(comm.spent.get())),
         ("gathered_output_s", serde_json::json!(gathered_s)),
     ];

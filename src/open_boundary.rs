@@ -184,12 +184,14 @@ impl OpenBoundaries {
         }
     }
 
-    /// Adds the counts of `l` to the counters: the mass the buffer gave (summed in row order),
-    /// then the removals and the conversions, each in its order.
+    /// Adds the counts of `l` to the counters: the mass each buffer row gave, in row order, then
+    /// the removals and the conversions, each in its order. Each term is added to the counter
+    /// on its own, so that a ledger that gathers several (a run over ranks settles an IIPS
+    /// pass's rounds at once) books the serial run's bits.
     pub fn book(&mut self, l: &Ledger) {
         let f = &mut self.flow;
-        if !l.given.is_empty() {
-            f.mass_in += l.given.iter().fold(0.0, |a, (_, g)| a + g);
+        for (_, g) in &l.given {
+            f.mass_in += g;
         }
         for &(_, _, m) in &l.removed {
             f.mass_out += m;

@@ -35,6 +35,28 @@ impl crate::output::CsvRow for PlateRow {
     const HEADER: &'static [&'static str] = &["x_over_h", "x_over_l", "p_over_rho_u2", "taylor", "error_percent"];
 }
 
+/// A fluid particle within a support of the plate, as the probes read it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct NearPlate {
+    pub id: u64,
+    pub x: Vec2,
+    pub p: f64,
+    pub vol: f64,
+}
+
+impl NearPlate {
+    /// As words for a message between ranks.
+    pub fn words(&self) -> [u64; 5] {
+        [self.id, self.x[0].to_bits(), self.x[1].to_bits(), self.p.to_bits(), self.vol.to_bits()]
+    }
+
+    /// The inverse of [`NearPlate::words`].
+    pub fn from_words(w: &[u64]) -> Self {
+        let f = |k: usize| f64::from_bits(w[k]);
+        NearPlate { id: w[0], x: Vec2::new(f(1), f(2)), p: f(3), vol: f(4) }
+    }
+}
+
 /// Points per H: every H/8, so every x/L = 0.025 when L = 5H.
 const PER_H: i64 = 8;
 /// The profile reaches ±5H.
@@ -76,20 +98,37 @@ impl PlateProbe {
         t * self.velocity / self.l_ref
     }
 
-    /// p/(ρ0U²) at every probe point, from the fluid rows `x[..n]`.
-    pub fn sample(&self, x: &[Vec2], p: &[f64], vol: &[f64], n: usize, kernel: &WendlandC2) -> Vec<f64> {
+    /// The fluid rows `x[..n]` that are `mine` within a support of the plate, with what the
+    /// probes read of them ([`PlateProbe::sample`]).
+    pub fn near(
+        &self,
+        (x, p, vol, id): (&[Vec2], &[f64], &[f64], &[u64]),
+        n: usize,
+        mine: &dyn Fn(usize) -> bool,
+        kernel: &WendlandC2,
+    ) -> Vec<NearPlate> {
         let r = kernel.support();
-        let near: Vec<usize> = (0..n).filter(|&j| x[j][1] < r).collect();
+        (0..n)
+            .filter(|&j| x[j][1] < r && mine(j))
+            .map(|j| NearPlate { id: id[j], x: x[j], p: p[j], vol: vol[j] })
+            .collect()
+    }
+
+    /// p/(ρ0U²) at every probe point from the fluid near the plate ([`PlateProbe::near`]),
+    /// summed in id order: the same sums whether the rows came from one process or from many.
+    pub fn sample(&self, near: &mut [NearPlate], kernel: &WendlandC2) -> Vec<f64> {
+        near.sort_by_key(|q| q.id);
+        let r = kernel.support();
         self.x_over_h
             .iter()
             .map(|&xh| {
                 let xk = Vec2::new(xh * self.half_width, 0.0);
                 let (mut num, mut den) = (0.0, 0.0);
-                for &j in &near {
-                    let d = (x[j] - xk).norm();
+                for q in near.iter() {
+                    let d = (q.x - xk).norm();
                     if d < r {
-                        let w = kernel.w(d) * vol[j];
-                        num += p[j] * w;
+                        let w = kernel.w(d) * q.vol;
+                        num += q.p * w;
                         den += w;
                     }
                 }

@@ -26,6 +26,7 @@ use crate::reconstruction::{renormalisation_inverse, FirstOrder, Limiter, Minmod
 use crate::riemann::acoustic::{AcousticFull, AcousticLimited};
 use crate::riemann::exact::ExactTait;
 use crate::riemann::{RiemannSolver, Side4};
+use crate::shifting::exact_sum::ExactSum;
 use crate::shifting::Transport;
 use crate::timing::{Phase, PhaseTimers};
 use crate::walls::Walls;
@@ -166,13 +167,15 @@ impl SemiDiscretization {
         }
     }
 
-    /// Force of the fluid on each wall set (0 = tank, k = body k − 1) from the last evaluation.
-    pub fn wall_forces(&self, s: &State) -> Vec<crate::walls::SetForce> {
+    /// Force of the fluid on each wall set (0 = tank, k = body k − 1) from the last evaluation,
+    /// over the fluid rows `mine`, as exact sums ([`Walls::force_sums`]).
+    pub fn wall_force_sums(&self, s: &State, mine: &dyn Fn(usize) -> bool) -> Vec<[ExactSum; 4]> {
         let Some(w) = &self.walls else { return Vec::new() };
         let (nl, geo) = (&self.nl, &self.pairs.geo);
+        let n = self.layout.n_fluid;
         match self.scheme.viscosity {
-            Some(m) => w.forces(self.layout.n_fluid, &m, nl, geo, &self.aux, &s.vol),
-            None => w.forces(self.layout.n_fluid, &Inviscid, nl, geo, &self.aux, &s.vol),
+            Some(m) => w.force_sums(n, &m, nl, geo, &self.aux, &s.vol, mine),
+            None => w.force_sums(n, &Inviscid, nl, geo, &self.aux, &s.vol, mine),
         }
     }
 

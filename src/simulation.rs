@@ -48,8 +48,9 @@ pub struct BodyForce {
     pub cl: f64,
 }
 
-/// Reduced quantities of the current state (one diagnostics row).
-#[derive(Clone, Copy, Debug, Default)]
+/// Reduced quantities of the current state (one diagnostics row, the bodies' forces and the
+/// jet's plate pressure), over the free fluid.
+#[derive(Clone, Debug, Default)]
 pub struct Reduced {
     pub kinetic_energy: f64,
     pub mass: f64,
@@ -59,6 +60,82 @@ pub struct Reduced {
     /// max |v| over the fluid.
     pub max_speed: f64,
     pub errors: Option<crate::case::taylor_green::ErrorNorms>,
+    /// The force on each body (wall sets 1…).
+    pub forces: Vec<BodyForce>,
+    /// The jet's p/(ρ0U²) at its plate probe points (crate::plate).
+    pub plate: Option<Vec<f64>>,
+}
+
+/// What [`Reduced`] is made of, over some of the free rows ([`Simulation::partial`]): sums
+/// and maxima. The sums are exact (crate::shifting::exact_sum), so the parts of a run split
+/// over ranks, added ([`Partial::merge`], or digit by digit over MPI), are the whole's sums to
+/// the bit, and [`Partial::finish`] gives the serial run's [`Reduced`] without gathering the
+/// state.
+#[derive(Clone, Debug)]
+pub struct Partial {
+    /// Kinetic energy, mass, momentum x and y; Taylor–Green's error sums
+    /// ([`crate::case::taylor_green::TaylorGreen::add_error_terms`]); then four per wall set
+    /// (pressure x and y, viscous x and y; [`crate::walls::Walls::force_sums`]; zero for the
+    /// tank's set 0, which no output reports, and without bodies none).
+    pub sums: Vec<crate::shifting::exact_sum::ExactSum>,
+    /// max |v|, max |∇C| outside the free-surface band, max |ρ/ρ0 − 1|, max |v_x − u_x|
+    /// (Taylor–Green).
+    pub maxima: [f64; 4],
+    /// The jet's fluid near the plate ([`crate::plate::PlateProbe::near`]): few particles, so
+    /// gathered rather than summed (the probes sum them in id order).
+    pub plate: Vec<crate::plate::NearPlate>,
+}
+
+/// The sums of [`Partial`] before the wall sets'.
+const STATE_SUMS: usize = 7;
+
+impl Partial {
+    /// Adds the sums and takes the larger maxima of `other` (exact: any order).
+    pub fn merge(&mut self, other: &Partial) {
+        self.sums.iter_mut().zip(&other.sums).for_each(|(a, b)| a.merge(b));
+        self.maxima.iter_mut().zip(other.maxima).for_each(|(a, b)| *a = a.max(b));
+        self.plate.extend_from_slice(&other.plate);
+    }
+
+    /// The reduced quantities of `sim`'s case at its clock from the sums of all free rows.
+    pub fn finish(&mut self, sim: &Simulation) -> Reduced {
+        let v = |k: usize| self.sums[k].value();
+        let [max_speed, g, dd, linf] = self.maxima;
+        let forces = sim.rhs.walls.as_ref().filter(|w| w.sets.len() > 1).map_or(Vec::new(), |w| {
+            let sets = w.sets.len();
+            let rho0 = sim.case.material.rho0;
+            (1..sets)
+                .map(|k| {
+                    let b = STATE_SUMS + 4 * k;
+                    let f = crate::walls::SetForce {
+                        pressure: Vec2::new(v(b), v(b + 1)),
+                        viscous: Vec2::new(v(b + 2), v(b + 3)),
+                    };
+                    let s = &w.sets[k];
+                    let tot = f.total();
+                    let q = 0.5 * rho0 * s.u_ref * s.u_ref * s.l_ref;
+                    let e = s.motion.drag_direction();
+                    let e_perp = Vec2::new(-e[1], e[0]);
+                    BodyForce { name: s.name.clone(), force: f, cd: -tot.dot(&e) / q, cl: tot.dot(&e_perp) / q }
+                })
+                .collect()
+        });
+        let plate = sim.case.jet().map(|j| {
+            let probe = crate::plate::PlateProbe::new(j, sim.case.material.rho0);
+            probe.sample(&mut self.plate, &sim.rhs.kernel)
+        });
+        Reduced {
+            kinetic_energy: v(0),
+            mass: v(1),
+            momentum: [v(2), v(3)],
+            h_linf_grad_c: sim.case.h * g,
+            max_density_deviation: dd,
+            max_speed,
+            errors: sim.case.exact().map(|_| crate::case::taylor_green::ErrorNorms::of(&self.sums[4..7], linf)),
+            forces,
+            plate,
+        }
+    }
 }
 
 impl Simulation {
@@ -129,19 +206,7 @@ impl Simulation {
     /// Force of the fluid on each body of the evaluated state, with (C_D, C_L) (see
     /// [`ForceRow`]).
     pub fn body_forces(&self) -> Vec<BodyForce> {
-        let Some(w) = &self.rhs.walls else { return Vec::new() };
-        let f = self.rhs.wall_forces(&self.fluid.state);
-        let rho0 = self.case.material.rho0;
-        (1..w.sets.len())
-            .map(|k| {
-                let (s, f) = (&w.sets[k], f[k]);
-                let tot = f.total();
-                let q = 0.5 * rho0 * s.u_ref * s.u_ref * s.l_ref;
-                let e = s.motion.drag_direction();
-                let e_perp = Vec2::new(-e[1], e[0]);
-                BodyForce { name: s.name.clone(), force: f, cd: -tot.dot(&e) / q, cl: tot.dot(&e_perp) / q }
-            })
-            .collect()
+        self.reduce().forces
     }
 
     pub fn particles(&self) -> usize {
@@ -338,30 +403,53 @@ impl Simulation {
         dt
     }
 
-    /// Reductions of the evaluated state, summed in particle order (deterministic).
+    /// Reductions of the evaluated state over the free fluid ([`Simulation::partial`] of all
+    /// its rows).
     pub fn reduce(&self) -> Reduced {
+        self.partial(&|_| true).finish(self)
+    }
+
+    /// The sums and maxima of [`Reduced`] over the free rows `mine` of the evaluated state
+    /// (a rank's own rows; their owned values are the serial run's, so the ranks' parts merge
+    /// into its totals). The free-surface band, whose support is truncated, is left out of the
+    /// largest |∇C|, as from the IIPS trigger.
+    pub fn partial(&self, mine: &dyn Fn(usize) -> bool) -> Partial {
+        use crate::shifting::exact_sum::ExactSum;
         let s = &self.fluid.state;
         let aux = &self.rhs.aux;
         let rho0 = self.case.material.rho0;
-        let mut r = Reduced::default();
-        let mut gmax: f64 = 0.0;
         let flags = &aux.surface;
-        for i in 0..self.n_free() {
+        let tg = self.case.exact();
+        let mut sums = vec![ExactSum::new(); STATE_SUMS];
+        let mut m = [0.0f64; 4];
+        for i in (0..self.n_free()).filter(|&i| mine(i)) {
             let v = aux.vel[i];
-            r.kinetic_energy += 0.5 * s.mass[i] * v.norm_squared();
-            r.max_speed = r.max_speed.max(v.norm());
-            r.mass += s.mass[i];
-            r.momentum[0] += s.mom[i][0];
-            r.momentum[1] += s.mom[i][1];
-            // the free-surface band has truncated support: left out, as from the IIPS trigger
-            if free_surface::interior(flags, i) {
-                gmax = gmax.max(aux.grad_c[i].norm());
+            for (k, x) in
+                [0.5 * s.mass[i] * v.norm_squared(), s.mass[i], s.mom[i][0], s.mom[i][1]].into_iter().enumerate()
+            {
+                sums[k].add(x);
             }
-            r.max_density_deviation = r.max_density_deviation.max((aux.rho[i] / rho0 - 1.0).abs());
+            m[0] = m[0].max(v.norm());
+            if free_surface::interior(flags, i) {
+                m[1] = m[1].max(aux.grad_c[i].norm());
+            }
+            m[2] = m[2].max((aux.rho[i] / rho0 - 1.0).abs());
+            if let Some(tg) = &tg {
+                m[3] = m[3].max(tg.add_error_terms(s.x[i], s.vol[i], v[0], self.t, &mut sums[4..7]));
+            }
         }
-        r.h_linf_grad_c = self.case.h * gmax;
-        r.errors = self.case.exact().map(|tg| tg.errors(&s.x, &s.vol, &aux.vel, self.t));
-        r
+        if self.rhs.walls.as_ref().is_some_and(|w| w.sets.len() > 1) {
+            sums.extend(self.rhs.wall_force_sums(s, mine).into_iter().flatten());
+        }
+        let plate = match self.case.jet() {
+            Some(j) => {
+                let probe = crate::plate::PlateProbe::new(j, rho0);
+                let rows = (&s.x[..], &aux.p[..], &s.vol[..], &self.fluid.id[..]);
+                probe.near(rows, self.n_free(), mine, &self.rhs.kernel)
+            }
+            None => Vec::new(),
+        };
+        Partial { sums, maxima: m, plate }
     }
 
     /// The per-step guard (cheap reductions): positions, velocities and densities finite, the

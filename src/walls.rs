@@ -25,6 +25,7 @@ use crate::neighbors::NeighborList;
 use crate::pairs::PairGeometry;
 use crate::particles::Aux;
 use crate::physics::Viscosity;
+use crate::shifting::exact_sum::ExactSum;
 use crate::Vec2;
 use rayon::prelude::*;
 
@@ -230,9 +231,12 @@ impl Walls {
     }
 
     /// Force of the fluid on each wall set, from the pairs of the last evaluation: the sum over
-    /// its fluid–wall pairs of (pressure − viscous) of [`Walls::pair`], in wall-row order. The
-    /// wall rows start at `nf`.
-    pub fn forces<V: Viscosity>(
+    /// its pairs with the fluid rows `mine` of (pressure − viscous) of [`Walls::pair`], as exact
+    /// sums of (pressure x, y, viscous x, y), so that the parts of the fluid split over ranks add
+    /// up to the whole's force to the bit; zero for the tank's set 0, which no output reports.
+    /// The wall rows start at `nf`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn force_sums<V: Viscosity>(
         &self,
         nf: usize,
         visc: &V,
@@ -240,21 +244,24 @@ impl Walls {
         geo: &PairGeometry,
         aux: &Aux,
         vol: &[f64],
-    ) -> Vec<SetForce> {
-        let mut out = vec![SetForce::default(); self.sets.len()];
-        for k in 0..self.len() {
+        mine: &dyn Fn(usize) -> bool,
+    ) -> Vec<[ExactSum; 4]> {
+        let mut out: Vec<[ExactSum; 4]> = (0..self.sets.len()).map(|_| Default::default()).collect();
+        // the tank's (set 0) is never reported
+        for k in (0..self.len()).filter(|&k| self.set_of[k] != 0) {
             let w = nf + k;
             let f = &mut out[self.set_of[k] as usize];
             for e in nl.row(w) {
                 let i = nl.col[e] as usize;
-                if i >= nf {
+                if i >= nf || !mine(i) {
                     continue;
                 }
                 let p = nl.pair_of[e] as usize;
                 // the pair (i, w) with i < w: geo.x[p] = x_i − x_w
                 let wp = Self::pair(visc, aux, vol, i, w, geo.x[p], geo.r[p], geo.fw[p]);
-                f.pressure += wp.pressure;
-                f.viscous -= wp.viscous;
+                for (s, v) in f.iter_mut().zip([wp.pressure[0], wp.pressure[1], -wp.viscous[0], -wp.viscous[1]]) {
+                    s.add(v);
+                }
             }
         }
         out

@@ -27,11 +27,11 @@ fn run(np: Option<usize>, out: &Path, extra: &[&str]) {
 
 /// `asphodel run CASE --set SETS…` on one thread per rank, under `mpirun -np` when `np` is given.
 fn run_case(case: &str, sets: &[&str], np: Option<usize>, out: &Path) {
-    run_from(case, sets, np, out, None)
+    run_from(case, sets, np, out, None, &[])
 }
 
-/// [`run_case`], restarted from `restart` when given.
-fn run_from(case: &str, sets: &[&str], np: Option<usize>, out: &Path, restart: Option<&Path>) {
+/// [`run_case`], restarted from `restart` when given, with the environment variables `envs`.
+fn run_from(case: &str, sets: &[&str], np: Option<usize>, out: &Path, restart: Option<&Path>, envs: &[(&str, &str)]) {
     let case = common::case_path(case);
     let mut args: Vec<String> = vec![BIN.into(), "-q".into(), "run".into(), case.display().to_string()];
     for s in sets {
@@ -54,6 +54,7 @@ fn run_from(case: &str, sets: &[&str], np: Option<usize>, out: &Path, restart: O
         }
     };
     let st = cmd
+        .envs(envs.iter().copied())
         .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
         .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
         .status()
@@ -75,6 +76,9 @@ fn summary(dir: &Path) -> serde_json::Value {
         "halo_depth_m",
         "held_over_owned",
         "iips_over_ranks",
+        "iips_pass_halo_depth_m",
+        "iips_pass_retries",
+        "iips_pass_room_used",
         "exchange_s",
         "gathered_output_s",
         "git_commit",
@@ -203,6 +207,30 @@ fn the_jet_on_two_and_three_ranks_equals_the_serial_run_to_the_bit() {
     });
 }
 
+/// An IIPS pass that moved particles further than its halo's room runs again from its start
+/// on a deeper halo (crate::distributed's `split_pass`): the jet of the test above on 2 ranks,
+/// where a test hook (`ASPHODEL_TEST_PASS_ROOM`) makes the first pass on the step's halo fail
+/// the room check (its real room, two supports and the step's travel, 1.44 m = 7.2 Δ here, is
+/// far from reached). Going
+/// back must restore every row, the buffer, the open-boundary counters and the IIPS totals,
+/// and the pass again on the deeper halo must be the serial pass: the serial run to the bit.
+#[test]
+fn an_iips_pass_run_again_on_a_deeper_halo_is_the_serial_pass() {
+    let sets = ["resolution.dx=0.2", "shifting.kind=iips-acs", "time.t_end=0.05", "output.dt=0.02"];
+    let tmp = tempfile::tempdir().unwrap();
+    let (serial, np2) = (tmp.path().join("serial"), tmp.path().join("np2"));
+    run_case("impinging_jet.toml", &sets, None, &serial);
+    run_from("impinging_jet.toml", &sets, Some(2), &np2, None, &[("ASPHODEL_TEST_PASS_ROOM", "1e-9")]);
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(np2.join("summary.json")).unwrap()).unwrap();
+    assert!(summary(&serial)["iips"]["activations"].as_u64().unwrap() > 1, "the jet had no activations");
+    // the first activation ran again; the later ones start on the deeper halo it left
+    assert_eq!(s["iips_pass_retries"], 1, "passes run again");
+    let (pass, step) = (s["iips_pass_halo_depth_m"].as_f64().unwrap(), s["halo_depth_m"].as_f64().unwrap());
+    assert!(pass >= 1.5 * step, "the pass's halo {pass} m against the step's {step} m");
+    same_run(&serial, &np2, "jet, 2 ranks, the first pass run again");
+}
+
 #[test]
 fn a_restart_on_another_rank_count_continues_the_serial_run() {
     let tg = ["resolution.dx=0.00625", "shifting.kind=explicit", "output.dt=0.005"];
@@ -227,7 +255,7 @@ fn restart_on_three_ranks_continues(sets: &[&str], (t_half, t_end): (&str, &str)
     let d = tmp.path().join("np2_np3");
     run_case("taylor_green.toml", &[sets, &[t_half]].concat(), Some(2), &d);
     let snap = d.join("snapshots").join("snap_000001.h5");
-    run_from("taylor_green.toml", &[sets, &[t_end]].concat(), Some(3), &d, Some(&snap));
+    run_from("taylor_green.toml", &[sets, &[t_end]].concat(), Some(3), &d, Some(&snap), &[]);
     let mut a = summary(&serial);
     let mut b = summary(&d);
     for s in [&mut a, &mut b] {

@@ -4,6 +4,7 @@
 use crate::geometry::Domain;
 use crate::particles::{Fluid, State};
 use crate::rng::SplitMix64;
+use crate::shifting::exact_sum::ExactSum;
 use crate::Vec2;
 use std::f64::consts::PI;
 
@@ -76,16 +77,22 @@ pub struct ErrorNorms {
 }
 
 impl TaylorGreen {
-    pub fn errors(&self, x: &[Vec2], vol: &[f64], vel: &[Vec2], t: f64) -> ErrorNorms {
-        let (mut se, mut su, mut sw, mut linf) = (0.0, 0.0, 0.0, 0.0f64);
-        for i in 0..x.len() {
-            let (u, _) = self.field(x[i], t);
-            let d = vel[i][0] - u[0];
-            se += vol[i] * d * d;
-            su += vol[i] * u[0] * u[0];
-            sw += vol[i];
-            linf = linf.max(d.abs());
-        }
+    /// Adds a particle at `x` of volume `vol` and velocity v_x = `vx` at time `t` to the sums
+    /// of the error norms, (Σ ω (v_x − u)², Σ ω u², Σ ω); returns |v_x − u|.
+    pub fn add_error_terms(&self, x: Vec2, vol: f64, vx: f64, t: f64, sums: &mut [ExactSum]) -> f64 {
+        let (u, _) = self.field(x, t);
+        let d = vx - u[0];
+        sums[0].add(vol * d * d);
+        sums[1].add(vol * u[0] * u[0]);
+        sums[2].add(vol);
+        d.abs()
+    }
+}
+
+impl ErrorNorms {
+    /// The norms from the sums of [`TaylorGreen::add_error_terms`] and the largest |v_x − u|.
+    pub fn of(sums: &[ExactSum], linf: f64) -> Self {
+        let (se, su, sw) = (sums[0].value(), sums[1].value(), sums[2].value());
         let l2 = (se / sw).sqrt();
         ErrorNorms { l2_vx: l2, l2_vx_rel: l2 / (su / sw).sqrt(), linf_vx: linf }
     }

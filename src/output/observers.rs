@@ -211,8 +211,8 @@ pub struct Forces {
 }
 
 impl Observer for Forces {
-    fn state(&mut self, sim: &Simulation, _info: &StepInfo) -> Result<()> {
-        for row in force_rows(sim) {
+    fn state(&mut self, sim: &Simulation, info: &StepInfo) -> Result<()> {
+        for row in force_rows(sim, &info.reduced.forces) {
             self.log.row(&row)?;
         }
         Ok(())
@@ -255,10 +255,8 @@ pub struct Plate {
 
 impl Observer for Plate {
     fn state(&mut self, sim: &Simulation, info: &StepInfo) -> Result<()> {
-        let (st, aux) = (&sim.fluid.state, &sim.rhs.aux);
-        let n_free = sim.rhs.layout.n_free;
         let pp = &mut self.probe;
-        let v = pp.sample(&st.x, &aux.p, &st.vol, n_free, &sim.rhs.kernel);
+        let v = info.reduced.plate.as_deref().expect("the jet's reductions sample its plate");
         let row = StagnationRow {
             step: sim.step,
             t: sim.t,
@@ -266,7 +264,7 @@ impl Observer for Plate {
             p_over_rho_u2: v[pp.stagnation_index()],
         };
         self.log.row(&row)?;
-        pp.accumulate(sim.t, info.dt, &v);
+        pp.accumulate(sim.t, info.dt, v);
         Ok(())
     }
     fn finish(&mut self, _sim: &Simulation, summary: &mut Value) -> Result<()> {
@@ -435,16 +433,16 @@ impl Snapshots {
     }
 }
 
-/// forces.csv rows of the evaluated state, one per body.
-fn force_rows(sim: &Simulation) -> Vec<ForceRow> {
-    sim.body_forces()
-        .into_iter()
+/// forces.csv rows of the bodies' `forces` at `sim`'s clock, one per body.
+fn force_rows(sim: &Simulation, forces: &[crate::simulation::BodyForce]) -> Vec<ForceRow> {
+    forces
+        .iter()
         .map(|b| {
             let (f, tot) = (b.force, b.force.total());
             ForceRow {
                 step: sim.step,
                 t: sim.t,
-                body: b.name,
+                body: b.name.clone(),
                 fx: tot[0],
                 fy: tot[1],
                 fx_pressure: f.pressure[0],

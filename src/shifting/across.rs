@@ -24,7 +24,7 @@ pub trait Across {
     /// gets back each of its halo rows with the `width` values its owner packed, as
     /// (rows, values row after row). Only the rows exchanged are packed and returned. Every
     /// process calls it at the same point.
-    fn refresh_rows(&self, width: usize, pack: &dyn Fn(usize, &mut [f64])) -> (Vec<usize>, Vec<f64>);
+    fn refresh_rows(&self, width: usize, pack: &dyn Fn(usize, &mut [f64])) -> (&[usize], Vec<f64>);
 
     /// For every row this process holds and another owns, with `slot(row) = Some(s)`: writes
     /// `vals[s·width..(s + 1)·width]` with what the owner holds in its slot of that row (zeros
@@ -64,7 +64,7 @@ impl Across for OneProcess {
     fn count(&self, n: u64) -> u64 {
         n
     }
-    fn refresh_rows(&self, _width: usize, _pack: &dyn Fn(usize, &mut [f64])) -> (Vec<usize>, Vec<f64>) {
-        (Vec::new(), Vec::new())
+    fn refresh_rows(&self, _width: usize, _pack: &dyn Fn(usize, &mut [f64])) -> (&[usize], Vec<f64>) {
+        (&[], Vec::new())
     }
 }

@@ -102,6 +102,30 @@ impl ExactSum {
         s
     }
 
+    /// Several sums as words for a reduction over processes: their digits ([`ExactSum::digits`])
+    /// one sum after another, and their non-finite parts. The words of several processes added
+    /// up element by element are those of the totals ([`ExactSum::from_words`]).
+    pub fn to_words(sums: &[ExactSum]) -> (Vec<i64>, Vec<f64>) {
+        let mut d = Vec::with_capacity(sums.len() * DIGITS);
+        let special = sums
+            .iter()
+            .map(|s| {
+                let (digits, special) = s.digits();
+                d.extend(digits);
+                special
+            })
+            .collect();
+        (d, special)
+    }
+
+    /// The sums of words added up over processes ([`ExactSum::to_words`]).
+    pub fn from_words(d: &[i64], special: &[f64]) -> Vec<ExactSum> {
+        d.chunks_exact(DIGITS)
+            .zip(special)
+            .map(|(c, &sp)| Self::from_digits(c.try_into().expect("whole sums"), sp))
+            .collect()
+    }
+
     /// The exact total, rounded to f64 (to nearest; a subnormal total may be rounded twice,
     /// which is still a function of the exact total alone).
     pub fn value(&self) -> f64 {

@@ -78,6 +78,12 @@ pub struct IipsReport {
     pub polish_accepted: usize,
     /// The (last) solve ended by the stall exit.
     pub stalled: bool,
+    /// Largest distance of an unknown from where the solve started it, over every outer
+    /// iterate [m] (≥ `max_shift`; the trust region can take a particle further and back).
+    /// Over several rounds, the sum of the rounds' (a bound on the excursion from the pass's
+    /// start): how far the pass reads beyond the supports of the rows' first positions
+    /// (crate::distributed checks its halo against it).
+    pub max_excursion: f64,
     pub t_assemble: f64,
     pub t_solve: f64,
 }
@@ -220,6 +226,8 @@ impl Iips {
             if p.polish && across.owned().is_none() && cur >= p.stop {
                 rep.polish_accepted += self.polish(search, vol, active, domain, &mut cur) as usize;
             }
+            let far = red.max(counted_rows(active, across).map(|i| domain.min_image(self.y[i] - x[i]).norm()));
+            rep.max_excursion = rep.max_excursion.max(far);
             if p.stall > 0.0 && cur >= p.stop && cur > (1.0 - p.stall) * prev {
                 rep.stalled = true;
                 break;
@@ -230,6 +238,7 @@ impl Iips {
         let shift: Vec<Vec2> =
             (0..n).map(|i| if active[i] { domain.min_image(self.y[i] - x[i]) } else { Vec2::zeros() }).collect();
         rep.max_shift = red.max(counted_rows(active, across).map(|i| shift[i].norm()));
+        rep.max_excursion = rep.max_excursion.max(rep.max_shift);
         (shift, rep)
     }
 

@@ -160,9 +160,6 @@ fn refresh_mask(across: &dyn Across, mask: &mut [bool]) {
 /// Split over ranks: the rows another rank owns take its state (position, volume, mass,
 /// momentum).
 pub fn refresh_state(across: &dyn Across, st: &mut State) {
-    if across.owned().is_none() {
-        return;
-    }
     let (rows, got) = across.refresh_rows(6, &|i, out: &mut [f64]| {
         out.copy_from_slice(&[st.x[i][0], st.x[i][1], st.vol[i], st.mass[i], st.mom[i][0], st.mom[i][1]]);
     });
@@ -221,6 +218,7 @@ impl ShiftingPass {
                     r.outer += q.outer;
                     r.inner += q.inner;
                     r.max_shift = r.max_shift.max(q.max_shift);
+                    r.max_excursion += q.max_excursion;
                     r.worst_inner_residual = r.worst_inner_residual.max(q.worst_inner_residual);
                     r.polish_accepted += q.polish_accepted;
                     r.t_assemble += q.t_assemble;
