@@ -1,11 +1,13 @@
 //! Domain decomposition for runs over several ranks (issue 21; the first part, in one process).
 //!
-//! Each rank owns the particles of one slab along x, the slabs holding about the same number of
-//! particles ([`Slabs::balanced`]). A rank holds its own rows and a halo of the other ranks'
-//! particles near its slab, and steps them with the unchanged engine: a [`Simulation`] over its
-//! rows. Its rows keep the global row order (the order of the ids), so every neighbour row, pair
-//! orientation and row sum of an owned particle is the serial run's restricted to what it reads,
-//! and the owned rows advance exactly as in the serial run, to the bit.
+//! Each rank owns the particles of one block of the domain, the blocks holding about the same
+//! number of particles ([`Blocks::balanced`]: slabs along x, or recursive coordinate bisection
+//! when that makes the ranks hold fewer rows). A rank holds its own rows and a halo of the
+//! other ranks' particles near its block, and steps them with the unchanged engine: a
+//! [`Simulation`] over its rows. Its rows keep the global row order (the order of the ids), so
+//! every neighbour row, pair orientation and row sum of an owned particle is the serial run's
+//! restricted to what it reads, and the owned rows advance exactly as in the serial run, to the
+//! bit.
 //!
 //! The halo covers what the owned rows read ([`halo_depth`]): an evaluation of particle i reads
 //! the state within two supports (its neighbours' MUSCL gradients, ∇C and transport velocities
@@ -63,63 +65,113 @@ use crate::shifting::pass::Activation;
 use crate::simulation::Simulation;
 use crate::Vec2;
 
-/// Slabs along x: rank r owns lo ≤ x < hi of `bounds[r]..bounds[r + 1]` (positions wrapped).
+/// The ranks' blocks: rank r owns the (wrapped) positions p with lo ≤ p < hi on both axes of
+/// `parts[r] = [lo, hi]`. The blocks tile the domain (±∞ beyond a bounded axis's particles, the
+/// domain's bounds on a periodic one) and are cut at particle-count quantiles, so each holds as
+/// many particles: as slabs along x ([`Blocks::slabs`]) or by recursive coordinate bisection
+/// ([`Blocks::bisected`]); [`Blocks::balanced`] keeps the one whose ranks hold fewer rows.
 #[derive(Clone, Debug, PartialEq)]
-pub struct Slabs {
-    bounds: Vec<f64>,
-    /// Length of a periodic x axis (None when x is bounded).
-    period: Option<f64>,
+pub struct Blocks {
+    parts: Vec<[Vec2; 2]>,
+    /// Length of each periodic axis (None when the axis is bounded).
+    period: [Option<f64>; 2],
+    /// Cut by the recursive bisection (else slabs along x).
+    bisected: bool,
 }
 
-impl Slabs {
-    /// `k` slabs over the domain's x extent, cut at the particle-count quantiles of `x`.
-    pub fn balanced(x: &[Vec2], k: usize, domain: &Domain) -> Self {
-        assert!(k >= 1 && x.len() >= k, "{} particles cannot fill {k} slabs", x.len());
-        let mut xs: Vec<f64> = x.iter().map(|p| domain.wrap(*p)[0]).collect();
-        xs.sort_by(f64::total_cmp);
-        let (lo, hi) =
-            if domain.periodic[0] { (domain.lo[0], domain.hi[0]) } else { (f64::NEG_INFINITY, f64::INFINITY) };
-        let mut bounds = vec![lo];
-        for r in 1..k {
-            // between two particles, so that none sits on a cut
-            let q = r * xs.len() / k;
-            bounds.push(0.5 * (xs[q - 1] + xs[q]));
+impl Blocks {
+    /// `k` blocks over the positions `x` for a halo `depth` deep: slabs along x or the
+    /// recursive bisection, whichever makes the ranks hold fewer rows in all (the halo grows
+    /// with a block's perimeter: slabs hold 1 + 2dK/L_x × the particles, bisected blocks about
+    /// 1 + 4d√K/L, so the bisection wins from a few ranks on; ties keep the slabs).
+    pub fn balanced(x: &[Vec2], k: usize, domain: &Domain, depth: f64) -> Self {
+        let slabs = Self::slabs(x, k, domain);
+        if k == 1 {
+            return slabs;
         }
-        bounds.push(hi);
-        let period = domain.periodic[0].then(|| domain.hi[0] - domain.lo[0]);
-        Slabs { bounds, period }
+        let bisected = Self::bisected(x, k, domain);
+        if bisected.held(x, depth) < slabs.held(x, depth) {
+            bisected
+        } else {
+            slabs
+        }
+    }
+
+    /// `k` slabs along x, each with as many of the positions `x`.
+    pub fn slabs(x: &[Vec2], k: usize, domain: &Domain) -> Self {
+        Self::cut(x, k, domain, Some(0))
+    }
+
+    /// `k` blocks by recursive coordinate bisection of the positions `x`: a block of k ranks is
+    /// cut across its particles' longer extent (x on a tie) into blocks of ⌊k/2⌋ and ⌈k/2⌉
+    /// ranks with as many particles per rank.
+    pub fn bisected(x: &[Vec2], k: usize, domain: &Domain) -> Self {
+        Self::cut(x, k, domain, None)
+    }
+
+    fn cut(x: &[Vec2], k: usize, domain: &Domain, axis: Option<usize>) -> Self {
+        assert!(k >= 1 && x.len() >= k, "{} particles cannot fill {k} blocks", x.len());
+        let mut xs: Vec<Vec2> = x.iter().map(|p| domain.wrap(*p)).collect();
+        let (mut lo, mut hi) = (Vec2::repeat(f64::NEG_INFINITY), Vec2::repeat(f64::INFINITY));
+        for a in 0..2 {
+            if domain.periodic[a] {
+                (lo[a], hi[a]) = (domain.lo[a], domain.hi[a]);
+            }
+        }
+        let mut parts = Vec::with_capacity(k);
+        bisect(&mut xs, k, [lo, hi], axis, &mut parts);
+        let period = [0, 1].map(|a| domain.periodic[a].then(|| domain.hi[a] - domain.lo[a]));
+        Blocks { parts, period, bisected: axis.is_none() }
     }
 
     pub fn ranks(&self) -> usize {
-        self.bounds.len() - 1
+        self.parts.len()
+    }
+
+    /// How the blocks were cut: "slabs" (along x) or "bisection" (recursive coordinate
+    /// bisection).
+    pub fn kind(&self) -> &'static str {
+        if self.bisected {
+            "bisection"
+        } else {
+            "slabs"
+        }
     }
 
     /// The rank that owns a particle at the (wrapped) position `p`.
     pub fn owner(&self, p: Vec2) -> usize {
-        let k = self.ranks();
-        self.bounds[1..k].partition_point(|&b| b <= p[0])
+        let inside = |b: &[Vec2; 2]| (0..2).all(|a| b[0][a] <= p[a] && p[a] < b[1][a]);
+        self.parts.iter().position(inside).expect("the blocks tile the domain")
     }
 
-    /// Distance along x from `p` to slab `r` (0 inside), across the period when x is periodic.
+    /// Distance from `p` to block `r` (0 inside), across the period of a periodic axis.
     pub fn gap(&self, r: usize, p: Vec2) -> f64 {
-        let (a, b) = (self.bounds[r], self.bounds[r + 1]);
-        let direct = |x: f64| {
-            if x < a {
-                a - x
-            } else if x >= b {
-                x - b
-            } else {
-                0.0
+        let [lo, hi] = self.parts[r];
+        let along = |a: usize| {
+            let direct = |v: f64| {
+                if v < lo[a] {
+                    lo[a] - v
+                } else if v >= hi[a] {
+                    v - hi[a]
+                } else {
+                    0.0
+                }
+            };
+            match self.period[a] {
+                Some(l) => direct(p[a]).min(direct(p[a] - l)).min(direct(p[a] + l)),
+                None => direct(p[a]),
             }
         };
-        match self.period {
-            Some(l) => direct(p[0]).min(direct(p[0] - l)).min(direct(p[0] + l)),
-            None => direct(p[0]),
-        }
+        along(0).hypot(along(1))
+    }
+
+    /// The rows all ranks hold for the positions `x` with a halo `depth` deep.
+    fn held(&self, x: &[Vec2], depth: f64) -> usize {
+        x.iter().map(|&p| (0..self.ranks()).filter(|&r| self.gap(r, p) < depth).count()).sum()
     }
 
     /// The rows rank `r` holds for the positions `x`: its own and every particle within `depth`
-    /// of its slab, ascending, with which of them it owns.
+    /// of its block, ascending, with which of them it owns.
     pub fn rank_rows(&self, r: usize, x: &[Vec2], depth: f64) -> RankRows {
         let mut rows = Vec::new();
         let mut owned = Vec::new();
@@ -133,7 +185,7 @@ impl Slabs {
         RankRows { rows, owned }
     }
 
-    /// Largest slab population of the positions `x` over the mean (1 when balanced).
+    /// Largest block population of the positions `x` over the mean (1 when balanced).
     pub fn imbalance(&self, x: impl Iterator<Item = Vec2>) -> f64 {
         let mut count = vec![0usize; self.ranks()];
         x.for_each(|p| count[self.owner(p)] += 1);
@@ -141,6 +193,33 @@ impl Slabs {
         let most = *count.iter().max().unwrap_or(&0) as f64;
         most * self.ranks() as f64 / total.max(1) as f64
     }
+}
+
+/// Cuts `part`, which holds the positions `xs`, into `k` blocks appended to `out`: across
+/// `axis`, or across the positions' longer extent when None (x on a tie), between two particles
+/// so that none sits on a cut.
+fn bisect(xs: &mut [Vec2], k: usize, part: [Vec2; 2], axis: Option<usize>, out: &mut Vec<[Vec2; 2]>) {
+    if k == 1 {
+        out.push(part);
+        return;
+    }
+    let a = axis.unwrap_or_else(|| {
+        let extent = |a: usize| {
+            let (lo, hi) = xs.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), p| (l.min(p[a]), h.max(p[a])));
+            hi - lo
+        };
+        (extent(1) > extent(0)) as usize
+    });
+    xs.sort_by(|p, q| p[a].total_cmp(&q[a]));
+    let k1 = k / 2;
+    let q = k1 * xs.len() / k;
+    let c = 0.5 * (xs[q - 1][a] + xs[q][a]);
+    let (mut first, mut second) = (part, part);
+    first[1][a] = c;
+    second[0][a] = c;
+    let (left, right) = xs.split_at_mut(q);
+    bisect(left, k1, first, axis, out);
+    bisect(right, k - k1, second, axis, out);
 }
 
 /// The rows of one rank: global row indices, ascending, and whether it owns each.
@@ -227,9 +306,9 @@ pub struct Rank {
 }
 
 impl Rank {
-    /// Rank `r`'s rows of the state of `global` (its slab of `slabs` and the halo `depth` deep).
-    pub fn new(global: &Simulation, slabs: &Slabs, r: usize, depth: f64) -> Self {
-        let rows = slabs.rank_rows(r, &global.fluid.state.x[..global.n_free()], depth);
+    /// Rank `r`'s rows of the state of `global` (its block of `blocks` and the halo `depth` deep).
+    pub fn new(global: &Simulation, blocks: &Blocks, r: usize, depth: f64) -> Self {
+        let rows = blocks.rank_rows(r, &global.fluid.state.x[..global.n_free()], depth);
         let mut sim = global.restricted(&rows.rows);
         // the IIPS pass is the global state's (see the module doc)
         sim.shifting = None;
@@ -259,12 +338,12 @@ impl Rank {
         self.sim.case.h * g
     }
 
-    /// Takes this rank's rows of the regularised `global` (its slab and the halo, owned by
+    /// Takes this rank's rows of the regularised `global` (its block and the halo, owned by
     /// position) and its open-boundary counters (the pass books ACS's exchanges with the
     /// buffer), and evaluates them.
-    pub fn take_from(&mut self, global: &Simulation, slabs: &Slabs, depth: f64) {
-        let rows = slabs.rank_rows(self.me, &global.fluid.state.x[..global.n_free()], depth).rows;
-        self.incoming(rows.iter().map(|&i| particle(global, i)).collect(), slabs);
+    pub fn take_from(&mut self, global: &Simulation, blocks: &Blocks, depth: f64) {
+        let rows = blocks.rank_rows(self.me, &global.fluid.state.x[..global.n_free()], depth).rows;
+        self.incoming(rows.iter().map(|&i| particle(global, i)).collect(), blocks);
         if let (Some(r), Some(g)) = (&mut self.sim.open, &global.open) {
             r.flow = g.flow;
         }
@@ -273,10 +352,10 @@ impl Rank {
 
     /// Advances the rows by `dt` ([`Simulation::advance_between`], `between` seeing each stage
     /// state before its evaluation) and, with open boundaries, returns this rank's share of the
-    /// step's [`Ledger`]: the mass given by the buffer rows in its slab (zero for the others) and
+    /// step's [`Ledger`]: the mass given by the buffer rows in its block (zero for the others) and
     /// the removal of the particles it owned. The particles converted from the buffer are owned
     /// by position.
-    pub fn advance(&mut self, dt: f64, slabs: &Slabs, between: &mut dyn FnMut(&mut State)) -> Option<Ledger> {
+    pub fn advance(&mut self, dt: f64, blocks: &Blocks, between: &mut dyn FnMut(&mut State)) -> Option<Ledger> {
         if self.sim.open.is_none() {
             // no row is created or removed: the owned rows stay as they are
             self.sim.advance_between(dt, between);
@@ -285,13 +364,13 @@ impl Rank {
         let ids_before: Vec<u64> = self.sim.fluid.id[..self.sim.n_free()].to_vec();
         debug_assert!(ids_before.windows(2).all(|w| w[0] < w[1]), "free rows out of id order");
         self.sim.advance_between(dt, between);
-        let mut share = self.ledger_share(slabs)?;
+        let mut share = self.ledger_share(blocks)?;
         share.removed.retain(|&(row, _, _)| self.owned[row]);
         let (id, x) = (&self.sim.fluid.id, &self.sim.fluid.state.x);
         let owned: Vec<bool> = (0..self.sim.rhs.layout.n_free)
             .map(|i| match ids_before.binary_search(&id[i]) {
                 Ok(k) => self.owned[k],
-                Err(_) => slabs.owner(x[i]) == self.me,
+                Err(_) => blocks.owner(x[i]) == self.me,
             })
             .collect();
         self.owned = owned;
@@ -300,12 +379,12 @@ impl Rank {
 
     /// This rank's share of the [`Ledger`] its rows recorded since the last one (a step's, or
     /// an IIPS pass's: ACS's exchanges with the inlet buffer): the mass given by the buffer rows
-    /// in its slab, zero for the others. `None` without open boundaries.
-    pub fn ledger_share(&mut self, slabs: &Slabs) -> Option<Ledger> {
+    /// in its block, zero for the others. `None` without open boundaries.
+    pub fn ledger_share(&mut self, blocks: &Blocks) -> Option<Ledger> {
         let ob = self.sim.open.as_mut()?;
         let mut share = std::mem::take(&mut ob.ledger);
         for (x, g) in &mut share.given {
-            if slabs.owner(*x) != self.me {
+            if blocks.owner(*x) != self.me {
                 *g = 0.0;
             }
         }
@@ -342,8 +421,8 @@ impl Rank {
     }
 
     /// Back to the rows and counters of `start` ([`Rank::pass_start`]); the caller evaluates.
-    pub fn back_to(&mut self, start: &PassStart, slabs: &Slabs) {
-        self.incoming(start.free.clone(), slabs);
+    pub fn back_to(&mut self, start: &PassStart, blocks: &Blocks) {
+        self.incoming(start.free.clone(), blocks);
         let n_free = self.sim.n_free();
         let (id, st) = (&self.sim.fluid.id, &mut self.sim.fluid.state);
         for (k, p) in start.buffer.iter().enumerate() {
@@ -369,14 +448,16 @@ impl Rank {
     }
 
     /// The owned particles each rank needs for its next step: those it will own and those
-    /// within `depth` of its slab.
-    pub fn outgoing(&self, slabs: &Slabs, depth: f64) -> Vec<Vec<Particle>> {
+    /// within `depth` of its block.
+    pub fn outgoing(&self, blocks: &Blocks, depth: f64) -> Vec<Vec<Particle>> {
         let x = &self.sim.fluid.state.x;
-        (0..slabs.ranks())
+        let owners: Vec<(usize, usize)> = self.owned_rows().map(|i| (i, blocks.owner(x[i]))).collect();
+        (0..blocks.ranks())
             .map(|to| {
-                self.owned_rows()
-                    .filter(|&i| slabs.owner(x[i]) == to || slabs.gap(to, x[i]) < depth)
-                    .map(|i| particle(&self.sim, i))
+                owners
+                    .iter()
+                    .filter(|&&(i, owner)| owner == to || blocks.gap(to, x[i]) < depth)
+                    .map(|&(i, _)| particle(&self.sim, i))
                     .collect()
             })
             .collect()
@@ -385,9 +466,9 @@ impl Rank {
     /// Takes the particles received (from every rank) as this rank's free rows, in id order
     /// (so the neighbour candidates are carried through by id, [`Simulation::replace_free`]).
     /// The clock stays: every rank advanced it by the same Δt.
-    pub fn incoming(&mut self, mut got: Vec<Particle>, slabs: &Slabs) {
+    pub fn incoming(&mut self, mut got: Vec<Particle>, blocks: &Blocks) {
         got.sort_by_key(|p| p.id);
-        self.owned = got.iter().map(|p| slabs.owner(p.x) == self.me).collect();
+        self.owned = got.iter().map(|p| blocks.owner(p.x) == self.me).collect();
         self.sim.replace_free(fluid_of(&got));
     }
 }
@@ -473,7 +554,7 @@ pub fn fluid_of(p: &[Particle]) -> crate::particles::Fluid {
 }
 
 /// The global simulation of a decomposed run (from `restart` when given, see
-/// [`Simulation::restart_from`]), its slabs and its halo depth: what every rank starts from.
+/// [`Simulation::restart_from`]), its blocks and its halo depth: what every rank starts from.
 /// Refused when the ranks outnumber the fluid particles ([`cut`]). Returns the restart's output
 /// index too.
 pub fn plan(
@@ -481,19 +562,19 @@ pub fn plan(
     k: usize,
     restart: Option<&std::path::Path>,
     exchange: Exchange,
-) -> Result<(Simulation, Slabs, f64, Option<usize>)> {
+) -> Result<(Simulation, Blocks, f64, Option<usize>)> {
     let mut global = Simulation::new(case);
     let index = match restart {
         Some(p) => Some(global.restart_from(p)?),
         None => None,
     };
-    let (slabs, depth) = cut(&global, k, exchange)?;
-    Ok((global, slabs, depth, index))
+    let (blocks, depth) = cut(&global, k, exchange)?;
+    Ok((global, blocks, depth, index))
 }
 
-/// The slabs of `k` ranks over the free fluid of `global` and the halo depth for `exchange`;
-/// refused when the ranks outnumber the particles (a slab would be empty).
-pub fn cut(global: &Simulation, k: usize, exchange: Exchange) -> Result<(Slabs, f64)> {
+/// The blocks of `k` ranks over the free fluid of `global` and the halo depth for `exchange`;
+/// refused when the ranks outnumber the particles (a block would be empty).
+pub fn cut(global: &Simulation, k: usize, exchange: Exchange) -> Result<(Blocks, f64)> {
     let n_free = global.n_free();
     if n_free < k {
         return Err(crate::error::Error::Input(format!(
@@ -507,23 +588,23 @@ pub fn cut(global: &Simulation, k: usize, exchange: Exchange) -> Result<(Slabs, 
     // the rank rows keep the global order, which is the ids' for the free rows
     // (tests/decomposition.rs)
     debug_assert!(global.fluid.id[..n_free].windows(2).all(|w| w[0] < w[1]), "rows out of id order");
-    Ok((Slabs::balanced(&global.fluid.state.x[..n_free], k, &global.rhs.domain), depth))
+    Ok((Blocks::balanced(&global.fluid.state.x[..n_free], k, &global.rhs.domain, depth), depth))
 }
 
 /// K ranks stepped in turn in one process, with the data flow of a distributed run. Each step,
 /// every rank evaluates its rows, offers the stable Δt of the rows it owns, advances by the
 /// smallest offer, and sends each rank the owned particles that rank will own or needs for its
 /// halo ([`Rank::outgoing`]); a rank's rows are then what it received, in id order (the global
-/// row order of the periodic cases). The slabs are cut again when the population of one exceeds
+/// row order of the periodic cases). The blocks are cut again when the population of one exceeds
 /// the mean by more than `max_imbalance`.
 pub struct Decomposed {
     pub ranks: Vec<Rank>,
-    pub slabs: Slabs,
+    pub blocks: Blocks,
     /// Halo depth [m].
     pub depth: f64,
-    /// The largest slab population over the mean that is kept (default 1.1).
+    /// The largest block population over the mean that is kept (default 1.1).
     pub max_imbalance: f64,
-    /// Times the slabs were cut again.
+    /// Times the blocks were cut again.
     pub rebalances: usize,
     /// With IIPS: the global state the pass regularises (see the module doc).
     pub global: Option<Simulation>,
@@ -539,8 +620,14 @@ impl Decomposed {
 
     /// The state and clock of `global` over `k` ranks (see [`cut`] for what is refused).
     pub fn split(global: &Simulation, k: usize) -> Result<Self> {
-        let (slabs, depth) = cut(global, k, Exchange::PerStep)?;
-        let ranks = (0..k).map(|r| Rank::new(global, &slabs, r, depth)).collect();
+        let (blocks, depth) = cut(global, k, Exchange::PerStep)?;
+        Ok(Self::with_blocks(global, blocks, depth))
+    }
+
+    /// The state and clock of `global` over the ranks of `blocks`, with a halo `depth` deep.
+    pub fn with_blocks(global: &Simulation, blocks: Blocks, depth: f64) -> Self {
+        let k = blocks.ranks();
+        let ranks = (0..k).map(|r| Rank::new(global, &blocks, r, depth)).collect();
         // a copy of the global state with a fresh IIPS pass (its counters start at zero)
         let copy = global.shifting.is_some().then(|| {
             let mut g = global.restricted(&(0..global.n_free()).collect::<Vec<_>>());
@@ -549,7 +636,7 @@ impl Decomposed {
             }
             g
         });
-        Ok(Decomposed { ranks, slabs, depth, max_imbalance: 1.1, rebalances: 0, global: copy, activations: 0 })
+        Decomposed { ranks, blocks, depth, max_imbalance: 1.1, rebalances: 0, global: copy, activations: 0 }
     }
 
     /// Rows held by all ranks over the rows owned (the halo overhead + 1).
@@ -574,28 +661,28 @@ impl Decomposed {
             let all = self.gather();
             let g = self.global.as_mut().unwrap();
             self.activations += regularise_global(g, all, &self.ranks[0].sim).is_some() as usize;
-            self.ranks.iter_mut().for_each(|r| r.take_from(g, &self.slabs, self.depth));
+            self.ranks.iter_mut().for_each(|r| r.take_from(g, &self.blocks, self.depth));
         }
         let dt = self.ranks.iter().map(|r| r.offer()).fold(f64::INFINITY, f64::min);
         // every rank advances (a collect into Option would stop at the first None)
         let shares: Vec<Option<Ledger>> =
-            self.ranks.iter_mut().map(|r| r.advance(dt, &self.slabs, &mut |_| {})).collect();
+            self.ranks.iter_mut().map(|r| r.advance(dt, &self.blocks, &mut |_| {})).collect();
         if let Some(shares) = shares.into_iter().collect::<Option<Vec<Ledger>>>() {
             let settled = settle(&shares);
             self.ranks.iter_mut().for_each(|r| r.book(&settled));
         }
         let owned_x = self.ranks.iter().flat_map(|r| r.owned_rows().map(|i| r.sim.fluid.state.x[i]));
-        if self.slabs.imbalance(owned_x) > self.max_imbalance {
+        if self.blocks.imbalance(owned_x) > self.max_imbalance {
             let x: Vec<Vec2> = self.gather().iter().map(|p| p.x).collect();
-            self.slabs = Slabs::balanced(&x, self.ranks.len(), &self.ranks[0].sim.rhs.domain);
+            self.blocks = Blocks::balanced(&x, self.ranks.len(), &self.ranks[0].sim.rhs.domain, self.depth);
             self.rebalances += 1;
         }
         // messages[from][to], then each rank's new rows from what it received
         let messages: Vec<Vec<Vec<Particle>>> =
-            self.ranks.iter().map(|r| r.outgoing(&self.slabs, self.depth)).collect();
+            self.ranks.iter().map(|r| r.outgoing(&self.blocks, self.depth)).collect();
         for (to, rank) in self.ranks.iter_mut().enumerate() {
             let got: Vec<Particle> = messages.iter().flat_map(|m| m[to].iter().copied()).collect();
-            rank.incoming(got, &self.slabs);
+            rank.incoming(got, &self.blocks);
         }
         dt
     }

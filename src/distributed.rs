@@ -1,6 +1,6 @@
 //! `asphodel run` over MPI ranks (cargo feature `mpi`; `mpirun -np K asphodel run case.toml`).
 //!
-//! Every rank steps its part of the decomposition of [`crate::decomposition`] — its slab and a
+//! Every rank steps its part of the decomposition of [`crate::decomposition`] — its block and a
 //! halo of the supports one evaluation reads plus the step's travel — with the unchanged
 //! engine. Per step the ranks take the smallest offered Δt (an all-reduce, exact) and the
 //! interrupt flag (an all-reduce), exchange the ids of the halo's rows with their owners
@@ -33,7 +33,7 @@
 //! rank. Either way the result is the serial run's to the bit.
 
 use crate::case::Case;
-use crate::decomposition::{self, Exchange, Particle, Rank, Slabs};
+use crate::decomposition::{self, Blocks, Exchange, Particle, Rank};
 use crate::driver::{self, RunOptions, RunReport};
 use crate::error::{Error, Result};
 use crate::open_boundary::Ledger;
@@ -177,7 +177,7 @@ impl<C: Communicator> Comm<'_, C> {
 /// A rank's halo and who owns it, for the refreshes of the Runge–Kutta stages and of the IIPS
 /// pass split over the ranks ([`crate::shifting::across`]: each rank runs it on its rows,
 /// assembles and reduces the unknowns it owns, and takes the rest from their owners). A rank's
-/// halo rows are owned by the rank whose slab holds them, and both sides list the rows they
+/// halo rows are owned by the rank whose block holds them, and both sides list the rows they
 /// exchange in id order (their rows ascend in id), so a refresh is one all-to-all. Valid until
 /// the rows change (the exchange after a step or a pass).
 struct Halo<'a, 'b, C: Communicator> {
@@ -194,15 +194,15 @@ impl<'a, 'b, C: Communicator> Halo<'a, 'b, C> {
     /// The exchange lists of `rank`'s rows (one all-to-all of the halo's ids).
     /// The inlet buffer's rows, which every rank holds, are owned by position like the free
     /// rows, so that ACS's exchanges with them are the owner's.
-    fn new(comm: &'a Comm<'b, C>, rank: &Rank, slabs: &Slabs) -> Self {
+    fn new(comm: &'a Comm<'b, C>, rank: &Rank, blocks: &Blocks) -> Self {
         let (k, me, n_free) = (comm.size(), comm.rank(), rank.sim.n_free());
         let n_fluid = rank.sim.rhs.layout.n_fluid;
         let (x, id) = (&rank.sim.fluid.state.x, &rank.sim.fluid.id);
         let mut owned = rank.owned.clone();
-        owned.extend((n_free..n_fluid).map(|i| slabs.owner(x[i]) == me));
+        owned.extend((n_free..n_fluid).map(|i| blocks.owner(x[i]) == me));
         let mut recv = vec![Vec::new(); k];
         for i in (0..n_fluid).filter(|&i| !owned[i]) {
-            recv[slabs.owner(x[i])].push(i);
+            recv[blocks.owner(x[i])].push(i);
         }
         let asks: Vec<Vec<u64>> = recv.iter().map(|rows| rows.iter().map(|&i| id[i]).collect()).collect();
         // the free rows ascend in id; the buffer's few rows are searched
@@ -286,7 +286,7 @@ struct PassHalo {
 fn split_pass<C: Communicator>(
     comm: &Comm<'_, C>,
     rank: &mut Rank,
-    slabs: &Slabs,
+    blocks: &Blocks,
     halo: &mut PassHalo,
 ) -> Option<crate::shifting::pass::Activation> {
     let support = crate::kernel::Kernel::support(&rank.sim.rhs.kernel);
@@ -297,11 +297,11 @@ fn split_pass<C: Communicator>(
     let start = rank.pass_start();
     for attempt in 0.. {
         if halo.depth > halo.step {
-            let got = comm.exchange(&rank.outgoing(slabs, halo.depth));
-            rank.incoming(got, slabs);
+            let got = comm.exchange(&rank.outgoing(blocks, halo.depth));
+            rank.incoming(got, blocks);
             rank.sim.evaluate();
         }
-        let across = Halo::new(comm, rank, slabs);
+        let across = Halo::new(comm, rank, blocks);
         let act = rank.sim.regularise_across(&across);
         let excursion = act.as_ref().map_or(0.0, |a| a.report.max_excursion);
         let mut room = decomposition::pass_room(halo.depth, support);
@@ -314,7 +314,7 @@ fn split_pass<C: Communicator>(
                 log::warn!(
                     "step {step}: IIPS moved a particle by up to {excursion:.3e} m, more than half the \
                      room of its halo ({room:.3e} m) after {MAX_PASS_RETRIES} deeper halos: rows near \
-                     the slab edges may have missed a neighbour, and the run may leave the serial \
+                     the block edges may have missed a neighbour, and the run may leave the serial \
                      run's bits"
                 );
             }
@@ -331,7 +331,7 @@ fn split_pass<C: Communicator>(
                 halo.depth
             );
         }
-        rank.back_to(&start, slabs);
+        rank.back_to(&start, blocks);
     }
     unreachable!()
 }
@@ -346,9 +346,9 @@ pub fn run<C: Communicator>(case: Case, opts: &RunOptions, world: &C) -> Result<
     let out_dir = case.output_dir.clone();
     driver::check_out_dir(&out_dir)?;
     // every rank reads the restart snapshot and keeps its rows of it
-    let (mut global, mut slabs, depth, restart_index) =
+    let (mut global, mut blocks, depth, restart_index) =
         decomposition::plan(case, k, opts.restart.as_deref(), Exchange::PerStage)?;
-    let mut rank = Rank::new(&global, &slabs, me, depth);
+    let mut rank = Rank::new(&global, &blocks, me, depth);
     let particles_initial = global.particles();
     let t_end = global.case.t_end;
     let eps = 1e-12 * t_end;
@@ -372,7 +372,11 @@ pub fn run<C: Communicator>(case: Case, opts: &RunOptions, world: &C) -> Result<
     if me == 0 && !opts.quiet {
         let how = if split { "split over the ranks" } else { "on the gathered state" };
         let iips = if global.shifting.is_some() { format!(", IIPS {how}") } else { String::new() };
-        log::info!("{k} MPI ranks, slabs along x, halo {depth:.4} m deep{iips}");
+        let how = match blocks.kind() {
+            "slabs" => "slabs along x",
+            _ => "blocks of a recursive bisection",
+        };
+        log::info!("{k} MPI ranks, {how}, halo {depth:.4} m deep{iips}");
     }
     let mut last_dt = 0.0;
     let mut min_dt: Option<f64> = None;
@@ -386,14 +390,14 @@ pub fn run<C: Communicator>(case: Case, opts: &RunOptions, world: &C) -> Result<
         let mut activation = Ok(());
         let due = decomposition::iips_due(&global, comm.max(rank.iips_level()), rank.sim.step);
         if due && split {
-            let act = split_pass(&comm, &mut rank, &slabs, &mut pass_halo);
+            let act = split_pass(&comm, &mut rank, &blocks, &mut pass_halo);
             // ACS's exchanges with the inlet buffer, booked as the serial run books them
-            if let Some(share) = rank.ledger_share(&slabs) {
+            if let Some(share) = rank.ledger_share(&blocks) {
                 rank.book(&comm.settle(share));
             }
             // the particles IIPS moved go to the ranks that own and hold them now
-            let got = comm.exchange(&rank.outgoing(&slabs, depth));
-            rank.incoming(got, &slabs);
+            let got = comm.exchange(&rank.outgoing(&blocks, depth));
+            rank.incoming(got, &blocks);
             rank.sim.evaluate();
             if let (0, Some(act)) = (me, act) {
                 global.record_activation(&rank.sim, act.step);
@@ -402,7 +406,7 @@ pub fn run<C: Communicator>(case: Case, opts: &RunOptions, world: &C) -> Result<
         } else if due {
             let all = comm.exchange(&vec![rank.owned_particles(); k]);
             let act = decomposition::regularise_global(&mut global, all, &rank.sim);
-            rank.take_from(&global, &slabs, depth);
+            rank.take_from(&global, &blocks, depth);
             if let (0, Some(act)) = (me, act) {
                 activation = observers.iter_mut().try_for_each(|o| o.activation(&global, &act));
             }
@@ -424,7 +428,7 @@ pub fn run<C: Communicator>(case: Case, opts: &RunOptions, world: &C) -> Result<
         // (a wall's pairs with the inlet buffer's rows, which every rank holds, are counted by
         // the owner by position)
         let mine =
-            |i: usize| rank.owned.get(i).copied().unwrap_or_else(|| slabs.owner(rank.sim.fluid.state.x[i]) == me);
+            |i: usize| rank.owned.get(i).copied().unwrap_or_else(|| blocks.owner(rank.sim.fluid.state.x[i]) == me);
         let mut merged = comm.merged(rank.sim.partial(&mine));
         // rank 0's part: the observers at every step, as the serial run's; the whole state
         // gathered for a snapshot and at the end
@@ -500,24 +504,24 @@ pub fn run<C: Communicator>(case: Case, opts: &RunOptions, world: &C) -> Result<
         let dt = stable.min(snapshots.next_time() - t).min(t_end - t);
         // the halo's stage state from its owners before each stage (the halo is one
         // evaluation's reach deep, crate::decomposition::halo_depth)
-        let halo = Halo::new(&comm, &rank, &slabs);
-        let advanced = rank.advance(dt, &slabs, &mut |s| refresh_state(&halo, s));
+        let halo = Halo::new(&comm, &rank, &blocks);
+        let advanced = rank.advance(dt, &blocks, &mut |s| refresh_state(&halo, s));
         if let Some(share) = advanced {
             let settled = comm.settle(share);
             rank.book(&settled);
         }
         last_dt = dt;
-        // the slabs are cut again when one holds 10 % more than the mean (from the owned
+        // the blocks are cut again when one holds 10 % more than the mean (from the owned
         // counts); then every rank sees every owned position once
         let owned = rank.owned.iter().filter(|&&o| o).count() as f64;
-        // (as Slabs::imbalance counts it)
+        // (as Blocks::imbalance counts it)
         if comm.max(owned) * k as f64 / comm.sum(owned).max(1.0) > 1.1 {
             let mine: Vec<Particle> = rank.owned_particles();
             let x: Vec<Vec2> = comm.exchange(&vec![mine; k]).iter().map(|p| p.x).collect();
-            slabs = crate::decomposition::Slabs::balanced(&x, k, &global.rhs.domain);
+            blocks = crate::decomposition::Blocks::balanced(&x, k, &global.rhs.domain, depth);
         }
-        let got = comm.exchange(&rank.outgoing(&slabs, depth));
-        rank.incoming(got, &slabs);
+        let got = comm.exchange(&rank.outgoing(&blocks, depth));
+        rank.incoming(got, &blocks);
     }
     // the rows all ranks hold over the rows they own, at the end (the halo's overhead + 1)
     let (held, owned) = rank.held_and_owned();
@@ -551,6 +555,7 @@ pub fn run<C: Communicator>(case: Case, opts: &RunOptions, world: &C) -> Result<
     };
     let extra = [
         ("ranks", serde_json::json!(k)),
+        ("decomposition", serde_json::json!(blocks.kind())),
         ("halo_depth_m", serde_json::json!(depth)),
         ("held_over_owned", serde_json::json!(held_over_owned)),
         ("iips_over_ranks", iips_over_ranks),

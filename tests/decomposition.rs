@@ -6,7 +6,7 @@
 //! did not (a truncated halo) or summed in another order. A halo one stage too thin must break
 //! the agreement, which shows that the comparison can fail and that the depth is needed.
 mod common;
-use asphodel::decomposition::{fluid_of, halo_depth, Decomposed, Exchange, Slabs};
+use asphodel::decomposition::{fluid_of, halo_depth, Blocks, Decomposed, Exchange};
 use asphodel::kernel::Kernel;
 use asphodel::particles::Fluid;
 use asphodel::simulation::Simulation;
@@ -101,7 +101,7 @@ fn ranks_advance_the_serial_state_to_the_bit() {
         // each rank holds less than everything, so the halo's edge is inside the box
         assert!(held < k as f64 * 0.9, "{k} ranks hold {held:.2} × the particles: the test would be vacuous");
     }
-    // cutting the slabs again at every step (any imbalance) changes who owns what, not the bits
+    // cutting the blocks again at every step (any imbalance) changes who owns what, not the bits
     let (diff, _, rebalances, _) = compare(3, 3, false, 1.0);
     assert_eq!(diff, None, "rebalanced at every step: the state differs after step {diff:?}");
     assert!(rebalances >= 2, "only {rebalances} rebalances");
@@ -161,10 +161,10 @@ fn a_halo_one_stage_thinner_breaks_the_agreement() {
 }
 
 #[test]
-fn slabs_balance_and_wrap() {
+fn blocks_balance_and_wrap() {
     let sim = Simulation::new(case());
-    let x = &sim.fluid.state.x;
-    let s = Slabs::balanced(x, 3, &sim.rhs.domain);
+    let (x, dom) = (&sim.fluid.state.x, &sim.rhs.domain);
+    let s = Blocks::slabs(x, 3, dom);
     // 25 600 lattice particles in 160 columns: 3 slabs hold 53 or 54 columns
     assert!(
         s.imbalance(x.iter().copied()) < 54.0 * 3.0 / 160.0 + 1e-12,
@@ -175,6 +175,46 @@ fn slabs_balance_and_wrap() {
     let rows = s.rank_rows(0, x, 0.05);
     assert!(rows.rows.iter().any(|&i| x[i][0] > 0.95), "the halo does not wrap");
     assert!(rows.rows.iter().zip(&rows.owned).all(|(&i, &o)| o == (s.owner(x[i]) == 0)));
+    // the recursive bisection over 5 ranks: 2 blocks of 0.4 × 0.5 and 3 of 0.6 × 1/3 hold
+    // 5 120 particles each (to a lattice row or column)
+    let b = Blocks::bisected(x, 5, dom);
+    assert!(b.imbalance(x.iter().copied()) < 1.03, "imbalance {}", b.imbalance(x.iter().copied()));
+    let rows = b.rank_rows(0, x, 0.05);
+    assert!(rows.rows.iter().any(|&i| x[i][1] > 0.95), "the bisected halo does not wrap in y");
+    // a halo `depth` deep holds every particle within `depth` of an owned one (what the
+    // decomposition's exactness rests on): checked on a sample of pairs across the cuts
+    let depth = 0.05;
+    for (n, &p) in x.iter().enumerate().step_by(37) {
+        for &q in x.iter().skip(n % 11).step_by(13) {
+            let d = dom.min_image(p - q).norm();
+            if d < depth {
+                assert!(b.gap(b.owner(q), p) <= d + 1e-12, "{p:?} is {d} from {q:?} but not in its owner's halo");
+            }
+        }
+    }
+    // the halo grows with a block's perimeter: with a thin halo the bisection holds fewer rows
+    // at 8 ranks (8 blocks of 1/4 × 1/2: 1 + 12d + 32d² against 1 + 16d for slabs) and is chosen; with
+    // the halo of the tests below slabs hold fewer at 4 (1 + 8d against 1 + 8d + 16d²)
+    assert_eq!(Blocks::balanced(x, 8, dom, 0.02), Blocks::bisected(x, 8, dom));
+    assert_eq!(Blocks::balanced(x, 4, dom, 0.16), Blocks::slabs(x, 4, dom));
+}
+
+/// Ranks on blocks of the recursive bisection (2 × 2 over the periodic box, so every block has
+/// neighbours across both axes and its corners) follow the serial run to the bit.
+#[test]
+fn ranks_on_bisected_blocks_advance_the_serial_state_to_the_bit() {
+    let mut serial = Simulation::new(case());
+    let split = Decomposed::split(&serial, 4).unwrap();
+    let blocks = Blocks::bisected(&serial.fluid.state.x, 4, &serial.rhs.domain);
+    assert_ne!(blocks, Blocks::slabs(&serial.fluid.state.x, 4, &serial.rhs.domain), "the bisection is the slabs");
+    let mut d = Decomposed::with_blocks(&serial, blocks, split.depth);
+    for n in 1..=4 {
+        let (dt, dt_k) = (serial.step_once(), d.step());
+        assert_eq!(dt.to_bits(), dt_k.to_bits(), "Δt differs at step {n}");
+        assert_eq!(bits(&serial.fluid), bits(&fluid_of(&d.gather())), "the state differs after step {n}");
+        assert!(d.held_over_owned() < 4.0 * 0.9, "the ranks hold {:.2} × the particles", d.held_over_owned());
+    }
+    assert_eq!(d.rebalances, 0, "the blocks were cut again (as slabs)");
 }
 
 #[test]

@@ -74,6 +74,7 @@ fn summary(dir: &Path) -> serde_json::Value {
         "neighbour_rebuilds",
         "ranks",
         "halo_depth_m",
+        "decomposition",
         "held_over_owned",
         "iips_over_ranks",
         "iips_pass_halo_depth_m",
@@ -149,7 +150,7 @@ fn two_and_three_ranks_equal_the_serial_run_to_the_bit() {
             serde_json::from_str(&std::fs::read_to_string(d.join("summary.json")).unwrap()).unwrap();
         assert_eq!(s["ranks"], np, "the summary names the rank count");
         // the halo of one evaluation (two supports, 0.0375 L, and the step's travel, 0.0225 L:
-        // 0.06 L) about slabs of L/np: the ranks hold 1 + 2·0.06·np of the particles
+        // 0.06 L) about blocks of L/np: the ranks hold 1 + 2·0.06·np of the particles
         // (1.24, 1.36; a halo for the whole step, 0.135 L, would hold 1.54 and 1.81), so the
         // halo's edge is inside the box and its rows take their owners' stage state
         let held = s["held_over_owned"].as_f64().unwrap();
