@@ -73,6 +73,8 @@ use crate::Vec2;
 #[derive(Clone, Debug, PartialEq)]
 pub struct Blocks {
     parts: Vec<[Vec2; 2]>,
+    /// Per block: how many of the positions it was cut from it holds, and their extent.
+    fill: Vec<(usize, Vec2)>,
     /// Length of each periodic axis (None when the axis is bounded).
     period: [Option<f64>; 2],
     /// Cut by the recursive bisection (else slabs along x).
@@ -90,7 +92,7 @@ impl Blocks {
             return slabs;
         }
         let bisected = Self::bisected(x, k, domain);
-        if bisected.held(x, depth) < slabs.held(x, depth) {
+        if bisected.held_estimate(depth) < slabs.held_estimate(depth) {
             bisected
         } else {
             slabs
@@ -118,10 +120,11 @@ impl Blocks {
                 (lo[a], hi[a]) = (domain.lo[a], domain.hi[a]);
             }
         }
-        let mut parts = Vec::with_capacity(k);
-        bisect(&mut xs, k, [lo, hi], axis, &mut parts);
+        let mut cut = Vec::with_capacity(k);
+        bisect(&mut xs, k, [lo, hi], axis, &mut cut);
+        let (parts, fill) = cut.into_iter().unzip();
         let period = [0, 1].map(|a| domain.periodic[a].then(|| domain.hi[a] - domain.lo[a]));
-        Blocks { parts, period, bisected: axis.is_none() }
+        Blocks { parts, fill, period, bisected: axis.is_none() }
     }
 
     pub fn ranks(&self) -> usize {
@@ -165,9 +168,19 @@ impl Blocks {
         along(0).hypot(along(1))
     }
 
-    /// The rows all ranks hold for the positions `x` with a halo `depth` deep.
-    fn held(&self, x: &[Vec2], depth: f64) -> usize {
-        x.iter().map(|&p| (0..self.ranks()).filter(|&r| self.gap(r, p) < depth).count()).sum()
+    /// The rows all ranks hold with a halo `depth` deep, estimated from each block's particles
+    /// in O(K) (counting them would be O(N K) on every rank at every cut): a block of n
+    /// particles spread over w × h holds about n (1 + a_x d/w)(1 + a_y d/h), with a its sides
+    /// that face another block along each axis (none along a periodic axis it spans, two along
+    /// one it does not, its cut sides along a bounded one).
+    fn held_estimate(&self, depth: f64) -> f64 {
+        let facing = |b: &[Vec2; 2], a: usize| match self.period[a] {
+            Some(l) if b[1][a] - b[0][a] >= l * (1.0 - 1e-12) => 0.0,
+            Some(_) => 2.0,
+            None => (b[0][a].is_finite() as u8 + b[1][a].is_finite() as u8) as f64,
+        };
+        let grown = |b: &[Vec2; 2], ext: Vec2, a: usize| 1.0 + facing(b, a) * depth / ext[a].max(1e-12 * depth);
+        self.parts.iter().zip(&self.fill).map(|(b, &(n, ext))| n as f64 * grown(b, ext, 0) * grown(b, ext, 1)).sum()
     }
 
     /// The rows rank `r` holds for the positions `x`: its own and every particle within `depth`
@@ -195,21 +208,23 @@ impl Blocks {
     }
 }
 
-/// Cuts `part`, which holds the positions `xs`, into `k` blocks appended to `out`: across
-/// `axis`, or across the positions' longer extent when None (x on a tie), between two particles
-/// so that none sits on a cut.
-fn bisect(xs: &mut [Vec2], k: usize, part: [Vec2; 2], axis: Option<usize>, out: &mut Vec<[Vec2; 2]>) {
+/// A block's bounds, and how many particles it was cut with and their extent.
+type Cut = ([Vec2; 2], (usize, Vec2));
+
+/// Cuts `part`, which holds the positions `xs`, into `k` blocks appended to `out` with their
+/// particle counts and extents: across `axis`, or across the positions' longer extent when None
+/// (x on a tie), between two particles so that none sits on a cut.
+fn bisect(xs: &mut [Vec2], k: usize, part: [Vec2; 2], axis: Option<usize>, out: &mut Vec<Cut>) {
+    let extent = |a: usize| {
+        let (lo, hi) = xs.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), p| (l.min(p[a]), h.max(p[a])));
+        hi - lo
+    };
+    let ext = Vec2::new(extent(0), extent(1));
     if k == 1 {
-        out.push(part);
+        out.push((part, (xs.len(), ext)));
         return;
     }
-    let a = axis.unwrap_or_else(|| {
-        let extent = |a: usize| {
-            let (lo, hi) = xs.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), p| (l.min(p[a]), h.max(p[a])));
-            hi - lo
-        };
-        (extent(1) > extent(0)) as usize
-    });
+    let a = axis.unwrap_or((ext[1] > ext[0]) as usize);
     xs.sort_by(|p, q| p[a].total_cmp(&q[a]));
     let k1 = k / 2;
     let q = k1 * xs.len() / k;
