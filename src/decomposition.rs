@@ -46,9 +46,9 @@
 //! solve (of the displacement), refreshes its halo's state before each ACS sub-step and after the
 //! update, and reduces over the ranks; it reads one support around a row, so its moves have the
 //! halo's depth less one support as room ([`pass_room`]), and a pass that moves particles
-//! further runs again from its start on a deeper halo (crate::distributed). Every sum of the pass is exact before its one rounding
-//! (crate::shifting::exact_sum), so the order of the terms does not matter: the result is the
-//! serial run's to the bit on any rank count. The cases the split pass does not cover (the
+//! further runs again from its start on a deeper halo (crate::distributed). Every sum of the
+//! pass is exact before its one rounding (crate::shifting::exact_sum), so the order of the
+//! terms does not matter: the result is the serial run's to the bit on any rank count. The cases the split pass does not cover (the
 //! solvers other than MINRES, the polish, localised unknowns) run it on the whole state, the
 //! same on every rank: when the trigger level h·L∞(∇C) (the largest over the ranks' owned
 //! unknowns, [`Rank::iips_level`]) passes the threshold, every rank gathers all owned
@@ -132,7 +132,7 @@ impl Blocks {
     }
 
     /// How the blocks were cut: "slabs" (along x) or "bisection" (recursive coordinate
-    /// bisection).
+    /// bisection), as the log and summary.json name it.
     pub fn kind(&self) -> &'static str {
         if self.bisected {
             "bisection"
@@ -268,7 +268,8 @@ pub fn halo_travel(case: &Case) -> f64 {
 /// ACS's pairs at each sub-step, MLS's fit around the new position, the wall clip), and the
 /// halo's rows take their owners' values before each, so an owned row reads every particle it
 /// would read in the serial run while no two particles close in by more than
-/// `depth − support`: while twice the pass's largest excursion ([`crate::shifting::iips::IipsReport::max_excursion`]) stays within it.
+/// `depth − support`: while twice the pass's largest excursion
+/// ([`crate::shifting::iips::IipsReport::max_excursion`]) stays within it.
 pub fn pass_room(depth: f64, support: f64) -> f64 {
     depth - support
 }
@@ -415,6 +416,12 @@ impl Rank {
 
     fn owned_rows(&self) -> impl Iterator<Item = usize> + '_ {
         self.owned.iter().enumerate().filter(|(_, &o)| o).map(|(i, _)| i)
+    }
+
+    /// Whether this rank owns fluid row `i`: its own free rows, and the inlet buffer's rows
+    /// (which every rank holds) in its block.
+    pub fn owns(&self, i: usize, blocks: &Blocks) -> bool {
+        self.owned.get(i).copied().unwrap_or_else(|| blocks.owner(self.sim.fluid.state.x[i]) == self.me)
     }
 
     /// Rows held and rows owned (of the free fluid).

@@ -107,8 +107,8 @@ impl<C: Communicator> Comm<'_, C> {
         ExactSum::from_words(&dt, &st)
     }
 
-    /// Every rank's `part` of the reductions merged ([`Partial::merge`]): the sums and maxima
-    /// on every rank, the fluid near the jet's plate on rank 0.
+    /// Every rank's `part` of the reductions merged: the exact sums added and the maxima taken
+    /// on every rank, the fluid near the jet's plate gathered on rank 0.
     pub fn merged(&self, part: Partial) -> Partial {
         let t = Instant::now();
         let mut maxima = part.maxima;
@@ -195,11 +195,10 @@ impl<'a, 'b, C: Communicator> Halo<'a, 'b, C> {
     /// The inlet buffer's rows, which every rank holds, are owned by position like the free
     /// rows, so that ACS's exchanges with them are the owner's.
     fn new(comm: &'a Comm<'b, C>, rank: &Rank, blocks: &Blocks) -> Self {
-        let (k, me, n_free) = (comm.size(), comm.rank(), rank.sim.n_free());
+        let (k, n_free) = (comm.size(), rank.sim.n_free());
         let n_fluid = rank.sim.rhs.layout.n_fluid;
         let (x, id) = (&rank.sim.fluid.state.x, &rank.sim.fluid.id);
-        let mut owned = rank.owned.clone();
-        owned.extend((n_free..n_fluid).map(|i| blocks.owner(x[i]) == me));
+        let owned: Vec<bool> = (0..n_fluid).map(|i| rank.owns(i, blocks)).collect();
         let mut recv = vec![Vec::new(); k];
         for i in (0..n_fluid).filter(|&i| !owned[i]) {
             recv[blocks.owner(x[i])].push(i);
@@ -372,11 +371,7 @@ pub fn run<C: Communicator>(case: Case, opts: &RunOptions, world: &C) -> Result<
     if me == 0 && !opts.quiet {
         let how = if split { "split over the ranks" } else { "on the gathered state" };
         let iips = if global.shifting.is_some() { format!(", IIPS {how}") } else { String::new() };
-        let how = match blocks.kind() {
-            "slabs" => "slabs along x",
-            _ => "blocks of a recursive bisection",
-        };
-        log::info!("{k} MPI ranks, {how}, halo {depth:.4} m deep{iips}");
+        log::info!("{k} MPI ranks, decomposition: {}, halo {depth:.4} m deep{iips}", blocks.kind());
     }
     let mut last_dt = 0.0;
     let mut min_dt: Option<f64> = None;
@@ -424,12 +419,9 @@ pub fn run<C: Communicator>(case: Case, opts: &RunOptions, world: &C) -> Result<
         let bad = comm.any(rank.sim.check().is_some());
         let due = snapshots.due(t);
         let last = done || interrupted || bad;
-        // the observers' reductions over the ranks' own rows, merged on every rank (exact)
-        // (a wall's pairs with the inlet buffer's rows, which every rank holds, are counted by
-        // the owner by position)
-        let mine =
-            |i: usize| rank.owned.get(i).copied().unwrap_or_else(|| blocks.owner(rank.sim.fluid.state.x[i]) == me);
-        let mut merged = comm.merged(rank.sim.partial(&mine));
+        // the observers' reductions over the ranks' own rows, merged on every rank (exact; a
+        // wall's pairs with the inlet buffer's rows are counted by their owner by position)
+        let mut merged = comm.merged(rank.sim.partial(&|i| rank.owns(i, &blocks)));
         // rank 0's part: the observers at every step, as the serial run's; the whole state
         // gathered for a snapshot and at the end
         let mut output = || -> Result<()> {

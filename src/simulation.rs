@@ -68,8 +68,7 @@ pub struct Reduced {
 
 /// What [`Reduced`] is made of, over some of the free rows ([`Simulation::partial`]): sums
 /// and maxima. The sums are exact (crate::shifting::exact_sum), so the parts of a run split
-/// over ranks, added ([`Partial::merge`], or digit by digit over MPI), are the whole's sums to
-/// the bit, and [`Partial::finish`] gives the serial run's [`Reduced`] without gathering the
+/// over ranks, added digit by digit (crate::distributed), are the whole's sums to the bit, and [`Partial::finish`] gives the serial run's [`Reduced`] without gathering the
 /// state.
 #[derive(Clone, Debug)]
 pub struct Partial {
@@ -90,13 +89,6 @@ pub struct Partial {
 const STATE_SUMS: usize = 7;
 
 impl Partial {
-    /// Adds the sums and takes the larger maxima of `other` (exact: any order).
-    pub fn merge(&mut self, other: &Partial) {
-        self.sums.iter_mut().zip(&other.sums).for_each(|(a, b)| a.merge(b));
-        self.maxima.iter_mut().zip(other.maxima).for_each(|(a, b)| *a = a.max(b));
-        self.plate.extend_from_slice(&other.plate);
-    }
-
     /// The reduced quantities of `sim`'s case at its clock from the sums of all free rows.
     pub fn finish(&mut self, sim: &Simulation) -> Reduced {
         let v = |k: usize| self.sums[k].value();

@@ -68,8 +68,8 @@ pub fn summary(sim: &Simulation, run: &RunFacts) -> Value {
     if let Some(e) = red.errors {
         summary["errors"] = serde_json::to_value(e).unwrap();
     }
-    let bodies: Vec<serde_json::Value> = sim
-        .body_forces()
+    let bodies: Vec<serde_json::Value> = red
+        .forces
         .iter()
         .map(|b| json!({"name": b.name, "cd": b.cd, "cl": b.cl, "fx": b.force.total()[0], "fy": b.force.total()[1]}))
         .collect();
