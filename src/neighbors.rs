@@ -51,6 +51,77 @@ struct CellGrid {
     /// Scratch of the counting sort.
     fill: Vec<usize>,
     periodic: [bool; 2],
+    /// The positions in cell order (`items`' order), wrapped into the box on periodic axes.
+    xs: Vec<Vec2>,
+    /// The box's length (the shift of a periodic image).
+    len: Vec2,
+}
+
+/// The columns of a row of a neighbour build: `scan(i, f)` calls `f(j)` once for every j ≠ i
+/// within the build's radius of i, in any order.
+trait RowScan {
+    fn scan(&self, i: usize, f: &mut impl FnMut(u32));
+}
+
+impl<F: Fn(usize, &mut dyn FnMut(u32))> RowScan for F {
+    fn scan(&self, i: usize, f: &mut impl FnMut(u32)) {
+        self(i, f)
+    }
+}
+
+/// The cell-list scan of a grid whose 3 × 3 stencil holds distinct cells (at least 3 cells on
+/// every periodic axis): each stencil cell carries the shift of its periodic image, so a
+/// candidate's test is a subtraction from positions read in cell order, with no minimum image.
+/// A test within a relative 1e-7 of the radius falls back on the minimum image of the original
+/// positions, so the rows are exactly those of `r_ij < R` (the contract at the top).
+struct CellScan<'a> {
+    grid: &'a CellGrid,
+    x: &'a [Vec2],
+    domain: &'a Domain,
+    r2: f64,
+    /// Squared distances in [lo, hi) are decided by the exact test.
+    lo: f64,
+    hi: f64,
+}
+
+impl<'a> CellScan<'a> {
+    fn new(grid: &'a CellGrid, x: &'a [Vec2], domain: &'a Domain, radius: f64) -> Self {
+        let r2 = radius * radius;
+        Self { grid, x, domain, r2, lo: r2 * (1.0 - 1e-7), hi: r2 * (1.0 + 1e-7) }
+    }
+}
+
+impl RowScan for CellScan<'_> {
+    #[inline]
+    fn scan(&self, i: usize, f: &mut impl FnMut(u32)) {
+        let g = self.grid;
+        let c = g.cell_of[i] as usize;
+        let (cx, cy) = ((c % g.n[0]) as isize, (c / g.n[0]) as isize);
+        let xi = self.domain.wrap(self.x[i]);
+        for oy in -1isize..=1 {
+            let Some((yy, sy)) = g.shifted(1, cy + oy) else { continue };
+            for ox in -1isize..=1 {
+                let Some((xx, sx)) = g.shifted(0, cx + ox) else { continue };
+                let cell = xx + g.n[0] * yy;
+                let (a, b) = (g.start[cell], g.start[cell + 1]);
+                // x_i − (x_j − shift) for the image of cell (xx, yy) beside i's
+                let (px, py) = (xi[0] + sx, xi[1] + sy);
+                for (xj, &j) in g.xs[a..b].iter().zip(&g.items[a..b]) {
+                    let (dx, dy) = (px - xj[0], py - xj[1]);
+                    let d2 = dx * dx + dy * dy;
+                    if d2 < self.lo {
+                        if j as usize != i {
+                            f(j);
+                        }
+                    } else if d2 < self.hi
+                        && self.domain.min_image(self.x[i] - self.x[j as usize]).norm_squared() < self.r2
+                    {
+                        f(j);
+                    }
+                }
+            }
+        }
+    }
 }
 
 /// Runs `f(i, row)` for every row i in `rows` of the CSR layout `ptr` over `data` (which starts
@@ -123,8 +194,47 @@ impl NeighborList {
     pub fn build(&mut self, x: &[Vec2], domain: &Domain, radius: f64) {
         self.bin(x, domain, radius);
         let grid = std::mem::take(&mut self.cells);
-        self.fill(x.len(), domain, radius, x, |i, f| grid.for_each_candidate(i, f));
+        if grid.stencil_is_distinct() {
+            self.fill_scan(x.len(), &CellScan::new(&grid, x, domain, radius));
+        } else {
+            let r2 = radius * radius;
+            let within = |i: usize, j: usize| j != i && domain.min_image(x[i] - x[j]).norm_squared() < r2;
+            self.fill_scan(x.len(), &|i: usize, f: &mut dyn FnMut(u32)| {
+                grid.for_each_candidate(i, &mut |j| {
+                    if within(i, j) {
+                        f(j as u32)
+                    }
+                })
+            });
+        }
         self.cells = grid;
+    }
+
+    /// The rows of `scan` (each row's columns j ≠ i within the radius, in any order) as sorted
+    /// rows, then the pair numbering: one pass to count, one to fill and sort.
+    fn fill_scan(&mut self, n: usize, scan: &(impl RowScan + Sync)) {
+        self.row_ptr.clear();
+        self.row_ptr.resize(n + 1, 0);
+        self.row_ptr[1..].par_iter_mut().enumerate().for_each(|(i, c)| {
+            let mut k = 0;
+            scan.scan(i, &mut |_| k += 1);
+            *c = k;
+        });
+        for i in 0..n {
+            self.row_ptr[i + 1] += self.row_ptr[i];
+        }
+        let acc = self.row_ptr[n];
+        // every entry below is overwritten: resize without clearing (no memset)
+        self.col.resize(acc, 0);
+        for_each_row_mut(&mut self.col, &self.row_ptr, 0..n, &|i, row: &mut [u32]| {
+            let mut k = 0;
+            scan.scan(i, &mut |j| {
+                row[k] = j;
+                k += 1;
+            });
+            row.sort_unstable();
+        });
+        self.number_pairs(n);
     }
 
     /// Rebuilds the list from `cand`, a list of a larger radius: one distance test per candidate
@@ -200,39 +310,6 @@ impl NeighborList {
                 *q = pn[p as usize];
             }
         });
-    }
-
-    fn fill<C>(&mut self, n: usize, domain: &Domain, radius: f64, x: &[Vec2], candidates: C)
-    where
-        C: Fn(usize, &mut dyn FnMut(usize)) + Sync,
-    {
-        // Pass 1: count neighbours per particle (into row_ptr[i + 1]), then the prefix sum.
-        let r2 = radius * radius;
-        let within = |i: usize, j: usize| j != i && domain.min_image(x[i] - x[j]).norm_squared() < r2;
-        self.row_ptr.clear();
-        self.row_ptr.resize(n + 1, 0);
-        self.row_ptr[1..].par_iter_mut().enumerate().for_each(|(i, c)| {
-            candidates(i, &mut |j| *c += within(i, j) as usize);
-        });
-        for i in 0..n {
-            self.row_ptr[i + 1] += self.row_ptr[i];
-        }
-        let acc = self.row_ptr[n];
-        // every entry below is overwritten: resize without clearing (no memset)
-        self.col.resize(acc, 0);
-
-        // Pass 2: fill and sort each row.
-        for_each_row_mut(&mut self.col, &self.row_ptr, 0..n, &|i, row: &mut [u32]| {
-            let mut k = 0;
-            candidates(i, &mut |j| {
-                if within(i, j) {
-                    row[k] = j as u32;
-                    k += 1;
-                }
-            });
-            row.sort_unstable();
-        });
-        self.number_pairs(n);
     }
 
     /// From sorted rows: the count of entries j < i per row, the pairs (i, j > i) in row order
@@ -324,6 +401,9 @@ impl NeighborList {
             g.fill[c as usize] += 1;
         }
         g.periodic = domain.periodic;
+        g.len = domain.length();
+        g.xs.clear();
+        g.xs.extend(g.items.iter().map(|&i| domain.wrap(x[i as usize])));
     }
 }
 
@@ -341,6 +421,26 @@ impl CellGrid {
                     f(j as usize);
                 }
             }
+        }
+    }
+
+    /// Whether the stencil k−1, k, k+1 holds three distinct cells on every periodic axis (the
+    /// grid of [`CellScan`]).
+    fn stencil_is_distinct(&self) -> bool {
+        (0..2).all(|a| !self.periodic[a] || self.n[a] >= 3)
+    }
+
+    /// Cell k along axis a and the shift that takes a wrapped position in it to the image beside
+    /// cells 0..n (k = −1 or n on a periodic axis); `None` off a non-periodic axis.
+    #[inline]
+    fn shifted(&self, a: usize, k: isize) -> Option<(usize, f64)> {
+        let n = self.n[a] as isize;
+        if k < 0 {
+            self.periodic[a].then(|| ((k + n) as usize, self.len[a]))
+        } else if k >= n {
+            self.periodic[a].then(|| ((k - n) as usize, -self.len[a]))
+        } else {
+            Some((k as usize, 0.0))
         }
     }
 
@@ -638,6 +738,32 @@ mod tests {
         check(&x, &d2, 0.13);
         let d3 = Domain { periodic: [false, false], ..d };
         check(&x, &d3, 0.3);
+    }
+
+    /// Runge–Kutta stage positions lie up to a step's travel outside the box, and a lattice whose
+    /// spacing and offset are not binary-exact puts many pairs within round-off of the cut-off:
+    /// the cell scan (image shifts from wrapped positions) still gives brute force's minimum-image
+    /// rows, the band near the cut-off decided by the exact test.
+    #[test]
+    fn cell_scan_outside_the_box_and_at_the_cutoff() {
+        let d = Domain { lo: Vec2::new(-0.3, 0.1), hi: Vec2::new(0.7, 0.8), periodic: [true, true] };
+        let mut s = 11;
+        let x: Vec<Vec2> = (0..600).map(|_| Vec2::new(-0.35 + 1.1 * lcg(&mut s), 0.05 + 0.8 * lcg(&mut s))).collect();
+        check(&x, &d, 0.19);
+        check(&x, &Domain { periodic: [false, true], ..d }, 0.19);
+        let dx = 0.1 / 3.0;
+        let (nx, ny) = (30, 21);
+        let lattice = Domain {
+            lo: Vec2::new(-0.3, 0.1),
+            hi: Vec2::new(-0.3 + nx as f64 * dx, 0.1 + ny as f64 * dx),
+            periodic: [true, true],
+        };
+        let x: Vec<Vec2> = (0..nx * ny)
+            .map(|k| Vec2::new(-0.3 + (k % nx) as f64 * dx + 0.5 * dx, 0.1 + (k / nx) as f64 * dx + 0.5 * dx))
+            .collect();
+        for r in [2.0 * dx, 3.0 * dx, 5f64.sqrt() * dx] {
+            check(&x, &lattice, r);
+        }
     }
 
     /// Boxes only 2–3 search radii wide (one or two cells per axis) still match brute force.
