@@ -486,6 +486,10 @@ pub struct NeighborSearch {
     /// Number of cell-list rebuilds so far.
     pub rebuilds: u64,
     scratch: RelabelScratch,
+    /// Positions of the last filter of [`NeighborSearch::update_loose`] (empty: none valid),
+    /// and its radius.
+    loose_ref: Vec<Vec2>,
+    loose_radius: f64,
 }
 
 impl NeighborSearch {
@@ -514,10 +518,50 @@ impl NeighborSearch {
         out.filter_from(&self.candidates, x, domain, radius);
     }
 
+    /// Writes into `out` a list that holds every pair closer than `radius` at `x`, and may hold
+    /// pairs up to `radius + slack`: the exact list of radius + slack at positions no particle
+    /// has moved more than slack/2 from. `out` is kept as it is while that holds, so that the
+    /// stages of a time step share one filter; `out` must be the list of the last such call
+    /// (the right-hand side's). A caller must accept the pairs at r ≥ radius: the kernel and its
+    /// derivatives vanish there, so each adds an exact zero to every kernel sum. Returns whether
+    /// `out` was filtered again.
+    pub fn update_loose(
+        &mut self,
+        x: &[Vec2],
+        domain: &Domain,
+        radius: f64,
+        slack: f64,
+        out: &mut NeighborList,
+    ) -> bool {
+        let (wide, half) = (radius + slack, 0.5 * slack);
+        let valid = self.loose_radius == wide
+            && self.loose_ref.len() == x.len()
+            && out.len() == x.len()
+            && !x
+                .par_iter()
+                .zip(self.loose_ref.par_iter())
+                .any(|(a, b)| domain.min_image(a - b).norm_squared() > half * half);
+        if valid {
+            return false;
+        }
+        self.update(x, domain, wide, out);
+        self.loose_ref.clear();
+        self.loose_ref.extend_from_slice(x);
+        self.loose_radius = wide;
+        true
+    }
+
+    /// Forgets the list of [`NeighborSearch::update_loose`]: its next call filters again (for a
+    /// caller that has written another list into it).
+    pub fn forget_loose(&mut self) {
+        self.loose_ref.clear();
+    }
+
     /// Forgets the candidate list: the next update rebuilds it. For a change of the rows that
     /// the position test cannot see (rows removed and others added in their place).
     pub fn invalidate(&mut self) {
         self.x_ref.clear();
+        self.loose_ref.clear();
     }
 
     /// Carries the candidate list through a re-layout of the rows that removes and reorders but
@@ -540,6 +584,8 @@ impl NeighborSearch {
 
     /// The re-layout to `n` rows, new row i being old row `old(i)` or new.
     fn remap(&mut self, n: usize, old: impl Fn(usize) -> Option<usize>, x: &[Vec2], domain: Option<&Domain>) {
+        // the rows the loose list numbers are gone
+        self.loose_ref.clear();
         let n_old = self.x_ref.len();
         if n_old == 0 || self.candidates.len() != n_old {
             self.x_ref.clear();
@@ -827,6 +873,54 @@ mod tests {
             }
         }
         assert!(search.rebuilds > 1 && search.rebuilds < 30, "rebuilds {}", search.rebuilds);
+    }
+
+    /// The right-hand side's loose list: the list of r + slack when filtered; kept while no
+    /// particle has moved more than slack/2, and then still holding every pair closer than r;
+    /// filtered again when one has, after a re-layout, for another slack, or when forgotten.
+    #[test]
+    fn loose_list_holds_every_pair_while_valid_and_is_filtered_again_after() {
+        let d = Domain { lo: Vec2::new(0.0, 0.0), hi: Vec2::new(1.0, 1.0), periodic: [true, true] };
+        let mut s = 13;
+        let x: Vec<Vec2> = (0..600).map(|_| Vec2::new(lcg(&mut s), lcg(&mut s))).collect();
+        let (r, slack) = (0.1, 0.004);
+        let mut search = NeighborSearch::default();
+        let mut out = NeighborList::default();
+        assert!(search.update_loose(&x, &d, r, slack, &mut out), "the first call filters");
+        let mut wide = NeighborList::default();
+        wide.build(&x, &d, r + slack);
+        assert_same(&out, &wide);
+        // every particle moved by less than slack/2: the list is kept and still holds every pair
+        // closer than r
+        let mut moved = 0.0f64;
+        let y: Vec<Vec2> = x
+            .iter()
+            .map(|p| {
+                let m = Vec2::new(lcg(&mut s) - 0.5, lcg(&mut s) - 0.5) * (0.99 * slack / 2.0_f64.sqrt());
+                moved = moved.max(m.norm());
+                d.wrap(p + m)
+            })
+            .collect();
+        assert!(moved < 0.5 * slack && moved > 0.3 * slack, "moved {moved}");
+        assert!(!search.update_loose(&y, &d, r, slack, &mut out), "kept within slack/2");
+        let b = brute(&y, &d, r);
+        for i in 0..y.len() {
+            let row = &out.col[out.row(i)];
+            assert!(b[i].iter().all(|j| row.binary_search(j).is_ok()), "row {i} lost a pair closer than r");
+        }
+        // one particle beyond slack/2: filtered again, exactly the list of r + slack
+        let mut z = y.clone();
+        z[7] = d.wrap(x[7] + Vec2::new(0.51 * slack, 0.0));
+        assert!(search.update_loose(&z, &d, r, slack, &mut out));
+        wide.build(&z, &d, r + slack);
+        assert_same(&out, &wide);
+        // a re-layout forgets it, and so does another radius
+        search.relabel(&(0..z.len()).collect::<Vec<_>>());
+        assert!(search.update_loose(&z, &d, r, slack, &mut out));
+        assert!(search.update_loose(&z, &d, r, 2.0 * slack, &mut out));
+        assert!(!search.update_loose(&z, &d, r, 2.0 * slack, &mut out));
+        search.forget_loose();
+        assert!(search.update_loose(&z, &d, r, 2.0 * slack, &mut out));
     }
 
     /// Callers sharing the service with their own positions and radii (the right-hand side at

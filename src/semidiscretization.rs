@@ -141,7 +141,19 @@ pub struct SemiDiscretization {
     /// Set by [`SemiDiscretization::evaluate_prepared`]: the next evaluation's state is the one
     /// [`SemiDiscretization::prepare`] last saw, so passes 1–4a are not repeated.
     reuse_prepared: bool,
+    /// Whether `nl` may hold pairs at r ≥ R (see [`SemiDiscretization::tighten`]).
+    loose: bool,
+    /// The slack of the list as a fraction of R: `LOOSE_SLACK`, or 0 for the exact list at every
+    /// stage (tests/determinism.rs compares the two).
+    pub loose_slack: f64,
 }
+
+/// The right-hand side's list is filtered with the radius (1 + LOOSE_SLACK) R and kept while no
+/// particle has moved more than LOOSE_SLACK R / 2 since ([`NeighborSearch::update_loose`]): a
+/// step moves particles by about CFL · Ma / 2 ≈ 0.01 R, so one filter serves a step's stages or
+/// more instead of one filter per stage. The pairs it adds (≈ 2 · LOOSE_SLACK more) lie where the
+/// kernel and its derivatives are exactly zero, so every sum over them is the same to the bit.
+const LOOSE_SLACK: f64 = 0.04;
 
 impl SemiDiscretization {
     /// `dx` is the initial lattice spacing: det B_ref of §4.1 is taken on that ideal lattice.
@@ -164,6 +176,8 @@ impl SemiDiscretization {
             pairs: PairBuffers::default(),
             det_b_ref: lattice_det_b(&kernel, dx),
             reuse_prepared: false,
+            loose: false,
+            loose_slack: LOOSE_SLACK,
         }
     }
 
@@ -179,9 +193,26 @@ impl SemiDiscretization {
         }
     }
 
-    /// The neighbour list of the state last evaluated.
+    /// The neighbour list of the state last evaluated. It may hold pairs up to (1 +
+    /// `LOOSE_SLACK`) R apart, which add exact zeros to kernel sums; [`SemiDiscretization::tighten`]
+    /// makes it exact.
     pub fn neighbors(&self) -> &NeighborList {
         &self.nl
+    }
+
+    /// Makes the list of the state last prepared, `s`, exactly the pairs closer than R (and its
+    /// pair geometry with it), for a caller that reads the list as a set of neighbours (IIPS's
+    /// rings and pattern, the wall clip) rather than through kernel sums. ∇C and the other
+    /// prepared fields are kernel sums, the same to the bit either way.
+    pub fn tighten(&mut self, s: &State) {
+        if !std::mem::take(&mut self.loose) {
+            return;
+        }
+        let t = self.timers.start();
+        self.search.update(&s.x, &self.domain, self.kernel.support(), &mut self.nl);
+        self.search.forget_loose();
+        self.timers.stop(Phase::Neighbours, t);
+        self.pairs.geo.compute(&self.nl, &s.x, &self.domain, &self.kernel);
     }
 
     /// Reference det B for the first-order fallback of §4.1: det B on the ideal square lattice of
@@ -240,7 +271,10 @@ impl SemiDiscretization {
         let RowLayout { n_free, n_fluid: nf, .. } = self.layout;
         debug_assert_eq!(self.layout.n, n, "the state and the row layout disagree");
         let t = self.timers.start();
-        self.search.update(&s.x, &self.domain, self.kernel.support(), &mut self.nl);
+        // one filter serves the stages of a step or more (see `LOOSE_SLACK`)
+        let support = self.kernel.support();
+        self.search.update_loose(&s.x, &self.domain, support, self.loose_slack * support, &mut self.nl);
+        self.loose = self.loose_slack > 0.0;
         self.timers.stop(Phase::Neighbours, t);
 
         let t = self.timers.start();
@@ -516,7 +550,10 @@ impl<R: RiemannSolver, L: Limiter, V: Viscosity> FluxPass<'_, R, L, V> {
             let p = p0 + k;
             let [a, b] = self.pairs[p];
             let (i, j) = (a as usize, b as usize);
-            if j < self.nf {
+            if self.fw[p] == 0.0 {
+                // r ≥ R (a pair of the loose list, see `LOOSE_SLACK`): every term is an exact zero
+                (fm[k], fq[k], fv[k]) = (0.0, Vec2::zeros(), 0.0);
+            } else if j < self.nf {
                 queue[queued] = k;
                 queued += 1;
                 if queued == LANES {

@@ -149,3 +149,38 @@ fn activation_reuse_equals_recomputation() {
         }
     }
 }
+
+/// The right-hand side's list is filtered once for several stages with a slack and holds pairs
+/// beyond the support, which add exact zeros (`semidiscretization::LOOSE_SLACK`): runs with it are
+/// the runs with the exact list at every stage, to the bit, through IIPS activations (which make
+/// the list exact first), walls, a moving body, inflow and a free surface.
+#[test]
+fn loose_neighbour_list_is_the_exact_one_to_the_bit() {
+    for (file, sets, steps) in [
+        ("taylor_green.toml", vec!["resolution.dx=0.05", "setup.perturbation=0.2", "shifting.kind=iips-mls"], 60),
+        ("moving_box.toml", vec!["resolution.dx=0.1", "shifting.kind=iips-acs"], 300),
+        ("impinging_jet.toml", vec!["resolution.dx=0.2", "shifting.kind=iips-mls"], 120),
+    ] {
+        let mut loose = Simulation::new(common::load(file, &sets));
+        let mut exact = Simulation::new(common::load(file, &sets));
+        exact.rhs.loose_slack = 0.0;
+        let mut wider = 0;
+        for step in 0..steps {
+            loose.step_once();
+            exact.step_once();
+            let (a, b) = (&loose.fluid.state, &exact.fluid.state);
+            assert!(
+                vec2_bits(&a.x) == vec2_bits(&b.x) && vec2_bits(&a.mom) == vec2_bits(&b.mom),
+                "{file}: step {step} differs"
+            );
+            assert!(rate_bits(&loose.k0) == rate_bits(&exact.k0), "{file}: rates of step {step} differ");
+            wider += (loose.rhs.neighbors().pairs.len() > exact.rhs.neighbors().pairs.len()) as usize;
+        }
+        let (a, b) = (&loose.fluid.state, &exact.fluid.state);
+        let f = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert!(f(&a.vol) == f(&b.vol) && f(&a.mass) == f(&b.mass), "{file}: volumes or masses differ");
+        assert!(loose.shifting.as_ref().unwrap().totals.activations > 0, "{file}: no IIPS activation");
+        // the loose list held pairs beyond the support at most steps, so the comparison tested it
+        assert!(wider > steps / 2, "{file}: the loose list was wider at only {wider} of {steps} steps");
+    }
+}

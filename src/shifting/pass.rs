@@ -306,6 +306,8 @@ impl ShiftingPass {
         let t0 = Instant::now();
         let dom = cx.rhs.domain;
         let st = &mut *cx.state;
+        // the rings, the pattern and the wall clip read the list as neighbours, not as kernel sums
+        cx.rhs.tighten(st);
         let localised = sp.choose_unknowns(&cx.rhs.aux.grad_c, &cx.rhs.nl);
         let unknowns = if localised { &sp.unknowns } else { &sp.active };
         let across = cx.across;
