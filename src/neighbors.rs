@@ -904,9 +904,9 @@ mod tests {
         assert!(moved < 0.5 * slack && moved > 0.3 * slack, "moved {moved}");
         assert!(!search.update_loose(&y, &d, r, slack, &mut out), "kept within slack/2");
         let b = brute(&y, &d, r);
-        for i in 0..y.len() {
+        for (i, near) in b.iter().enumerate() {
             let row = &out.col[out.row(i)];
-            assert!(b[i].iter().all(|j| row.binary_search(j).is_ok()), "row {i} lost a pair closer than r");
+            assert!(near.iter().all(|j| row.binary_search(j).is_ok()), "row {i} lost a pair closer than r");
         }
         // one particle beyond slack/2: filtered again, exactly the list of r + slack
         let mut z = y.clone();
