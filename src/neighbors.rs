@@ -33,11 +33,17 @@ pub struct NeighborList {
     lower: Vec<u32>,
     /// Per particle: index of its first pair (i, j > i) (scratch of the pair numbering).
     pair_start: Vec<usize>,
-    /// Scratch of `filter_from`: per candidate pair, its index here (`DROPPED` if it is not
-    /// kept); the kept pairs before each chunk of `FILTER_CHUNK` candidate pairs.
+    cells: CellGrid,
+}
+
+/// Scratch of [`NeighborList::filter_from`], sized by the candidates, so kept with them (in
+/// [`NeighborSearch`]) and warm for every list filtered from them: per candidate pair, its index
+/// in the filtered list (`DROPPED` if it is not kept); the kept pairs before each chunk of
+/// `FILTER_CHUNK` candidate pairs.
+#[derive(Default, Clone, Debug)]
+struct FilterScratch {
     pair_new: Vec<u32>,
     chunk_ptr: Vec<usize>,
-    cells: CellGrid,
 }
 
 #[derive(Default, Clone, Debug)]
@@ -164,6 +170,17 @@ pub(crate) fn for_each_row_mut2<A: Send, B: Send>(
     }
 }
 
+/// `v.resize(n, fill)`, but a buffer that must grow takes twice the room asked: the pair and
+/// entry counts of the lists drift as particles move, and a buffer sized exactly by its first use
+/// would then grow again after warm-up (tests/allocations.rs). The room beyond n is never
+/// written, so it takes no resident memory.
+pub(crate) fn resize_with_room<T: Clone>(v: &mut Vec<T>, n: usize, fill: T) {
+    if v.capacity() < n {
+        v.reserve(2 * n - v.len());
+    }
+    v.resize(n, fill);
+}
+
 /// Candidate pairs per parallel task of [`NeighborList::filter_from`].
 const FILTER_CHUNK: usize = 4096;
 /// `pair_new` of a candidate pair that is not kept.
@@ -225,7 +242,7 @@ impl NeighborList {
         }
         let acc = self.row_ptr[n];
         // every entry below is overwritten: resize without clearing (no memset)
-        self.col.resize(acc, 0);
+        resize_with_room(&mut self.col, acc, 0);
         for_each_row_mut(&mut self.col, &self.row_ptr, 0..n, &|i, row: &mut [u32]| {
             let mut k = 0;
             scan.scan(i, &mut |j| {
@@ -242,17 +259,30 @@ impl NeighborList {
     /// keeps the order of the candidates' sorted rows and row-ordered pairs, so this is the list a
     /// cell-list build gives, numbering included, at a fraction of its cost (no cell stencil,
     /// half the tests, no search for the pair of an entry).
-    pub fn filter_from(&mut self, cand: &NeighborList, x: &[Vec2], domain: &Domain, radius: f64) {
+    fn filter_from(
+        &mut self,
+        cand: &NeighborList,
+        scratch: &mut FilterScratch,
+        x: &[Vec2],
+        domain: &Domain,
+        radius: f64,
+    ) {
+        let FilterScratch { pair_new, chunk_ptr } = scratch;
         let n = x.len();
         debug_assert_eq!(cand.len(), n, "candidates of another layout");
         let r2 = radius * radius;
         let cp = &cand.pairs;
         let nch = cp.len().div_ceil(FILTER_CHUNK);
-        // 1. the test (1 kept, 0 not) and the kept count of each chunk, then the offsets
-        self.pair_new.resize(cp.len(), 0);
-        self.chunk_ptr.clear();
-        self.chunk_ptr.resize(nch + 1, 0);
-        self.pair_new.par_chunks_mut(FILTER_CHUNK).zip(self.chunk_ptr[1..].par_iter_mut()).enumerate().for_each(
+        // 1. the test (1 kept, 0 not) and the kept count of each chunk, then the offsets. The
+        // candidates' count drifts as particles move: the scratch takes room for more at once,
+        // so that a drift past its first size allocates nothing (tests/allocations.rs)
+        resize_with_room(pair_new, cp.len(), 0);
+        chunk_ptr.clear();
+        if chunk_ptr.capacity() < nch + 1 {
+            chunk_ptr.reserve(2 * (nch + 1));
+        }
+        chunk_ptr.resize(nch + 1, 0);
+        pair_new.par_chunks_mut(FILTER_CHUNK).zip(chunk_ptr[1..].par_iter_mut()).enumerate().for_each(
             |(c, (flags, count))| {
                 let mut k = 0;
                 for (o, &[i, j]) in flags.iter_mut().zip(&cp[c * FILTER_CHUNK..]) {
@@ -264,12 +294,12 @@ impl NeighborList {
             },
         );
         for c in 0..nch {
-            self.chunk_ptr[c + 1] += self.chunk_ptr[c];
+            chunk_ptr[c + 1] += chunk_ptr[c];
         }
         // 2. the new index of each candidate pair and the kept pairs, chunk by chunk
-        self.pairs.resize(self.chunk_ptr[nch], [0, 0]);
-        let chunk_ptr = &self.chunk_ptr;
-        self.pair_new.par_chunks_mut(FILTER_CHUNK).enumerate().for_each(|(c, ids)| {
+        resize_with_room(&mut self.pairs, chunk_ptr[nch], [0, 0]);
+        let chunk_ptr: &[usize] = chunk_ptr;
+        pair_new.par_chunks_mut(FILTER_CHUNK).enumerate().for_each(|(c, ids)| {
             let mut next = chunk_ptr[c] as u32;
             for id in ids.iter_mut() {
                 *id = if *id == 1 {
@@ -280,7 +310,7 @@ impl NeighborList {
                 };
             }
         });
-        let pn = &self.pair_new;
+        let pn: &[u32] = pair_new;
         // the kept pairs of chunk c fill its segment chunk_ptr[c]..chunk_ptr[c + 1]
         let mut none = vec![(); self.pairs.len()];
         for_each_row_mut2(&mut self.pairs, &mut none, chunk_ptr, 0..nch, 1, &|c, out, _| {
@@ -300,8 +330,8 @@ impl NeighborList {
         }
         let acc = self.row_ptr[n];
         // every entry below is overwritten: resize without clearing (no memset)
-        self.col.resize(acc, 0);
-        self.pair_of.resize(acc, 0);
+        resize_with_room(&mut self.col, acc, 0);
+        resize_with_room(&mut self.pair_of, acc, 0);
         for_each_row_mut2(&mut self.col, &mut self.pair_of, &self.row_ptr, 0..n, 512, &|i, col, pair_of| {
             let e = cand.row(i);
             let kept = cand.col[e.clone()].iter().zip(&cand.pair_of[e]).filter(|(_, &p)| pn[p as usize] != DROPPED);
@@ -331,8 +361,8 @@ impl NeighborList {
             np += self.row_ptr[i + 1] - self.row_ptr[i] - self.lower[i] as usize;
         }
         self.pair_start.push(np);
-        self.pairs.resize(np, [0, 0]);
-        self.pair_of.resize(acc, 0);
+        resize_with_room(&mut self.pairs, np, [0, 0]);
+        resize_with_room(&mut self.pair_of, acc, 0);
         let (row_ptr, col, lower, pair_start) = (&self.row_ptr, &self.col, &self.lower, &self.pair_start);
         for_each_row_mut(&mut self.pairs, pair_start, 0..n, &|i, out: &mut [[u32; 2]]| {
             let upper = &col[row_ptr[i] + lower[i] as usize..row_ptr[i + 1]];
@@ -486,8 +516,9 @@ pub struct NeighborSearch {
     /// Number of cell-list rebuilds so far.
     pub rebuilds: u64,
     scratch: RelabelScratch,
+    filter: FilterScratch,
     /// Positions of the last filter of [`NeighborSearch::update_loose`] (empty: none valid),
-    /// and its radius.
+    /// and its radius (also the least radius a rebuild is made for, see `update`).
     loose_ref: Vec<Vec2>,
     loose_radius: f64,
 }
@@ -499,7 +530,7 @@ impl NeighborSearch {
     /// Writes into `out` the exact list of the positions `x` for the cut-off `radius`. The
     /// candidates (radius R_c, built at x_ref) hold every pair closer than `radius` while no
     /// particle has moved further than (R_c − radius)/2 from x_ref; otherwise they are rebuilt
-    /// first, at `x` with R_c = (1 + SKIN)·radius.
+    /// first, at `x` with R_c = (1 + SKIN)·max(radius, the loose list's radius).
     pub fn update(&mut self, x: &[Vec2], domain: &Domain, radius: f64, out: &mut NeighborList) {
         let margin = 0.5 * (self.radius - radius);
         let stale = self.x_ref.len() != x.len()
@@ -508,14 +539,16 @@ impl NeighborSearch {
                 .zip(self.x_ref.par_iter())
                 .any(|(a, b)| domain.min_image(a - b).norm_squared() > margin * margin);
         if stale {
-            let rc = radius * (1.0 + Self::SKIN);
+            // every rebuild at least as wide as the loose list's, whoever asks: the candidates
+            // (and the buffers sized by them) do not depend on which caller found them stale
+            let rc = radius.max(self.loose_radius) * (1.0 + Self::SKIN);
             self.candidates.build(x, domain, rc);
             self.x_ref.clear();
             self.x_ref.extend_from_slice(x);
             self.radius = rc;
             self.rebuilds += 1;
         }
-        out.filter_from(&self.candidates, x, domain, radius);
+        out.filter_from(&self.candidates, &mut self.filter, x, domain, radius);
     }
 
     /// Writes into `out` a list that holds every pair closer than `radius` at `x`, and may hold
@@ -600,6 +633,7 @@ impl NeighborSearch {
             }
         }
         s.x.clear();
+        s.x.reserve(self.x_ref.capacity());
         s.x.extend((0..n).map(|i| match old(i) {
             Some(o) => self.x_ref[o],
             None => x[i],
@@ -623,8 +657,12 @@ impl NeighborSearch {
             }
             added.sort_unstable();
         }
+        // the buffers swap with the candidates' below: each keeps at least the other's room, so
+        // that neither has to grow at the next build (tests/allocations.rs)
         s.row_ptr.clear();
+        s.row_ptr.reserve(c.row_ptr.capacity());
         s.col.clear();
+        s.col.reserve(c.col.capacity());
         s.row_ptr.push(0);
         let mut a = 0;
         for i in 0..n {

@@ -4,7 +4,7 @@
 use crate::geometry::Domain;
 use crate::kernel::Kernel;
 use crate::lanes::{LANES, V4};
-use crate::neighbors::NeighborList;
+use crate::neighbors::{resize_with_room, NeighborList};
 use crate::Vec2;
 use rayon::prelude::*;
 
@@ -20,9 +20,9 @@ pub struct PairGeometry {
 impl PairGeometry {
     pub fn compute(&mut self, nl: &NeighborList, x: &[Vec2], domain: &Domain, kernel: &impl Kernel) {
         let np = nl.pairs.len();
-        self.x.resize(np, Vec2::zeros());
-        self.r.resize(np, 0.0);
-        self.fw.resize(np, 0.0);
+        resize_with_room(&mut self.x, np, Vec2::zeros());
+        resize_with_room(&mut self.r, np, 0.0);
+        resize_with_room(&mut self.fw, np, 0.0);
         // four pairs at a time (crate::lanes), the last group of a chunk padded by repeating its
         // last pair; each lane is the scalar computation to the bit
         const CHUNK: usize = 256;

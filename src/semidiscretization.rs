@@ -18,7 +18,7 @@ use crate::free_surface;
 use crate::geometry::Domain;
 use crate::kernel::{Kernel, WendlandC2};
 use crate::lanes::{M2x4, F4, LANES, V4};
-use crate::neighbors::{NeighborList, NeighborSearch};
+use crate::neighbors::{resize_with_room, NeighborList, NeighborSearch};
 use crate::pairs::PairGeometry;
 use crate::particles::{Aux, Rates, RowLayout, State};
 use crate::physics::{Inviscid, Morris1997, Viscosity};
@@ -416,9 +416,9 @@ impl SemiDiscretization {
         // Pair fluxes, once per unordered pair.
         let t = self.timers.start();
         let np = nl.pairs.len();
-        pb.mass.resize(np, 0.0);
-        pb.mom.resize(np, Vec2::zeros());
-        pb.vol.resize(np, 0.0);
+        resize_with_room(&mut pb.mass, np, 0.0);
+        resize_with_room(&mut pb.mom, np, Vec2::zeros());
+        resize_with_room(&mut pb.vol, np, 0.0);
         let eos = &self.eos;
         let aux_r = &*aux;
         let (px, pr, pfw) = (&pb.geo.x, &pb.geo.r, &pb.geo.fw);
