@@ -208,10 +208,9 @@ impl SemiDiscretization {
         if !std::mem::take(&mut self.loose) {
             return;
         }
-        let t = self.timers.start();
+        // not timed here: the caller's phase (IIPS) holds it, and phases must not overlap
         self.search.update(&s.x, &self.domain, self.kernel.support(), &mut self.nl);
         self.search.forget_loose();
-        self.timers.stop(Phase::Neighbours, t);
         self.pairs.geo.compute(&self.nl, &s.x, &self.domain, &self.kernel);
     }
 
