@@ -48,7 +48,8 @@
 //! halo's depth less one support as room ([`pass_room`]), and a pass that moves particles
 //! further runs again from its start on a deeper halo (crate::distributed). Every sum of the
 //! pass is exact before its one rounding (crate::shifting::exact_sum), so the order of the
-//! terms does not matter: the result is the serial run's to the bit on any rank count. The cases the split pass does not cover (the
+//! terms does not matter: the result is the serial run's to the bit on any rank count. The
+//! cases the split pass does not cover (the
 //! solvers other than MINRES, the polish, localised unknowns) run it on the whole state, the
 //! same on every rank: when the trigger level h·L∞(∇C) (the largest over the ranks' owned
 //! unknowns, [`Rank::iips_level`]) passes the threshold, every rank gathers all owned

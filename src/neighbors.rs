@@ -181,6 +181,13 @@ pub(crate) fn resize_with_room<T: Clone>(v: &mut Vec<T>, n: usize, fill: T) {
     v.resize(n, fill);
 }
 
+/// Whether `x` is not a move of `reference` (another row count) or some particle has moved
+/// further than `d` from it (minimum image).
+fn moved_beyond(x: &[Vec2], reference: &[Vec2], domain: &Domain, d: f64) -> bool {
+    reference.len() != x.len()
+        || x.par_iter().zip(reference.par_iter()).any(|(a, b)| domain.min_image(a - b).norm_squared() > d * d)
+}
+
 /// Candidate pairs per parallel task of [`NeighborList::filter_from`].
 const FILTER_CHUNK: usize = 4096;
 /// `pair_new` of a candidate pair that is not kept.
@@ -278,10 +285,7 @@ impl NeighborList {
         // so that a drift past its first size allocates nothing (tests/allocations.rs)
         resize_with_room(pair_new, cp.len(), 0);
         chunk_ptr.clear();
-        if chunk_ptr.capacity() < nch + 1 {
-            chunk_ptr.reserve(2 * (nch + 1));
-        }
-        chunk_ptr.resize(nch + 1, 0);
+        resize_with_room(chunk_ptr, nch + 1, 0);
         pair_new.par_chunks_mut(FILTER_CHUNK).zip(chunk_ptr[1..].par_iter_mut()).enumerate().for_each(
             |(c, (flags, count))| {
                 let mut k = 0;
@@ -533,11 +537,7 @@ impl NeighborSearch {
     /// first, at `x` with R_c = (1 + SKIN)·max(radius, the loose list's radius).
     pub fn update(&mut self, x: &[Vec2], domain: &Domain, radius: f64, out: &mut NeighborList) {
         let margin = 0.5 * (self.radius - radius);
-        let stale = self.x_ref.len() != x.len()
-            || margin < 0.0
-            || x.par_iter()
-                .zip(self.x_ref.par_iter())
-                .any(|(a, b)| domain.min_image(a - b).norm_squared() > margin * margin);
+        let stale = margin < 0.0 || moved_beyond(x, &self.x_ref, domain, margin);
         if stale {
             // every rebuild at least as wide as the loose list's, whoever asks: the candidates
             // (and the buffers sized by them) do not depend on which caller found them stale
@@ -566,14 +566,9 @@ impl NeighborSearch {
         slack: f64,
         out: &mut NeighborList,
     ) -> bool {
-        let (wide, half) = (radius + slack, 0.5 * slack);
-        let valid = self.loose_radius == wide
-            && self.loose_ref.len() == x.len()
-            && out.len() == x.len()
-            && !x
-                .par_iter()
-                .zip(self.loose_ref.par_iter())
-                .any(|(a, b)| domain.min_image(a - b).norm_squared() > half * half);
+        let wide = radius + slack;
+        let valid =
+            self.loose_radius == wide && out.len() == x.len() && !moved_beyond(x, &self.loose_ref, domain, 0.5 * slack);
         if valid {
             return false;
         }

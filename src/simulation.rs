@@ -68,8 +68,8 @@ pub struct Reduced {
 
 /// What [`Reduced`] is made of, over some of the free rows ([`Simulation::partial`]): sums
 /// and maxima. The sums are exact (crate::shifting::exact_sum), so the parts of a run split
-/// over ranks, added digit by digit (crate::distributed), are the whole's sums to the bit, and [`Partial::finish`] gives the serial run's [`Reduced`] without gathering the
-/// state.
+/// over ranks, added digit by digit (crate::distributed), are the whole's sums to the bit, and
+/// [`Partial::finish`] gives the serial run's [`Reduced`] without gathering the state.
 #[derive(Clone, Debug)]
 pub struct Partial {
     /// Kinetic energy, mass, momentum x and y; Taylor–Green's error sums
