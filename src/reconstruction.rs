@@ -2,7 +2,10 @@
 //! and slope limiters (S-8).
 
 use crate::lanes::{Real, F4};
-use crate::Mat2;
+use crate::neighbors::NeighborList;
+use crate::pairs::PairGeometry;
+use crate::{Mat2, Vec2};
+use rayon::prelude::*;
 
 /// A slope limiter Lim(a, b) of (S-8), with a the particle's own slope (∇φ_i·d) and b the
 /// centred difference φ_j − φ_i.
@@ -90,9 +93,126 @@ pub fn renormalisation_inverse(b: &Mat2, det_ref: f64) -> Mat2 {
     Mat2::new(b[(1, 1)], -b[(0, 1)], -b[(1, 0)], b[(0, 0)]) / det
 }
 
+/// What the gradient pass reads: the list and its pair geometry, ω, ρ and v of every row, and
+/// det B_ref of §4.1.
+#[derive(Clone, Copy)]
+pub struct GradientInputs<'a> {
+    pub nl: &'a NeighborList,
+    pub geo: &'a PairGeometry,
+    pub vol: &'a [f64],
+    pub rho: &'a [f64],
+    pub vel: &'a [Vec2],
+    pub det_ref: f64,
+}
+
+/// Where the gradient pass writes: ∇ρ, ∇v and ∇C of every row.
+pub struct GradientOutputs<'a> {
+    pub grad_rho: &'a mut [Vec2],
+    pub grad_v: &'a mut [Mat2],
+    pub grad_c: &'a mut [Vec2],
+}
+
+/// The renormalised gradients ∇ρ_i = B_i⁻¹ Σ_j ω_j (ρ_j − ρ_i) ∇W_ij and ∇v_i (S-7) of every row,
+/// and ∇C_i = Σ_j ω_j ∇W_ij (eq. 6), which is the same sum without the difference, in one pass
+/// over the rows, each sum in the row's order. Rows where `first_order(i)` get zero gradients
+/// (they still get ∇C).
+///
+/// Fused, the pass costs about 0.35 µs per particle against 0.17 + 0.30 for ∇C and the gradients
+/// apart (102 400 particles, 1 thread). Four rows at a time in vector lanes (each lane walking its
+/// own row) was slower than either: the gathers dominate, not the arithmetic.
+pub fn gradients(inp: GradientInputs, first_order: impl Fn(usize) -> bool + Sync, out: GradientOutputs) {
+    let GradientInputs { nl, geo, vol, rho, vel, det_ref } = inp;
+    let GradientOutputs { grad_rho, grad_v, grad_c } = out;
+    grad_rho.par_iter_mut().zip(grad_v.par_iter_mut()).zip(grad_c.par_iter_mut()).enumerate().for_each(
+        |(i, ((gr, gv), gc))| {
+            // B_i = Σ_j ω_j ∇W_ij ⊗ (x_j − x_i) (S-7a; with x_j − x_i = −x_ij and ∇W_ij = (W'/r) x_ij
+            // the entry does not depend on the pair's orientation), the raw gradients and ∇C
+            let (mut b, mut g_rho, mut g_v, mut g_c) = (Mat2::zeros(), Vec2::zeros(), Mat2::zeros(), Vec2::zeros());
+            for e in nl.row(i) {
+                let j = nl.col[e] as usize;
+                let p = nl.pair_of[e] as usize;
+                b -= (geo.x[p] * geo.x[p].transpose()) * (geo.fw[p] * vol[j]);
+                let gw_ij = geo.grad_w(nl, i, e) * vol[j];
+                g_c += gw_ij;
+                g_rho += gw_ij * (rho[j] - rho[i]);
+                g_v += (vel[j] - vel[i]) * gw_ij.transpose();
+            }
+            *gc = g_c;
+            if first_order(i) {
+                (*gr, *gv) = (Vec2::zeros(), Mat2::zeros());
+                return;
+            }
+            let binv = renormalisation_inverse(&b, det_ref);
+            *gr = binv * g_rho;
+            // row a of ∇v is B⁻¹ G(v_a):  ∇v = G_v B⁻ᵀ
+            *gv = g_v * binv.transpose();
+        },
+    );
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::geometry::Domain;
+    use crate::kernel::{Kernel, WendlandC2};
+    use crate::rng::SplitMix64;
+
+    /// On a 20 %-jittered lattice in a walled box, the renormalised gradients of linear ρ and v
+    /// are exact (to 1e-9 of the field's slope) at every particle with a full support, while the
+    /// raw SPH gradient is not (the test would not notice the renormalisation missing); ∇C is
+    /// `PairGeometry::grad_c` to the bit at every row; rows marked first order get zeros.
+    #[test]
+    fn gradients_are_exact_for_linear_fields() {
+        let (n, dx) = (30usize, 1.0 / 30.0);
+        let kernel = WendlandC2::new(2.0 * dx);
+        let domain = Domain { lo: Vec2::new(0.0, 0.0), hi: Vec2::new(1.0, 1.0), periodic: [false, false] };
+        let mut g = SplitMix64(5);
+        let x: Vec<Vec2> = (0..n * n)
+            .map(|q| {
+                let (a, b) = ((q % n) as f64, (q / n) as f64);
+                Vec2::new((a + 0.5 + 0.2 * g.uniform_pm1()) * dx, (b + 0.5 + 0.2 * g.uniform_pm1()) * dx)
+            })
+            .collect();
+        let vol: Vec<f64> = (0..n * n).map(|_| dx * dx * (1.0 + 0.1 * g.uniform_pm1())).collect();
+        let (grad_rho_exact, grad_v_exact) = (Vec2::new(0.3, -0.2), Mat2::new(0.5, -1.5, 2.0, 0.25));
+        let rho: Vec<f64> = x.iter().map(|p| 1.0 + grad_rho_exact.dot(p)).collect();
+        let vel: Vec<Vec2> = x.iter().map(|p| Vec2::new(-0.1, 0.4) + grad_v_exact * p).collect();
+        let mut nl = NeighborList::default();
+        nl.build(&x, &domain, kernel.support());
+        let mut geo = PairGeometry::default();
+        geo.compute(&nl, &x, &domain, &kernel);
+        let (mut gr, mut gv, mut gc) =
+            (vec![Vec2::zeros(); n * n], vec![Mat2::zeros(); n * n], vec![Vec2::zeros(); n * n]);
+        let inputs = GradientInputs { nl: &nl, geo: &geo, vol: &vol, rho: &rho, vel: &vel, det_ref: 0.0 };
+        let marked = |i: usize| i % 97 == 0;
+        gradients(inputs, marked, GradientOutputs { grad_rho: &mut gr, grad_v: &mut gv, grad_c: &mut gc });
+        let mut reference = Vec::new();
+        geo.grad_c(&nl, &vol, &mut reference);
+        let (mut checked, mut raw_worst) = (0, 0.0f64);
+        for i in 0..n * n {
+            assert_eq!(
+                [gc[i][0].to_bits(), gc[i][1].to_bits()],
+                [reference[i][0].to_bits(), reference[i][1].to_bits()]
+            );
+            if marked(i) {
+                assert_eq!((gr[i], gv[i]), (Vec2::zeros(), Mat2::zeros()), "row {i}");
+                continue;
+            }
+            if (x[i] - Vec2::new(0.5, 0.5)).amax() > 0.5 - kernel.support() {
+                continue;
+            }
+            checked += 1;
+            assert!((gr[i] - grad_rho_exact).amax() < 1e-9, "row {i}: {}", gr[i]);
+            assert!((gv[i] - grad_v_exact).amax() < 1e-9, "row {i}: {}", gv[i]);
+            let raw: Vec2 = nl
+                .row(i)
+                .map(|e| geo.grad_w(&nl, i, e) * (vol[nl.col[e] as usize] * (rho[nl.col[e] as usize] - rho[i])))
+                .sum();
+            raw_worst = raw_worst.max((raw - grad_rho_exact).amax());
+        }
+        assert!(checked > 200, "{checked} particles checked");
+        assert!(raw_worst > 1e-2, "the raw gradient is already exact ({raw_worst}): the test tests nothing");
+    }
 
     /// TVD-type properties: the limited slope lies between 0 and both arguments when they
     /// agree in sign (so φ_L stays between φ_i and φ_j), and is 0 at extrema.

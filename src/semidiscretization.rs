@@ -22,7 +22,9 @@ use crate::neighbors::{resize_with_room, NeighborList, NeighborSearch};
 use crate::pairs::PairGeometry;
 use crate::particles::{Aux, Rates, RowLayout, State};
 use crate::physics::{Inviscid, Morris1997, Viscosity};
-use crate::reconstruction::{renormalisation_inverse, FirstOrder, Limiter, Minmod, Unlimited, VanLeer};
+use crate::reconstruction::{
+    gradients, FirstOrder, GradientInputs, GradientOutputs, Limiter, Minmod, Unlimited, VanLeer,
+};
 use crate::riemann::acoustic::{AcousticFull, AcousticLimited};
 use crate::riemann::exact::ExactTait;
 use crate::riemann::{RiemannSolver, Side4};
@@ -99,15 +101,26 @@ pub struct InflowState {
     pub rho: f64,
 }
 
+/// The fluxes of one pair, together: the gather reads a pair's three in one place (20 % faster
+/// than three arrays, 102 400 particles, 1 thread).
+#[derive(Clone, Copy, Debug, Default)]
+struct PairFlux {
+    /// ω_iω_j 2 ρE (vE − v0_ij)·∇W_ij: leaves i, enters j.
+    mass: f64,
+    /// ω_iω_j (v0_j − v0_i)·∇W_ij: added to both.
+    vol: f64,
+    /// Inviscid momentum flux minus the viscous force: leaves i, enters j.
+    mom: Vec2,
+}
+
+impl PairFlux {
+    const ZERO: PairFlux = PairFlux { mass: 0.0, vol: 0.0, mom: Vec2::new(0.0, 0.0) };
+}
+
 #[derive(Clone, Debug, Default)]
 struct PairBuffers {
     geo: PairGeometry,
-    /// ω_iω_j 2 ρE (vE − v0_ij)·∇W_ij: leaves i, enters j.
-    mass: Vec<f64>,
-    /// Inviscid momentum flux minus the viscous force: leaves i, enters j.
-    mom: Vec<Vec2>,
-    /// ω_iω_j (v0_j − v0_i)·∇W_ij: added to both.
-    vol: Vec<f64>,
+    flux: Vec<PairFlux>,
 }
 
 /// The right-hand side with its workspace, reused between calls: an evaluation of a state no
@@ -266,6 +279,13 @@ impl SemiDiscretization {
     /// Neighbours, pair geometry, primitives and ∇C for state `s` (passes 1–4 without the MUSCL
     /// gradients). Public so that diagnostics and the shifting passes can reuse it.
     pub fn prepare(&mut self, s: &State) {
+        self.prepare_fields(s, true);
+    }
+
+    /// [`SemiDiscretization::prepare`], with ∇C left to the caller when `grad_c` is false (the
+    /// MUSCL gradient pass computes it with the gradients; the free-surface detection needs it
+    /// first).
+    fn prepare_fields(&mut self, s: &State, grad_c: bool) {
         let n = s.len();
         let RowLayout { n_free, n_fluid: nf, .. } = self.layout;
         debug_assert_eq!(self.layout.n, n, "the state and the row layout disagree");
@@ -310,7 +330,9 @@ impl SemiDiscretization {
             w.set_time(self.t);
             w.ghost_values(nf, &self.nl, &pb.geo, &self.kernel, eos, self.scheme.gravity, aux);
         }
-        pb.geo.grad_c(&self.nl, &s.vol, &mut aux.grad_c);
+        if grad_c {
+            pb.geo.grad_c(&self.nl, &s.vol, &mut aux.grad_c);
+        }
         match &self.free_surface {
             Some(fs) => fs.detect(
                 &self.nl,
@@ -336,11 +358,13 @@ impl SemiDiscretization {
     ) {
         let n = s.len();
         if !std::mem::take(&mut self.reuse_prepared) {
-            self.prepare(s);
+            // with MUSCL, the gradient pass below computes ∇C (again, to the same bits, where the
+            // free surface needed it first)
+            self.prepare_fields(s, L::FIRST_ORDER || self.free_surface.is_some());
         }
         let RowLayout { n_free, n_fluid: nf, .. } = self.layout;
 
-        // Renormalised gradients (S-7), only for MUSCL.
+        // Renormalised gradients (S-7), only for MUSCL, with ∇C in the same pass.
         let t = self.timers.start();
         let nl = &self.nl;
         let pb = &mut self.pairs;
@@ -348,33 +372,14 @@ impl SemiDiscretization {
         aux.grad_rho.resize(n, Vec2::zeros());
         aux.grad_v.resize(n, Mat2::zeros());
         if !L::FIRST_ORDER {
-            let det_ref = self.det_b_ref;
-            let (rho, vel) = (&aux.rho, &aux.vel);
             let flags = &aux.surface;
-            aux.grad_rho.par_iter_mut().zip(aux.grad_v.par_iter_mut()).enumerate().for_each(|(i, (gr, gv))| {
-                // wall rows: fluid–wall pairs are first order (§10.2); the inlet buffer carries a
-                // uniform state; the free surface F₀ is first order (§10.5)
-                if i >= n_free || free_surface::on_surface(flags, i) {
-                    (*gr, *gv) = (Vec2::zeros(), Mat2::zeros());
-                    return;
-                }
-                // B_i = Σ_j ω_j ∇W_ij ⊗ (x_j − x_i) (S-7a; with x_j − x_i = −x_ij and ∇W_ij =
-                // (W'/r) x_ij the entry does not depend on the pair's orientation) and the raw
-                // gradients, in one pass over the row, each sum in the row's order
-                let (mut b, mut g_rho, mut g_v) = (Mat2::zeros(), Vec2::zeros(), Mat2::zeros());
-                for e in nl.row(i) {
-                    let j = nl.col[e] as usize;
-                    let p = nl.pair_of[e] as usize;
-                    b -= (pb.geo.x[p] * pb.geo.x[p].transpose()) * (pb.geo.fw[p] * s.vol[j]);
-                    let gw_ij = pb.geo.grad_w(nl, i, e) * s.vol[j];
-                    g_rho += gw_ij * (rho[j] - rho[i]);
-                    g_v += (vel[j] - vel[i]) * gw_ij.transpose();
-                }
-                let binv = renormalisation_inverse(&b, det_ref);
-                *gr = binv * g_rho;
-                // row a of ∇v is B⁻¹ G(v_a):  ∇v = G_v B⁻ᵀ
-                *gv = g_v * binv.transpose();
-            });
+            let inputs =
+                GradientInputs { nl, geo: &pb.geo, vol: &s.vol, rho: &aux.rho, vel: &aux.vel, det_ref: self.det_b_ref };
+            let outputs =
+                GradientOutputs { grad_rho: &mut aux.grad_rho, grad_v: &mut aux.grad_v, grad_c: &mut aux.grad_c };
+            // wall rows: fluid–wall pairs are first order (§10.2); the inlet buffer carries a
+            // uniform state; the free surface F₀ is first order (§10.5)
+            gradients(inputs, |i| i >= n_free || free_surface::on_surface(flags, i), outputs);
         }
         self.timers.stop(Phase::Gradients, t);
 
@@ -415,9 +420,7 @@ impl SemiDiscretization {
         // Pair fluxes, once per unordered pair.
         let t = self.timers.start();
         let np = nl.pairs.len();
-        resize_with_room(&mut pb.mass, np, 0.0);
-        resize_with_room(&mut pb.mom, np, Vec2::zeros());
-        resize_with_room(&mut pb.vol, np, 0.0);
+        resize_with_room(&mut pb.flux, np, PairFlux::ZERO);
         let eos = &self.eos;
         let aux_r = &*aux;
         let (px, pr, pfw) = (&pb.geo.x, &pb.geo.r, &pb.geo.fw);
@@ -434,12 +437,7 @@ impl SemiDiscretization {
             nf,
             _l: std::marker::PhantomData::<L>,
         };
-        pb.mass
-            .par_chunks_mut(FLUX_CHUNK)
-            .zip(pb.mom.par_chunks_mut(FLUX_CHUNK))
-            .zip(pb.vol.par_chunks_mut(FLUX_CHUNK))
-            .enumerate()
-            .for_each(|(c, ((fm, fq), fv))| ctx.chunk_dispatch(c * FLUX_CHUNK, fm, fq, fv));
+        pb.flux.par_chunks_mut(FLUX_CHUNK).enumerate().for_each(|(c, f)| ctx.chunk_dispatch(c * FLUX_CHUNK, f));
         self.timers.stop(Phase::Fluxes, t);
 
         // Gather.
@@ -458,9 +456,10 @@ impl SemiDiscretization {
                 for e in nl.row(i) {
                     let p = nl.pair_of[e] as usize;
                     let sg = nl.sign_of(i, e);
-                    a_v += pb.vol[p];
-                    a_m -= sg * pb.mass[p];
-                    a_q -= pb.mom[p] * sg;
+                    let f = &pb.flux[p];
+                    a_v += f.vol;
+                    a_m -= sg * f.mass;
+                    a_q -= f.mom * sg;
                 }
                 if i >= n_free {
                     // inlet buffer: moves with the inflow (out.x = v0), keeps its volume and
@@ -522,52 +521,52 @@ impl<R: RiemannSolver, L: Limiter, V: Viscosity> FluxPass<'_, R, L, V> {
     /// target. Both compute the same operations in the same order — AVX2 brings no fused
     /// multiply–add and Rust never contracts — so both give the same bits.
     #[inline]
-    fn chunk_dispatch(&self, p0: usize, fm: &mut [f64], fq: &mut [Vec2], fv: &mut [f64]) {
+    fn chunk_dispatch(&self, p0: usize, f: &mut [PairFlux]) {
         // std detects the feature once and caches it
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the processor runs AVX2.
-            return unsafe { self.chunk_avx2(p0, fm, fq, fv) };
+            return unsafe { self.chunk_avx2(p0, f) };
         }
-        self.chunk(p0, fm, fq, fv)
+        self.chunk(p0, f)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    fn chunk_avx2(&self, p0: usize, fm: &mut [f64], fq: &mut [Vec2], fv: &mut [f64]) {
-        self.chunk(p0, fm, fq, fv)
+    fn chunk_avx2(&self, p0: usize, f: &mut [PairFlux]) {
+        self.chunk(p0, f)
     }
 
-    /// The fluxes of pairs p0.. into fm, fq, fv (mass and momentum leaving the pair's first
-    /// particle, the volume term of both): the fluid–fluid pairs gathered four at a time, the
+    /// The fluxes of pairs p0.. into f (mass and momentum leaving the pair's first particle, the
+    /// volume term of both): the fluid–fluid pairs gathered four at a time, the
     /// last group padded by repeating its last pair (computed, not stored).
     #[inline(always)]
-    fn chunk(&self, p0: usize, fm: &mut [f64], fq: &mut [Vec2], fv: &mut [f64]) {
+    fn chunk(&self, p0: usize, f: &mut [PairFlux]) {
         let mut queue = [0usize; LANES];
         let mut queued = 0;
-        for k in 0..fm.len() {
+        for k in 0..f.len() {
             let p = p0 + k;
             let [a, b] = self.pairs[p];
             let (i, j) = (a as usize, b as usize);
             if self.fw[p] == 0.0 {
                 // r ≥ R (a pair of the loose list, see `LOOSE_SLACK`): every term is an exact zero
-                (fm[k], fq[k], fv[k]) = (0.0, Vec2::zeros(), 0.0);
+                f[k] = PairFlux::ZERO;
             } else if j < self.nf {
                 queue[queued] = k;
                 queued += 1;
                 if queued == LANES {
-                    self.flush(p0, &queue, LANES, fm, fq, fv);
+                    self.flush(p0, &queue, LANES, f);
                     queued = 0;
                 }
             } else if i < self.nf {
                 let w = Walls::pair(self.visc, self.aux, &self.s.vol, i, j, self.x[p], self.r[p], self.fw[p]);
-                (fm[k], fq[k], fv[k]) = (0.0, w.pressure - w.viscous, w.vol);
+                f[k] = PairFlux { mass: 0.0, vol: w.vol, mom: w.pressure - w.viscous };
             } else {
-                (fm[k], fq[k], fv[k]) = (0.0, Vec2::zeros(), 0.0);
+                f[k] = PairFlux::ZERO;
             }
         }
         if queued > 0 {
-            self.flush(p0, &queue, queued, fm, fq, fv);
+            self.flush(p0, &queue, queued, f);
         }
     }
 
@@ -575,12 +574,11 @@ impl<R: RiemannSolver, L: Limiter, V: Viscosity> FluxPass<'_, R, L, V> {
     /// the last pair. A method, not a closure, so that it inlines into [`FluxPass::chunk_avx2`]
     /// and gets its instruction set (a closure is compiled on its own, for the baseline target).
     #[inline(always)]
-    #[allow(clippy::too_many_arguments)]
-    fn flush(&self, p0: usize, queue: &[usize; LANES], n: usize, fm: &mut [f64], fq: &mut [Vec2], fv: &mut [f64]) {
+    fn flush(&self, p0: usize, queue: &[usize; LANES], n: usize, f: &mut [PairFlux]) {
         let q: [usize; LANES] = std::array::from_fn(|l| p0 + queue[l.min(n - 1)]);
         let (f_m, f_q, f_v) = self.fluid4(q);
         for (l, &k) in queue.iter().enumerate().take(n) {
-            (fm[k], fq[k], fv[k]) = (f_m.0[l], f_q.lane(l), f_v.0[l]);
+            f[k] = PairFlux { mass: f_m.0[l], vol: f_v.0[l], mom: f_q.lane(l) };
         }
     }
 
