@@ -117,7 +117,7 @@ pub struct GradientOutputs<'a> {
 /// over the rows, each sum in the row's order. Rows where `first_order(i)` get zero gradients
 /// (they still get ∇C).
 ///
-/// Fused, the pass costs about 0.35 µs per particle against 0.17 + 0.30 for ∇C and the gradients
+/// Fused, the pass costs about 0.3 µs per particle against 0.17 + 0.30 for ∇C and the gradients
 /// apart (102 400 particles, 1 thread). Four rows at a time in vector lanes (each lane walking its
 /// own row) was slower than either: the gathers dominate, not the arithmetic.
 pub fn gradients(inp: GradientInputs, first_order: impl Fn(usize) -> bool + Sync, out: GradientOutputs) {
@@ -126,17 +126,33 @@ pub fn gradients(inp: GradientInputs, first_order: impl Fn(usize) -> bool + Sync
     grad_rho.par_iter_mut().zip(grad_v.par_iter_mut()).zip(grad_c.par_iter_mut()).enumerate().for_each(
         |(i, ((gr, gv), gc))| {
             // B_i = Σ_j ω_j ∇W_ij ⊗ (x_j − x_i) (S-7a; with x_j − x_i = −x_ij and ∇W_ij = (W'/r) x_ij
-            // the entry does not depend on the pair's orientation), the raw gradients and ∇C
-            let (mut b, mut g_rho, mut g_v, mut g_c) = (Mat2::zeros(), Vec2::zeros(), Mat2::zeros(), Vec2::zeros());
+            // the entry does not depend on the pair's orientation, and B is symmetric), the raw
+            // gradients G_ρ, G_v and ∇C, entry by entry: the products and sums of nalgebra's
+            // matrix forms, in the same order (so the same bits), without its loops (10 % faster)
+            let [mut b00, mut b01, mut b11] = [0.0; 3];
+            let ([mut gr0, mut gr1], [mut gv00, mut gv01, mut gv10, mut gv11], [mut gc0, mut gc1]) =
+                ([0.0; 2], [0.0; 4], [0.0; 2]);
+            let (rho_i, vel_i) = (rho[i], vel[i]);
             for e in nl.row(i) {
                 let j = nl.col[e] as usize;
                 let p = nl.pair_of[e] as usize;
-                b -= (geo.x[p] * geo.x[p].transpose()) * (geo.fw[p] * vol[j]);
-                let gw_ij = geo.grad_w(nl, i, e) * vol[j];
-                g_c += gw_ij;
-                g_rho += gw_ij * (rho[j] - rho[i]);
-                g_v += (vel[j] - vel[i]) * gw_ij.transpose();
+                let (x, fw, w) = (geo.x[p], geo.fw[p], vol[j]);
+                let fww = fw * w;
+                b00 -= (x[0] * x[0]) * fww;
+                b01 -= (x[0] * x[1]) * fww;
+                b11 -= (x[1] * x[1]) * fww;
+                // ω_j ∇_i W_ij: W'/r x_ij for the pair (i, j > i), its opposite for (j, i)
+                let sfw = if j > i { fw } else { -fw };
+                let (g0, g1) = ((x[0] * sfw) * w, (x[1] * sfw) * w);
+                (gc0, gc1) = (gc0 + g0, gc1 + g1);
+                let d_rho = rho[j] - rho_i;
+                (gr0, gr1) = (gr0 + g0 * d_rho, gr1 + g1 * d_rho);
+                let dv = vel[j] - vel_i;
+                (gv00, gv01, gv10, gv11) = (gv00 + dv[0] * g0, gv01 + dv[0] * g1, gv10 + dv[1] * g0, gv11 + dv[1] * g1);
             }
+            let g_c = Vec2::new(gc0, gc1);
+            let (b, g_rho, g_v) =
+                (Mat2::new(b00, b01, b01, b11), Vec2::new(gr0, gr1), Mat2::new(gv00, gv01, gv10, gv11));
             *gc = g_c;
             if first_order(i) {
                 (*gr, *gv) = (Vec2::zeros(), Mat2::zeros());
