@@ -204,6 +204,14 @@ impl NeighborList {
     pub fn row(&self, i: usize) -> std::ops::Range<usize> {
         self.row_ptr[i]..self.row_ptr[i + 1]
     }
+    /// The entries of row i with j < i (pairs (j, i)), then those with j > i (pairs (i, j)): rows
+    /// are sorted, so this is one binary search.
+    #[inline]
+    pub fn split_row(&self, i: usize) -> (std::ops::Range<usize>, std::ops::Range<usize>) {
+        let e = self.row(i);
+        let mid = e.start + self.col[e.clone()].partition_point(|&j| (j as usize) < i);
+        (e.start..mid, mid..e.end)
+    }
     /// +1 if the CSR entry e of row i is the pair (i, j) with i < j, −1 otherwise.
     #[inline]
     pub fn sign_of(&self, i: usize, e: usize) -> f64 {

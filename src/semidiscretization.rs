@@ -452,14 +452,22 @@ impl SemiDiscretization {
                     (*dv, *dm, *dq) = (0.0, 0.0, Vec2::zeros());
                     return;
                 }
+                // the fluxes leave a pair's first particle: they enter i from the pairs (j < i, i)
+                // and leave it by the pairs (i, j > i), each row's sum in its order (a − (−m) is
+                // a + m exactly: the same bits as a signed sum)
                 let (mut a_v, mut a_m, mut a_q) = (0.0, 0.0, Vec2::zeros());
-                for e in nl.row(i) {
-                    let p = nl.pair_of[e] as usize;
-                    let sg = nl.sign_of(i, e);
-                    let f = &pb.flux[p];
+                let (lower, upper) = nl.split_row(i);
+                for e in lower {
+                    let f = &pb.flux[nl.pair_of[e] as usize];
                     a_v += f.vol;
-                    a_m -= sg * f.mass;
-                    a_q -= f.mom * sg;
+                    a_m += f.mass;
+                    a_q += f.mom;
+                }
+                for e in upper {
+                    let f = &pb.flux[nl.pair_of[e] as usize];
+                    a_v += f.vol;
+                    a_m -= f.mass;
+                    a_q -= f.mom;
                 }
                 if i >= n_free {
                     // inlet buffer: moves with the inflow (out.x = v0), keeps its volume and
