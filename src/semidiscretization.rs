@@ -599,17 +599,27 @@ impl<R: RiemannSolver, L: Limiter, V: Viscosity> FluxPass<'_, R, L, V> {
         // the lanes' first and second rows, and the gathers of a field at them
         let fi: [usize; LANES] = std::array::from_fn(|l| self.pairs[q[l]][0] as usize);
         let fj: [usize; LANES] = std::array::from_fn(|l| self.pairs[q[l]][1] as usize);
+        // One range check per lane and one per field, so that the compiler can drop the checks
+        // of the ~30 gathers per lane below (10 % of the chunk's samples were bounds checks).
+        // Every field has a value per row, and the pair geometry one per pair.
+        let n = s.vol.len();
+        for l in 0..LANES {
+            assert!(fi[l] < n && fj[l] < n, "a pair's row is out of the state");
+        }
+        let np = self.pairs.len();
+        let (px, pr, pfw) = (&self.x[..np], &self.r[..np], &self.fw[..np]);
+        let (vol, rho, vel, v0) = (&s.vol[..n], &aux.rho[..n], &aux.vel[..n], &aux.v0[..n]);
         let lanes = |v: &[f64], rows: [usize; LANES]| F4::from_fn(|l| v[rows[l]]);
         let vlanes = |v: &[Vec2], rows: [usize; LANES]| V4::gather(|l| v[rows[l]]);
-        let x_ij = V4::gather(|l| self.x[q[l]]);
-        let r_ij = F4::from_fn(|l| self.r[q[l]]);
-        let fw = F4::from_fn(|l| self.fw[q[l]]);
+        let x_ij = V4::gather(|l| px[q[l]]);
+        let r_ij = F4::from_fn(|l| pr[q[l]]);
+        let fw = F4::from_fn(|l| pfw[q[l]]);
         let grad_w_ij = x_ij * fw;
         let n_ij = -x_ij / r_ij;
         let t_ij = V4::new(-n_ij.y, n_ij.x);
-        let w2 = lanes(&s.vol, fi) * lanes(&s.vol, fj);
-        let (rho_i, rho_j) = (lanes(&aux.rho, fi), lanes(&aux.rho, fj));
-        let (v_i, v_j) = (vlanes(&aux.vel, fi), vlanes(&aux.vel, fj));
+        let w2 = lanes(vol, fi) * lanes(vol, fj);
+        let (rho_i, rho_j) = (lanes(rho, fi), lanes(rho, fj));
+        let (v_i, v_j) = (vlanes(vel, fi), vlanes(vel, fj));
 
         let (rho_l, rho_r, u_l, u_r, ut_l, ut_r);
         let (vi_n, vj_n, vi_t, vj_t) = (v_i.dot(n_ij), v_j.dot(n_ij), v_i.dot(t_ij), v_j.dot(t_ij));
@@ -618,10 +628,11 @@ impl<R: RiemannSolver, L: Limiter, V: Viscosity> FluxPass<'_, R, L, V> {
         } else {
             let d = -x_ij;
             let dc = rho_j - rho_i;
-            rho_l = rho_i + 0.5 * L::lim4(vlanes(&aux.grad_rho, fi).dot(d), dc);
-            rho_r = rho_j - 0.5 * L::lim4(vlanes(&aux.grad_rho, fj).dot(d), dc);
-            let gd_i = M2x4::gather(|l| aux.grad_v[fi[l]]).mul_vec(d);
-            let gd_j = M2x4::gather(|l| aux.grad_v[fj[l]]).mul_vec(d);
+            let (grad_rho, grad_v) = (&aux.grad_rho[..n], &aux.grad_v[..n]);
+            rho_l = rho_i + 0.5 * L::lim4(vlanes(grad_rho, fi).dot(d), dc);
+            rho_r = rho_j - 0.5 * L::lim4(vlanes(grad_rho, fj).dot(d), dc);
+            let gd_i = M2x4::gather(|l| grad_v[fi[l]]).mul_vec(d);
+            let gd_j = M2x4::gather(|l| grad_v[fj[l]]).mul_vec(d);
             let dn = vj_n - vi_n;
             let dt = vj_t - vi_t;
             u_l = vi_n + 0.5 * L::lim4(gd_i.dot(n_ij), dn);
@@ -631,7 +642,7 @@ impl<R: RiemannSolver, L: Limiter, V: Viscosity> FluxPass<'_, R, L, V> {
         }
         let left = Side4::new4(rho_l, u_l, ut_l, eos);
         let right = Side4::new4(rho_r, u_r, ut_r, eos);
-        let (v0_i, v0_j) = (vlanes(&aux.v0, fi), vlanes(&aux.v0, fj));
+        let (v0_i, v0_j) = (vlanes(v0, fi), vlanes(v0, fj));
         let v0_ij = (v0_i + v0_j) * 0.5;
         let sol = riemann.solve4(&left, &right, v0_ij.dot(n_ij), eos);
         let v_e = n_ij * sol.un + t_ij * sol.ut;
@@ -641,7 +652,10 @@ impl<R: RiemannSolver, L: Limiter, V: Viscosity> FluxPass<'_, R, L, V> {
         if V::ACTIVE {
             let w2v = match aux.visc_scale.is_empty() {
                 true => w2,
-                false => w2 * 0.5 * (lanes(&aux.visc_scale, fi) + lanes(&aux.visc_scale, fj)),
+                false => {
+                    let c = &aux.visc_scale[..n];
+                    w2 * 0.5 * (lanes(c, fi) + lanes(c, fj))
+                }
             };
             f_q = f_q - visc.pair4(w2v, rho_i, rho_j, x_ij, r_ij, grad_w_ij, v_i - v_j);
         }
