@@ -358,11 +358,10 @@ impl NeighborList {
     /// and every entry's pair.
     fn number_pairs(&mut self, n: usize) {
         let acc = self.row_ptr[n];
-        self.lower.resize(n, 0);
-        let (row_ptr, col) = (&self.row_ptr, &self.col);
-        self.lower.par_iter_mut().enumerate().for_each(|(i, low)| {
-            *low = col[row_ptr[i]..row_ptr[i + 1]].partition_point(|&j| (j as usize) < i) as u32;
-        });
+        let mut lower = std::mem::take(&mut self.lower);
+        lower.resize(n, 0);
+        lower.par_iter_mut().enumerate().for_each(|(i, low)| *low = self.split_row(i).0.len() as u32);
+        self.lower = lower;
 
         // Pair numbering: pairs (i, j > i) in row order; pair_start[i]..pair_start[i + 1] are i's.
         self.pair_start.clear();
