@@ -121,6 +121,24 @@ impl PairFlux {
 struct PairBuffers {
     geo: PairGeometry,
     flux: Vec<PairFlux>,
+    /// What the fluid–fluid fluxes read of each fluid row, packed (see [`FluxRow`]).
+    rows: Vec<FluxRow>,
+}
+
+/// The fields of a fluid row that a fluid–fluid pair flux reads, side by side in two cache
+/// lines: a lane's gathers at row j touch those two lines instead of one line of each of seven
+/// arrays (the rows of one pair's j lie in three strips of the cell order, too many to stay in L1).
+#[derive(Clone, Copy, Debug, Default)]
+#[repr(C, align(64))]
+struct FluxRow {
+    vol: f64,
+    rho: f64,
+    vel: Vec2,
+    v0: Vec2,
+    grad_rho: Vec2,
+    grad_v: Mat2,
+    /// c_i of the second-moment correction (1 when it is off: then it is not read).
+    visc: f64,
 }
 
 /// The right-hand side with its workspace, reused between calls: an evaluation of a state no
@@ -383,21 +401,6 @@ impl SemiDiscretization {
         }
         self.timers.stop(Phase::Gradients, t);
 
-        // Transport velocity.
-        aux.v0.resize(n, Vec2::zeros());
-        let tr = self.scheme.transport;
-        {
-            let (vel, gc, flags) = (&aux.vel, &aux.grad_c, &aux.surface);
-            aux.v0[..nf].par_iter_mut().enumerate().for_each(|(i, v0)| {
-                // the free-surface band stays Lagrangian (§8.7); the buffer moves with the inflow
-                *v0 = if i >= n_free || !free_surface::interior(flags, i) {
-                    vel[i]
-                } else {
-                    tr.transport_velocity(vel[i], gc[i])
-                };
-            });
-        }
-
         // The second-moment scale of the Morris term, when asked for.
         match self.scheme.viscosity.filter(|m| m.second_moment_correction && V::ACTIVE) {
             Some(m) => {
@@ -417,6 +420,32 @@ impl SemiDiscretization {
             None => aux.visc_scale.clear(),
         }
 
+        // Transport velocity, and the fluid rows' fields packed for the fluxes.
+        aux.v0.resize(n, Vec2::zeros());
+        resize_with_room(&mut pb.rows, nf, FluxRow::default());
+        let tr = self.scheme.transport;
+        {
+            let (vel, gc, flags) = (&aux.vel, &aux.grad_c, &aux.surface);
+            let (rho, gr, gv, vs) = (&aux.rho, &aux.grad_rho, &aux.grad_v, &aux.visc_scale);
+            aux.v0[..nf].par_iter_mut().zip(pb.rows[..nf].par_iter_mut()).enumerate().for_each(|(i, (v0, row))| {
+                // the free-surface band stays Lagrangian (§8.7); the buffer moves with the inflow
+                *v0 = if i >= n_free || !free_surface::interior(flags, i) {
+                    vel[i]
+                } else {
+                    tr.transport_velocity(vel[i], gc[i])
+                };
+                *row = FluxRow {
+                    vol: s.vol[i],
+                    rho: rho[i],
+                    vel: vel[i],
+                    v0: *v0,
+                    grad_rho: gr[i],
+                    grad_v: gv[i],
+                    visc: if vs.is_empty() { 1.0 } else { vs[i] },
+                };
+            });
+        }
+
         // Pair fluxes, once per unordered pair.
         let t = self.timers.start();
         let np = nl.pairs.len();
@@ -434,6 +463,7 @@ impl SemiDiscretization {
             x: px,
             r: pr,
             fw: pfw,
+            rows: &pb.rows[..nf],
             nf,
             _l: std::marker::PhantomData::<L>,
         };
@@ -519,6 +549,8 @@ struct FluxPass<'a, R, L, V> {
     x: &'a [Vec2],
     r: &'a [f64],
     fw: &'a [f64],
+    /// The fluid rows' fields.
+    rows: &'a [FluxRow],
     /// Rows below this are fluid (free, then buffer), the rest walls.
     nf: usize,
     _l: std::marker::PhantomData<L>,
@@ -584,7 +616,12 @@ impl<R: RiemannSolver, L: Limiter, V: Viscosity> FluxPass<'_, R, L, V> {
     #[inline(always)]
     fn flush(&self, p0: usize, queue: &[usize; LANES], n: usize, f: &mut [PairFlux]) {
         let q: [usize; LANES] = std::array::from_fn(|l| p0 + queue[l.min(n - 1)]);
-        let (f_m, f_q, f_v) = self.fluid4(q);
+        // pairs are stored by rows, so the first rows of a group are non-decreasing and the four
+        // lanes mostly share one: then its fields are loaded once and broadcast
+        let (f_m, f_q, f_v) = match self.pairs[q[0]][0] == self.pairs[q[LANES - 1]][0] {
+            true => self.fluid4::<true>(q),
+            false => self.fluid4::<false>(q),
+        };
         for (l, &k) in queue.iter().enumerate().take(n) {
             f[k] = PairFlux { mass: f_m.0[l], vol: f_v.0[l], mom: f_q.lane(l) };
         }
@@ -594,32 +631,36 @@ impl<R: RiemannSolver, L: Limiter, V: Viscosity> FluxPass<'_, R, L, V> {
     /// i its left state. Returns (mass flux leaving i, momentum flux leaving i, volume term added
     /// to both), per lane.
     #[inline(always)]
-    fn fluid4(&self, q: [usize; LANES]) -> (F4, V4, F4) {
-        let (riemann, visc, eos, aux, s) = (self.riemann, self.visc, self.eos, self.aux, self.s);
+    fn fluid4<const ONE_ROW: bool>(&self, q: [usize; LANES]) -> (F4, V4, F4) {
+        let (riemann, visc, eos, aux) = (self.riemann, self.visc, self.eos, self.aux);
         // the lanes' first and second rows, and the gathers of a field at them
         let fi: [usize; LANES] = std::array::from_fn(|l| self.pairs[q[l]][0] as usize);
         let fj: [usize; LANES] = std::array::from_fn(|l| self.pairs[q[l]][1] as usize);
         // One range check per lane and one per field, so that the compiler can drop the checks
         // of the ~30 gathers per lane below (10 % of the chunk's samples were bounds checks).
         // Every field has a value per row, and the pair geometry one per pair.
-        let n = s.vol.len();
+        let rows = self.rows;
+        let n = rows.len();
         for l in 0..LANES {
-            assert!(fi[l] < n && fj[l] < n, "a pair's row is out of the state");
+            assert!(fi[l] < n && fj[l] < n, "a pair's row is out of the fluid rows");
         }
         let np = self.pairs.len();
         let (px, pr, pfw) = (&self.x[..np], &self.r[..np], &self.fw[..np]);
-        let (vol, rho, vel, v0) = (&s.vol[..n], &aux.rho[..n], &aux.vel[..n], &aux.v0[..n]);
-        let lanes = |v: &[f64], rows: [usize; LANES]| F4::from_fn(|l| v[rows[l]]);
-        let vlanes = |v: &[Vec2], rows: [usize; LANES]| V4::gather(|l| v[rows[l]]);
+        let (ri, rj): ([&FluxRow; LANES], [&FluxRow; LANES]) = (
+            std::array::from_fn(|l| &rows[fi[if ONE_ROW { 0 } else { l }]]),
+            std::array::from_fn(|l| &rows[fj[l]]),
+        );
+        let lanes = |r: &[&FluxRow; LANES], f: fn(&FluxRow) -> f64| F4::from_fn(|l| f(r[l]));
+        let vlanes = |r: &[&FluxRow; LANES], f: fn(&FluxRow) -> Vec2| V4::gather(|l| f(r[l]));
         let x_ij = V4::gather(|l| px[q[l]]);
         let r_ij = F4::from_fn(|l| pr[q[l]]);
         let fw = F4::from_fn(|l| pfw[q[l]]);
         let grad_w_ij = x_ij * fw;
         let n_ij = -x_ij / r_ij;
         let t_ij = V4::new(-n_ij.y, n_ij.x);
-        let w2 = lanes(vol, fi) * lanes(vol, fj);
-        let (rho_i, rho_j) = (lanes(rho, fi), lanes(rho, fj));
-        let (v_i, v_j) = (vlanes(vel, fi), vlanes(vel, fj));
+        let w2 = lanes(&ri, |r| r.vol) * lanes(&rj, |r| r.vol);
+        let (rho_i, rho_j) = (lanes(&ri, |r| r.rho), lanes(&rj, |r| r.rho));
+        let (v_i, v_j) = (vlanes(&ri, |r| r.vel), vlanes(&rj, |r| r.vel));
 
         let (rho_l, rho_r, u_l, u_r, ut_l, ut_r);
         let (vi_n, vj_n, vi_t, vj_t) = (v_i.dot(n_ij), v_j.dot(n_ij), v_i.dot(t_ij), v_j.dot(t_ij));
@@ -628,11 +669,10 @@ impl<R: RiemannSolver, L: Limiter, V: Viscosity> FluxPass<'_, R, L, V> {
         } else {
             let d = -x_ij;
             let dc = rho_j - rho_i;
-            let (grad_rho, grad_v) = (&aux.grad_rho[..n], &aux.grad_v[..n]);
-            rho_l = rho_i + 0.5 * L::lim4(vlanes(grad_rho, fi).dot(d), dc);
-            rho_r = rho_j - 0.5 * L::lim4(vlanes(grad_rho, fj).dot(d), dc);
-            let gd_i = M2x4::gather(|l| grad_v[fi[l]]).mul_vec(d);
-            let gd_j = M2x4::gather(|l| grad_v[fj[l]]).mul_vec(d);
+            rho_l = rho_i + 0.5 * L::lim4(vlanes(&ri, |r| r.grad_rho).dot(d), dc);
+            rho_r = rho_j - 0.5 * L::lim4(vlanes(&rj, |r| r.grad_rho).dot(d), dc);
+            let gd_i = M2x4::gather(|l| ri[l].grad_v).mul_vec(d);
+            let gd_j = M2x4::gather(|l| rj[l].grad_v).mul_vec(d);
             let dn = vj_n - vi_n;
             let dt = vj_t - vi_t;
             u_l = vi_n + 0.5 * L::lim4(gd_i.dot(n_ij), dn);
@@ -642,7 +682,7 @@ impl<R: RiemannSolver, L: Limiter, V: Viscosity> FluxPass<'_, R, L, V> {
         }
         let left = Side4::new4(rho_l, u_l, ut_l, eos);
         let right = Side4::new4(rho_r, u_r, ut_r, eos);
-        let (v0_i, v0_j) = (vlanes(v0, fi), vlanes(v0, fj));
+        let (v0_i, v0_j) = (vlanes(&ri, |r| r.v0), vlanes(&rj, |r| r.v0));
         let v0_ij = (v0_i + v0_j) * 0.5;
         let sol = riemann.solve4(&left, &right, v0_ij.dot(n_ij), eos);
         let v_e = n_ij * sol.un + t_ij * sol.ut;
@@ -652,10 +692,7 @@ impl<R: RiemannSolver, L: Limiter, V: Viscosity> FluxPass<'_, R, L, V> {
         if V::ACTIVE {
             let w2v = match aux.visc_scale.is_empty() {
                 true => w2,
-                false => {
-                    let c = &aux.visc_scale[..n];
-                    w2 * 0.5 * (lanes(c, fi) + lanes(c, fj))
-                }
+                false => w2 * 0.5 * (lanes(&ri, |r| r.visc) + lanes(&rj, |r| r.visc)),
             };
             f_q = f_q - visc.pair4(w2v, rho_i, rho_j, x_ij, r_ij, grad_w_ij, v_i - v_j);
         }
