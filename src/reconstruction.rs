@@ -99,10 +99,18 @@ pub fn renormalisation_inverse(b: &Mat2, det_ref: f64) -> Mat2 {
 pub struct GradientInputs<'a> {
     pub nl: &'a NeighborList,
     pub geo: &'a PairGeometry,
-    pub vol: &'a [f64],
-    pub rho: &'a [f64],
-    pub vel: &'a [Vec2],
+    pub rows: &'a [RowFields],
     pub det_ref: f64,
+}
+
+/// ω, ρ and v of a row, side by side (half a cache line): the gradient pass reads them at each of
+/// a row's ~50 neighbours, one line each instead of one line of each of three arrays.
+#[derive(Clone, Copy, Debug, Default)]
+#[repr(C, align(32))]
+pub struct RowFields {
+    pub vol: f64,
+    pub rho: f64,
+    pub vel: Vec2,
 }
 
 /// Where the gradient pass writes: ∇ρ, ∇v and ∇C of every row.
@@ -121,7 +129,7 @@ pub struct GradientOutputs<'a> {
 /// apart (102 400 particles, 1 thread). Four rows at a time in vector lanes (each lane walking its
 /// own row) was slower than either: the gathers dominate, not the arithmetic.
 pub fn gradients(inp: GradientInputs, first_order: impl Fn(usize) -> bool + Sync, out: GradientOutputs) {
-    let GradientInputs { nl, geo, vol, rho, vel, det_ref } = inp;
+    let GradientInputs { nl, geo, rows, det_ref } = inp;
     let GradientOutputs { grad_rho, grad_v, grad_c } = out;
     grad_rho.par_iter_mut().zip(grad_v.par_iter_mut()).zip(grad_c.par_iter_mut()).enumerate().for_each(
         |(i, ((gr, gv), gc))| {
@@ -132,11 +140,12 @@ pub fn gradients(inp: GradientInputs, first_order: impl Fn(usize) -> bool + Sync
             let [mut b00, mut b01, mut b11] = [0.0; 3];
             let ([mut gr0, mut gr1], [mut gv00, mut gv01, mut gv10, mut gv11], [mut gc0, mut gc1]) =
                 ([0.0; 2], [0.0; 4], [0.0; 2]);
-            let (rho_i, vel_i) = (rho[i], vel[i]);
+            let (rho_i, vel_i) = (rows[i].rho, rows[i].vel);
             for e in nl.row(i) {
                 let j = nl.col[e] as usize;
                 let p = nl.pair_of[e] as usize;
-                let (x, fw, w) = (geo.x[p], geo.fw[p], vol[j]);
+                let rj = &rows[j];
+                let (x, fw, w) = (geo.x[p], geo.fw[p], rj.vol);
                 let fww = fw * w;
                 b00 -= (x[0] * x[0]) * fww;
                 b01 -= (x[0] * x[1]) * fww;
@@ -145,9 +154,9 @@ pub fn gradients(inp: GradientInputs, first_order: impl Fn(usize) -> bool + Sync
                 let sfw = if j > i { fw } else { -fw };
                 let (g0, g1) = ((x[0] * sfw) * w, (x[1] * sfw) * w);
                 (gc0, gc1) = (gc0 + g0, gc1 + g1);
-                let d_rho = rho[j] - rho_i;
+                let d_rho = rj.rho - rho_i;
                 (gr0, gr1) = (gr0 + g0 * d_rho, gr1 + g1 * d_rho);
-                let dv = vel[j] - vel_i;
+                let dv = rj.vel - vel_i;
                 (gv00, gv01, gv10, gv11) = (gv00 + dv[0] * g0, gv01 + dv[0] * g1, gv10 + dv[1] * g0, gv11 + dv[1] * g1);
             }
             let g_c = Vec2::new(gc0, gc1);
@@ -199,7 +208,8 @@ mod tests {
         geo.compute(&nl, &x, &domain, &kernel);
         let (mut gr, mut gv, mut gc) =
             (vec![Vec2::zeros(); n * n], vec![Mat2::zeros(); n * n], vec![Vec2::zeros(); n * n]);
-        let inputs = GradientInputs { nl: &nl, geo: &geo, vol: &vol, rho: &rho, vel: &vel, det_ref: 0.0 };
+        let rows: Vec<RowFields> = (0..n * n).map(|i| RowFields { vol: vol[i], rho: rho[i], vel: vel[i] }).collect();
+        let inputs = GradientInputs { nl: &nl, geo: &geo, rows: &rows, det_ref: 0.0 };
         let marked = |i: usize| i % 97 == 0;
         gradients(inputs, marked, GradientOutputs { grad_rho: &mut gr, grad_v: &mut gv, grad_c: &mut gc });
         let mut reference = Vec::new();

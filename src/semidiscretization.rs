@@ -23,7 +23,7 @@ use crate::pairs::PairGeometry;
 use crate::particles::{Aux, Rates, RowLayout, State};
 use crate::physics::{Inviscid, Morris1997, Viscosity};
 use crate::reconstruction::{
-    gradients, FirstOrder, GradientInputs, GradientOutputs, Limiter, Minmod, Unlimited, VanLeer,
+    gradients, FirstOrder, GradientInputs, GradientOutputs, Limiter, Minmod, RowFields, Unlimited, VanLeer,
 };
 use crate::riemann::acoustic::{AcousticFull, AcousticLimited};
 use crate::riemann::exact::ExactTait;
@@ -123,6 +123,8 @@ struct PairBuffers {
     flux: Vec<PairFlux>,
     /// What the fluid–fluid fluxes read of each fluid row, packed (see [`FluxRow`]).
     rows: Vec<FluxRow>,
+    /// What the gradient pass reads of each row, packed.
+    fields: Vec<RowFields>,
 }
 
 /// The fields of a fluid row that a fluid–fluid pair flux reads, side by side in two cache
@@ -391,8 +393,12 @@ impl SemiDiscretization {
         aux.grad_v.resize(n, Mat2::zeros());
         if !L::FIRST_ORDER {
             let flags = &aux.surface;
-            let inputs =
-                GradientInputs { nl, geo: &pb.geo, vol: &s.vol, rho: &aux.rho, vel: &aux.vel, det_ref: self.det_b_ref };
+            resize_with_room(&mut pb.fields, n, RowFields::default());
+            let (rho, vel) = (&aux.rho, &aux.vel);
+            pb.fields[..n].par_iter_mut().enumerate().for_each(|(i, f)| {
+                *f = RowFields { vol: s.vol[i], rho: rho[i], vel: vel[i] };
+            });
+            let inputs = GradientInputs { nl, geo: &pb.geo, rows: &pb.fields[..n], det_ref: self.det_b_ref };
             let outputs =
                 GradientOutputs { grad_rho: &mut aux.grad_rho, grad_v: &mut aux.grad_v, grad_c: &mut aux.grad_c };
             // wall rows: fluid–wall pairs are first order (§10.2); the inlet buffer carries a
@@ -646,10 +652,8 @@ impl<R: RiemannSolver, L: Limiter, V: Viscosity> FluxPass<'_, R, L, V> {
         }
         let np = self.pairs.len();
         let (px, pr, pfw) = (&self.x[..np], &self.r[..np], &self.fw[..np]);
-        let (ri, rj): ([&FluxRow; LANES], [&FluxRow; LANES]) = (
-            std::array::from_fn(|l| &rows[fi[if ONE_ROW { 0 } else { l }]]),
-            std::array::from_fn(|l| &rows[fj[l]]),
-        );
+        let (ri, rj): ([&FluxRow; LANES], [&FluxRow; LANES]) =
+            (std::array::from_fn(|l| &rows[fi[if ONE_ROW { 0 } else { l }]]), std::array::from_fn(|l| &rows[fj[l]]));
         let lanes = |r: &[&FluxRow; LANES], f: fn(&FluxRow) -> f64| F4::from_fn(|l| f(r[l]));
         let vlanes = |r: &[&FluxRow; LANES], f: fn(&FluxRow) -> Vec2| V4::gather(|l| f(r[l]));
         let x_ij = V4::gather(|l| px[q[l]]);
