@@ -642,9 +642,9 @@ impl<R: RiemannSolver, L: Limiter, V: Viscosity> FluxPass<'_, R, L, V> {
         // the lanes' first and second rows, and the gathers of a field at them
         let fi: [usize; LANES] = std::array::from_fn(|l| self.pairs[q[l]][0] as usize);
         let fj: [usize; LANES] = std::array::from_fn(|l| self.pairs[q[l]][1] as usize);
-        // One range check per lane and one per field, so that the compiler can drop the checks
-        // of the ~30 gathers per lane below (10 % of the chunk's samples were bounds checks).
-        // Every field has a value per row, and the pair geometry one per pair.
+        // One range check per lane, and the pair geometry resliced to the pairs, so that the
+        // compiler can drop the checks of the gathers below (10 % of the chunk's samples were
+        // bounds checks): the records hold one per fluid row, the geometry one per pair.
         let rows = self.rows;
         let n = rows.len();
         for l in 0..LANES {
