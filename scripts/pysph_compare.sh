@@ -5,7 +5,7 @@
 #   scripts/pysph_compare.sh [REPEATS] [OUT]
 # PySPH is not one of asphodel's dependencies; install it into the Python that PYTHON names
 # (default python3), e.g. in a virtual environment:
-#   python3 -m venv ~/pysph && ~/pysph/bin/pip install numpy cython setuptools mako pytools compyle cyarray
+#   python3 -m venv ~/pysph && ~/pysph/bin/pip install numpy cython setuptools wheel mako pytools compyle cyarray
 #   ~/pysph/bin/pip install --no-build-isolation pysph
 #   PYTHON=~/pysph/bin/python scripts/pysph_compare.sh
 # PySPH's time is its "Run took" line for PYSPH_STEPS_LONG steps minus that for PYSPH_STEPS_SHORT

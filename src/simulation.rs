@@ -405,31 +405,45 @@ impl Simulation {
     /// (a rank's own rows; their owned values are the serial run's, so the ranks' parts merge
     /// into its totals). The free-surface band, whose support is truncated, is left out of the
     /// largest |∇C|, as from the IIPS trigger.
-    pub fn partial(&self, mine: &dyn Fn(usize) -> bool) -> Partial {
+    pub fn partial(&self, mine: &(dyn Fn(usize) -> bool + Sync)) -> Partial {
         use crate::shifting::exact_sum::ExactSum;
+        use rayon::prelude::*;
         let s = &self.fluid.state;
         let aux = &self.rhs.aux;
         let rho0 = self.case.material.rho0;
         let flags = &aux.surface;
         let tg = self.case.exact();
-        let mut sums = vec![ExactSum::new(); STATE_SUMS];
-        let mut m = [0.0f64; 4];
-        for i in (0..self.n_free()).filter(|&i| mine(i)) {
-            let v = aux.vel[i];
-            for (k, x) in
-                [0.5 * s.mass[i] * v.norm_squared(), s.mass[i], s.mom[i][0], s.mom[i][1]].into_iter().enumerate()
-            {
-                sums[k].add(x);
-            }
-            m[0] = m[0].max(v.norm());
-            if free_surface::interior(flags, i) {
-                m[1] = m[1].max(aux.grad_c[i].norm());
-            }
-            m[2] = m[2].max((aux.rho[i] / rho0 - 1.0).abs());
-            if let Some(tg) = &tg {
-                m[3] = m[3].max(tg.add_error_terms(s.x[i], s.vol[i], v[0], self.t, &mut sums[4..7]));
-            }
-        }
+        // In parallel over the rows: the sums are exact and the maxima are maxima, so neither
+        // depends on how the rows are split or merged (the same bits on any number of threads).
+        // Serial, this was 2 % of an explicit Taylor–Green step on one thread and 4 % on two.
+        type Acc = (Vec<ExactSum>, [f64; 4]);
+        let empty = || -> Acc { (vec![ExactSum::new(); STATE_SUMS], [0.0f64; 4]) };
+        let (mut sums, m) = (0..self.n_free())
+            .into_par_iter()
+            .with_min_len(4096)
+            .filter(|&i| mine(i))
+            .fold(empty, |(mut sums, mut m): Acc, i| {
+                let v = aux.vel[i];
+                for (k, x) in
+                    [0.5 * s.mass[i] * v.norm_squared(), s.mass[i], s.mom[i][0], s.mom[i][1]].into_iter().enumerate()
+                {
+                    sums[k].add(x);
+                }
+                m[0] = m[0].max(v.norm());
+                if free_surface::interior(flags, i) {
+                    m[1] = m[1].max(aux.grad_c[i].norm());
+                }
+                m[2] = m[2].max((aux.rho[i] / rho0 - 1.0).abs());
+                if let Some(tg) = &tg {
+                    m[3] = m[3].max(tg.add_error_terms(s.x[i], s.vol[i], v[0], self.t, &mut sums[4..7]));
+                }
+                (sums, m)
+            })
+            .reduce(empty, |(mut sa, mut ma), (sb, mb)| {
+                sa.iter_mut().zip(&sb).for_each(|(a, b)| a.merge(b));
+                ma.iter_mut().zip(mb).for_each(|(a, b)| *a = a.max(b));
+                (sa, ma)
+            });
         if self.rhs.walls.as_ref().is_some_and(|w| w.sets.len() > 1) {
             sums.extend(self.rhs.wall_force_sums(s, mine).into_iter().flatten());
         }
