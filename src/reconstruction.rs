@@ -113,66 +113,139 @@ pub struct RowFields {
     pub vel: Vec2,
 }
 
-/// Where the gradient pass writes: ∇ρ, ∇v and ∇C of every row.
+/// Where the gradient pass writes: ∇ρ, ∇v and ∇C of every row, and its scratch (one
+/// [`RowSums`] per row, kept between calls so that the pass allocates nothing).
 pub struct GradientOutputs<'a> {
     pub grad_rho: &'a mut [Vec2],
     pub grad_v: &'a mut [Mat2],
     pub grad_c: &'a mut [Vec2],
+    pub scratch: &'a mut Vec<RowSums>,
+}
+
+/// The running sums of one row: B_i (S-7a; symmetric, three entries), the raw gradients G_ρ and
+/// G_v, and ∇C, in the products and sums of nalgebra's matrix forms, in the same order (so the
+/// same bits), without its loops (10 % faster).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct RowSums {
+    b: [f64; 3],
+    gr: [f64; 2],
+    gv: [f64; 4],
+    gc: [f64; 2],
+}
+
+impl RowSums {
+    /// Adds the entry of neighbour `nb` to the sums of a row whose ρ and v are `rho` and `vel`:
+    /// x and fw = W'/r are the pair's (B_i's entry does not depend on the pair's orientation, as
+    /// x_j − x_i = −x_ij and ∇W_ij = (W'/r) x_ij), `sfw` is fw for the pair (i, j > i) and −fw for
+    /// (j, i), so that (x sfw) ω_j is ω_j ∇_i W_ij.
+    #[inline(always)]
+    fn add(&mut self, x: Vec2, fw: f64, sfw: f64, nb: &RowFields, rho: f64, vel: Vec2) {
+        let w = nb.vol;
+        let fww = fw * w;
+        self.b[0] -= (x[0] * x[0]) * fww;
+        self.b[1] -= (x[0] * x[1]) * fww;
+        self.b[2] -= (x[1] * x[1]) * fww;
+        let (g0, g1) = ((x[0] * sfw) * w, (x[1] * sfw) * w);
+        self.gc = [self.gc[0] + g0, self.gc[1] + g1];
+        let d_rho = nb.rho - rho;
+        self.gr = [self.gr[0] + g0 * d_rho, self.gr[1] + g1 * d_rho];
+        let dv = nb.vel - vel;
+        let gv = &mut self.gv;
+        *gv = [gv[0] + dv[0] * g0, gv[1] + dv[0] * g1, gv[2] + dv[1] * g0, gv[3] + dv[1] * g1];
+    }
+}
+
+/// The gradient pass's block of rows for n rows: long enough that few of a block's entries lie
+/// below it (a row's neighbours reach ~4 lattice lines back, 1 280 rows at 102 400 particles),
+/// short enough for sixteen blocks to share out among threads. Measured at 102 400 particles, 1
+/// thread: 4 096 and 8 192 rows made the phase 16–20 % faster than row by row, 2 048 less.
+fn block_len(n: usize) -> usize {
+    (n / 16).clamp(512, 8192)
 }
 
 /// The renormalised gradients ∇ρ_i = B_i⁻¹ Σ_j ω_j (ρ_j − ρ_i) ∇W_ij and ∇v_i (S-7) of every row,
-/// and ∇C_i = Σ_j ω_j ∇W_ij (eq. 6), which is the same sum without the difference, in one pass
-/// over the rows, each sum in the row's order. Rows where `first_order(i)` get zero gradients
-/// (they still get ∇C).
+/// and ∇C_i = Σ_j ω_j ∇W_ij (eq. 6), which is the same sum without the difference, each sum in
+/// the row's order. Rows where `first_order(i)` get zero gradients (they still get ∇C).
 ///
-/// Fused, the pass costs about 0.3 µs per particle against 0.17 + 0.30 for ∇C and the gradients
-/// apart (102 400 particles, 1 thread). Four rows at a time in vector lanes (each lane walking its
-/// own row) was slower than either: the gathers dominate, not the arithmetic.
+/// Each pair's geometry is read once. The rows go by blocks of consecutive rows, in parallel: a
+/// row adds its entries j > i to its own sums and gives the pair's entry to row j's sums when j
+/// is in the block (while the pair's values are in cache: reading them again from row j, where
+/// they lie in row i's part of the pair arrays, missed the cache). A row's entries j below its
+/// block are added first, by the row itself. Rows sort their entries, so every row's sum is still
+/// taken in its entries' order: lower block, then the block's rows in order, then j > i; the
+/// same bits as the row-by-row pass, for any block length.
 pub fn gradients(inp: GradientInputs, first_order: impl Fn(usize) -> bool + Sync, out: GradientOutputs) {
+    let block = block_len(out.grad_rho.len());
+    gradients_by_blocks(inp, first_order, out, block);
+}
+
+/// [`gradients`] by blocks of `block` rows (1: row by row, each row all its own entries).
+fn gradients_by_blocks(
+    inp: GradientInputs,
+    first_order: impl Fn(usize) -> bool + Sync,
+    out: GradientOutputs,
+    block: usize,
+) {
     let GradientInputs { nl, geo, rows, det_ref } = inp;
-    let GradientOutputs { grad_rho, grad_v, grad_c } = out;
-    grad_rho.par_iter_mut().zip(grad_v.par_iter_mut()).zip(grad_c.par_iter_mut()).enumerate().for_each(
-        |(i, ((gr, gv), gc))| {
-            // B_i = Σ_j ω_j ∇W_ij ⊗ (x_j − x_i) (S-7a; with x_j − x_i = −x_ij and ∇W_ij = (W'/r) x_ij
-            // the entry does not depend on the pair's orientation, and B is symmetric), the raw
-            // gradients G_ρ, G_v and ∇C, entry by entry: the products and sums of nalgebra's
-            // matrix forms, in the same order (so the same bits), without its loops (10 % faster)
-            let [mut b00, mut b01, mut b11] = [0.0; 3];
-            let ([mut gr0, mut gr1], [mut gv00, mut gv01, mut gv10, mut gv11], [mut gc0, mut gc1]) =
-                ([0.0; 2], [0.0; 4], [0.0; 2]);
-            let (rho_i, vel_i) = (rows[i].rho, rows[i].vel);
-            for e in nl.row(i) {
-                let j = nl.col[e] as usize;
-                let p = nl.pair_of[e] as usize;
-                let rj = &rows[j];
-                let (x, fw, w) = (geo.x[p], geo.fw[p], rj.vol);
-                let fww = fw * w;
-                b00 -= (x[0] * x[0]) * fww;
-                b01 -= (x[0] * x[1]) * fww;
-                b11 -= (x[1] * x[1]) * fww;
-                // ω_j ∇_i W_ij: W'/r x_ij for the pair (i, j > i), its opposite for (j, i)
-                let sfw = if j > i { fw } else { -fw };
-                let (g0, g1) = ((x[0] * sfw) * w, (x[1] * sfw) * w);
-                (gc0, gc1) = (gc0 + g0, gc1 + g1);
-                let d_rho = rj.rho - rho_i;
-                (gr0, gr1) = (gr0 + g0 * d_rho, gr1 + g1 * d_rho);
-                let dv = rj.vel - vel_i;
-                (gv00, gv01, gv10, gv11) = (gv00 + dv[0] * g0, gv01 + dv[0] * g1, gv10 + dv[1] * g0, gv11 + dv[1] * g1);
+    let GradientOutputs { grad_rho, grad_v, grad_c, scratch } = out;
+    let n = grad_rho.len();
+    crate::neighbors::resize_with_room(scratch, n, RowSums::default());
+    let (col, pair_of) = (&nl.col[..], &nl.pair_of[..]);
+    grad_rho
+        .par_chunks_mut(block)
+        .zip(grad_v.par_chunks_mut(block))
+        .zip(grad_c.par_chunks_mut(block))
+        .zip(scratch[..n].par_chunks_mut(block))
+        .enumerate()
+        .for_each(|(c, (((out_r, out_v), out_c), sums))| {
+            let s = c * block;
+            let e = s + sums.len();
+            // the entries j < s, first in each row's order
+            for (i, acc) in (s..e).zip(sums.iter_mut()) {
+                *acc = RowSums::default();
+                let (rho_i, vel_i) = (rows[i].rho, rows[i].vel);
+                for en in nl.row(i) {
+                    let j = col[en] as usize;
+                    if j >= s {
+                        break;
+                    }
+                    let p = pair_of[en] as usize;
+                    let fw = geo.fw[p];
+                    acc.add(geo.x[p], fw, -fw, &rows[j], rho_i, vel_i);
+                }
             }
-            let g_c = Vec2::new(gc0, gc1);
-            let (b, g_rho, g_v) =
-                (Mat2::new(b00, b01, b01, b11), Vec2::new(gr0, gr1), Mat2::new(gv00, gv01, gv10, gv11));
-            *gc = g_c;
-            if first_order(i) {
-                (*gr, *gv) = (Vec2::zeros(), Mat2::zeros());
-                return;
+            for i in s..e {
+                let mut acc = sums[i - s];
+                let ri = &rows[i];
+                let (rho_i, vel_i) = (ri.rho, ri.vel);
+                for en in nl.split_row(i).1 {
+                    let j = col[en] as usize;
+                    let p = pair_of[en] as usize;
+                    let (x, fw) = (geo.x[p], geo.fw[p]);
+                    let rj = &rows[j];
+                    acc.add(x, fw, fw, rj, rho_i, vel_i);
+                    if j < e {
+                        sums[j - s].add(x, fw, -fw, ri, rj.rho, rj.vel);
+                    }
+                }
+                let k = i - s;
+                out_c[k] = Vec2::new(acc.gc[0], acc.gc[1]);
+                if first_order(i) {
+                    (out_r[k], out_v[k]) = (Vec2::zeros(), Mat2::zeros());
+                    continue;
+                }
+                let [b00, b01, b11] = acc.b;
+                let (b, g_rho, g_v) = (
+                    Mat2::new(b00, b01, b01, b11),
+                    Vec2::new(acc.gr[0], acc.gr[1]),
+                    Mat2::new(acc.gv[0], acc.gv[1], acc.gv[2], acc.gv[3]),
+                );
+                let binv = renormalisation_inverse(&b, det_ref);
+                out_r[k] = binv * g_rho;
+                // row a of ∇v is B⁻¹ G(v_a):  ∇v = G_v B⁻ᵀ
+                out_v[k] = g_v * binv.transpose();
             }
-            let binv = renormalisation_inverse(&b, det_ref);
-            *gr = binv * g_rho;
-            // row a of ∇v is B⁻¹ G(v_a):  ∇v = G_v B⁻ᵀ
-            *gv = g_v * binv.transpose();
-        },
-    );
+        });
 }
 
 #[cfg(test)]
@@ -211,7 +284,12 @@ mod tests {
         let rows: Vec<RowFields> = (0..n * n).map(|i| RowFields { vol: vol[i], rho: rho[i], vel: vel[i] }).collect();
         let inputs = GradientInputs { nl: &nl, geo: &geo, rows: &rows, det_ref: 0.0 };
         let marked = |i: usize| i % 97 == 0;
-        gradients(inputs, marked, GradientOutputs { grad_rho: &mut gr, grad_v: &mut gv, grad_c: &mut gc });
+        let mut scratch = Vec::new();
+        gradients(
+            inputs,
+            marked,
+            GradientOutputs { grad_rho: &mut gr, grad_v: &mut gv, grad_c: &mut gc, scratch: &mut scratch },
+        );
         let mut reference = Vec::new();
         geo.grad_c(&nl, &vol, &mut reference);
         let (mut checked, mut raw_worst) = (0, 0.0f64);
@@ -237,6 +315,20 @@ mod tests {
             raw_worst = raw_worst.max((raw - grad_rho_exact).amax());
         }
         assert!(checked > 200, "{checked} particles checked");
+        // any block length gives the same bits; block 1 is the row-by-row pass (every row adds all
+        // its own entries), 13 and 128 split rows' neighbours between blocks, n is one block
+        for block in [1, 13, 128, n * n] {
+            let (mut gr_b, mut gv_b, mut gc_b) =
+                (vec![Vec2::zeros(); n * n], vec![Mat2::zeros(); n * n], vec![Vec2::zeros(); n * n]);
+            let out =
+                GradientOutputs { grad_rho: &mut gr_b, grad_v: &mut gv_b, grad_c: &mut gc_b, scratch: &mut scratch };
+            gradients_by_blocks(inputs, marked, out, block);
+            let bits = |v: &[Vec2]| v.iter().flat_map(|a| [a[0].to_bits(), a[1].to_bits()]).collect::<Vec<_>>();
+            let mbits = |v: &[Mat2]| {
+                v.iter().flat_map(|a| a.iter().map(|x| x.to_bits()).collect::<Vec<_>>()).collect::<Vec<_>>()
+            };
+            assert_eq!((bits(&gr_b), bits(&gc_b), mbits(&gv_b)), (bits(&gr), bits(&gc), mbits(&gv)), "block {block}");
+        }
         assert!(raw_worst > 1e-2, "the raw gradient is already exact ({raw_worst}): the test tests nothing");
     }
 

@@ -23,7 +23,7 @@ use crate::pairs::PairGeometry;
 use crate::particles::{Aux, Rates, RowLayout, State};
 use crate::physics::{Inviscid, Morris1997, Viscosity};
 use crate::reconstruction::{
-    gradients, FirstOrder, GradientInputs, GradientOutputs, Limiter, Minmod, RowFields, Unlimited, VanLeer,
+    gradients, FirstOrder, GradientInputs, GradientOutputs, Limiter, Minmod, RowFields, RowSums, Unlimited, VanLeer,
 };
 use crate::riemann::acoustic::{AcousticFull, AcousticLimited};
 use crate::riemann::exact::ExactTait;
@@ -125,6 +125,8 @@ struct PairBuffers {
     rows: Vec<FluxRow>,
     /// What the gradient pass reads of each row, packed.
     fields: Vec<RowFields>,
+    /// The gradient pass's running sums, one per row.
+    sums: Vec<RowSums>,
 }
 
 /// The fields of a fluid row that a fluid–fluid pair flux reads, side by side in two cache
@@ -399,8 +401,12 @@ impl SemiDiscretization {
                 *f = RowFields { vol: s.vol[i], rho: rho[i], vel: vel[i] };
             });
             let inputs = GradientInputs { nl, geo: &pb.geo, rows: &pb.fields[..n], det_ref: self.det_b_ref };
-            let outputs =
-                GradientOutputs { grad_rho: &mut aux.grad_rho, grad_v: &mut aux.grad_v, grad_c: &mut aux.grad_c };
+            let outputs = GradientOutputs {
+                grad_rho: &mut aux.grad_rho,
+                grad_v: &mut aux.grad_v,
+                grad_c: &mut aux.grad_c,
+                scratch: &mut pb.sums,
+            };
             // wall rows: fluid–wall pairs are first order (§10.2); the inlet buffer carries a
             // uniform state; the free surface F₀ is first order (§10.5)
             gradients(inputs, |i| i >= n_free || free_surface::on_surface(flags, i), outputs);
