@@ -157,10 +157,12 @@ impl RowSums {
 
 /// The gradient pass's block of rows for n rows: long enough that few of a block's entries lie
 /// below it (a row's neighbours reach ~4 lattice lines back, 1 280 rows at 102 400 particles),
-/// short enough for sixteen blocks to share out among threads. Measured at 102 400 particles, 1
-/// thread: 4 096 and 8 192 rows made the phase 16–20 % faster than row by row, 2 048 less.
+/// short enough for the block's running sums (88 B a row) to stay in L2 and for sixteen blocks to
+/// share out among threads. Measured at 102 400 particles, 1 thread, as the gradients phase over
+/// the flux phase of a step (the host's speed moved by a fifth between runs): median 0.73 row by
+/// row (13 runs), 0.64 with blocks of 3 072 to 5 120 rows (28 runs; 0.55–0.76 run by run).
 fn block_len(n: usize) -> usize {
-    (n / 16).clamp(512, 8192)
+    (n / 16).clamp(512, 4096)
 }
 
 /// The renormalised gradients ∇ρ_i = B_i⁻¹ Σ_j ω_j (ρ_j − ρ_i) ∇W_ij and ∇v_i (S-7) of every row,
@@ -180,6 +182,7 @@ pub fn gradients(inp: GradientInputs, first_order: impl Fn(usize) -> bool + Sync
 }
 
 /// [`gradients`] by blocks of `block` rows (1: row by row, each row all its own entries).
+#[inline(always)]
 fn gradients_by_blocks(
     inp: GradientInputs,
     first_order: impl Fn(usize) -> bool + Sync,
