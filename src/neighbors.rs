@@ -205,11 +205,12 @@ impl NeighborList {
         self.row_ptr[i]..self.row_ptr[i + 1]
     }
     /// The entries of row i with j < i (pairs (j, i)), then those with j > i (pairs (i, j)): rows
-    /// are sorted, so this is one binary search.
+    /// are sorted, and each list keeps its rows' counts of entries j < i.
     #[inline]
     pub fn split_row(&self, i: usize) -> (std::ops::Range<usize>, std::ops::Range<usize>) {
         let e = self.row(i);
-        let mid = e.start + self.col[e.clone()].partition_point(|&j| (j as usize) < i);
+        let mid = e.start + self.lower[i] as usize;
+        debug_assert_eq!(mid - e.start, self.col[e.clone()].partition_point(|&j| (j as usize) < i));
         (e.start..mid, mid..e.end)
     }
     /// +1 if the CSR entry e of row i is the pair (i, j) with i < j, −1 otherwise.
@@ -334,8 +335,17 @@ impl NeighborList {
         // 3. rows: the candidate entries whose pair is kept
         self.row_ptr.clear();
         self.row_ptr.resize(n + 1, 0);
-        self.row_ptr[1..].par_iter_mut().enumerate().for_each(|(i, count)| {
-            *count = cand.pair_of[cand.row(i)].iter().filter(|&&p| pn[p as usize] != DROPPED).count();
+        // with each row's count of kept entries j < i (rows stay sorted), for `split_row`
+        self.lower.resize(n, 0);
+        self.row_ptr[1..].par_iter_mut().zip(self.lower.par_iter_mut()).enumerate().for_each(|(i, (count, low))| {
+            let e = cand.row(i);
+            let kept = cand.col[e.clone()].iter().zip(&cand.pair_of[e]).filter(|(_, &p)| pn[p as usize] != DROPPED);
+            let (mut k, mut below) = (0usize, 0u32);
+            for (&j, _) in kept {
+                k += 1;
+                below += ((j as usize) < i) as u32;
+            }
+            (*count, *low) = (k, below);
         });
         for i in 0..n {
             self.row_ptr[i + 1] += self.row_ptr[i];
@@ -360,7 +370,10 @@ impl NeighborList {
         let acc = self.row_ptr[n];
         let mut lower = std::mem::take(&mut self.lower);
         lower.resize(n, 0);
-        lower.par_iter_mut().enumerate().for_each(|(i, low)| *low = self.split_row(i).0.len() as u32);
+        lower.par_iter_mut().enumerate().for_each(|(i, low)| {
+            let e = self.row(i);
+            *low = self.col[e].partition_point(|&j| (j as usize) < i) as u32;
+        });
         self.lower = lower;
 
         // Pair numbering: pairs (i, j > i) in row order; pair_start[i]..pair_start[i + 1] are i's.

@@ -127,6 +127,10 @@ struct PairBuffers {
     fields: Vec<RowFields>,
     /// The gradient pass's running sums, one per row.
     sums: Vec<RowSums>,
+    /// The flux pass's running sums, one per row.
+    flux_sums: Vec<PairFlux>,
+    /// The first pair of each block of rows of the flux pass, and the end.
+    block_ptr: Vec<usize>,
 }
 
 /// The fields of a fluid row that a fluid–fluid pair flux reads, side by side in two cache
@@ -181,6 +185,9 @@ pub struct SemiDiscretization {
     /// The slack of the list as a fraction of R: `LOOSE_SLACK`, or 0 for the exact list at every
     /// stage (tests/determinism.rs compares the two).
     pub loose_slack: f64,
+    /// The flux pass's block of rows; `None`: [`crate::reconstruction::block_len`] (any length
+    /// gives the same bits, tests/determinism.rs compares them).
+    pub flux_block: Option<usize>,
 }
 
 /// The right-hand side's list is filtered with the radius (1 + LOOSE_SLACK) R and kept while no
@@ -213,6 +220,7 @@ impl SemiDiscretization {
             reuse_prepared: false,
             loose: false,
             loose_slack: LOOSE_SLACK,
+            flux_block: None,
         }
     }
 
@@ -458,73 +466,30 @@ impl SemiDiscretization {
             });
         }
 
-        // Pair fluxes, once per unordered pair.
+        // Pair fluxes, once per unordered pair, and their sums per row.
         let t = self.timers.start();
         let np = nl.pairs.len();
         resize_with_room(&mut pb.flux, np, PairFlux::ZERO);
-        let eos = &self.eos;
         let aux_r = &*aux;
-        let (px, pr, pfw) = (&pb.geo.x, &pb.geo.r, &pb.geo.fw);
         let ctx = FluxPass {
             riemann: &riemann,
             visc: &visc,
-            eos,
+            eos: &self.eos,
             aux: aux_r,
             s,
             pairs: &nl.pairs,
-            x: px,
-            r: pr,
-            fw: pfw,
+            x: &pb.geo.x,
+            r: &pb.geo.r,
+            fw: &pb.geo.fw,
             rows: &pb.rows[..nf],
             nf,
             _l: std::marker::PhantomData::<L>,
         };
-        pb.flux.par_chunks_mut(FLUX_CHUNK).enumerate().for_each(|(c, f)| ctx.chunk_dispatch(c * FLUX_CHUNK, f));
-        self.timers.stop(Phase::Fluxes, t);
-
-        // Gather.
-        let t = self.timers.start();
         out.resize(n);
-        let g = self.scheme.gravity;
         out.x.copy_from_slice(&aux.v0);
-        out.vol.par_iter_mut().zip(out.mass.par_iter_mut()).zip(out.mom.par_iter_mut()).enumerate().for_each(
-            |(i, ((dv, dm), dq))| {
-                if i >= nf {
-                    // wall rows move with their law (out.x = v0 = v_w) and carry nothing else
-                    (*dv, *dm, *dq) = (0.0, 0.0, Vec2::zeros());
-                    return;
-                }
-                // the fluxes leave a pair's first particle: they enter i from the pairs (j < i, i)
-                // and leave it by the pairs (i, j > i), each row's sum in its order (a − (−m) is
-                // a + m exactly: the same bits as a signed sum)
-                let (mut a_v, mut a_m, mut a_q) = (0.0, 0.0, Vec2::zeros());
-                let (lower, upper) = nl.split_row(i);
-                for e in lower {
-                    let f = &pb.flux[nl.pair_of[e] as usize];
-                    a_v += f.vol;
-                    a_m += f.mass;
-                    a_q += f.mom;
-                }
-                for e in upper {
-                    let f = &pb.flux[nl.pair_of[e] as usize];
-                    a_v += f.vol;
-                    a_m -= f.mass;
-                    a_q -= f.mom;
-                }
-                if i >= n_free {
-                    // inlet buffer: moves with the inflow (out.x = v0), keeps its volume and
-                    // momentum, gathers the mass it gives the fluid (see crate::open_boundary)
-                    (*dv, *dm, *dq) = (0.0, a_m, Vec2::zeros());
-                    return;
-                }
-                *dv = a_v;
-                *dm = a_m;
-                *dq = match g {
-                    Some(g) => a_q + g * s.mass[i],
-                    None => a_q,
-                };
-            },
-        );
+        let block = self.flux_block.unwrap_or_else(|| flux_block_len(n));
+        let sink = RowRates { layout: self.layout, gravity: self.scheme.gravity, mass: &s.mass };
+        flux_blocks(&ctx, nl, block, &mut pb.flux, &mut pb.block_ptr, &mut pb.flux_sums, &sink, out);
         self.timers.stop(Phase::Fluxes, t);
     }
 }
@@ -545,8 +510,157 @@ pub fn lattice_det_b(kernel: &WendlandC2, dx: f64) -> f64 {
     b.determinant()
 }
 
-/// The pairs of one flux pass, by chunks of this many (the unit of rayon's work).
+/// The pairs of a block of the flux pass go through [`FluxPass::compute`] by this many at a time,
+/// into a buffer that stays in L1.
 const FLUX_CHUNK: usize = 256;
+
+/// The flux pass's block of rows for n rows: four blocks a thread, so that the threads share the
+/// work out evenly, and as long as that allows, since a pair that leaves its block is stored and
+/// read again (a row's neighbours reach ~1 280 rows on at 102 400 particles: a fifth of the pairs
+/// leave blocks of 4 096 rows). The running sums that a block's pairs add to lie within that
+/// reach of the pair at hand, so they stay in L2 whatever the length.
+fn flux_block_len(n: usize) -> usize {
+    (n / (4 * rayon::current_num_threads())).max(4096)
+}
+
+/// How a row's sum of its pair fluxes becomes its rates: wall rows carry nothing, the inlet
+/// buffer gathers mass only, the free rows take gravity.
+struct RowRates<'a> {
+    layout: RowLayout,
+    gravity: Option<Vec2>,
+    mass: &'a [f64],
+}
+
+impl RowRates<'_> {
+    #[inline(always)]
+    fn rates(&self, i: usize, sum: &PairFlux) -> (f64, f64, Vec2) {
+        let RowLayout { n_free, n_fluid: nf, .. } = self.layout;
+        if i >= nf {
+            // wall rows move with their law (out.x = v0 = v_w) and carry nothing else
+            return (0.0, 0.0, Vec2::zeros());
+        }
+        if i >= n_free {
+            // inlet buffer: moves with the inflow (out.x = v0), keeps its volume and momentum,
+            // gathers the mass it gives the fluid (see crate::open_boundary)
+            return (0.0, sum.mass, Vec2::zeros());
+        }
+        let dq = match self.gravity {
+            Some(g) => sum.mom + g * self.mass[i],
+            None => sum.mom,
+        };
+        (sum.vol, sum.mass, dq)
+    }
+}
+
+/// The pair fluxes and each row's sum of them (its volume, mass and momentum rates into `out`).
+///
+/// The fluxes leave a pair's first particle: they enter i from the pairs (j < i, i) and leave it
+/// by the pairs (i, j > i), each row's sum taken in its entries' order (a − (−m) is a + m
+/// exactly: the same bits as a signed sum). The rows go by blocks of `block` consecutive rows, in
+/// parallel, as in [`crate::reconstruction::gradients`]. A block computes the fluxes of its rows'
+/// pairs (i, j > i) by [`FLUX_CHUNK`] at a time into a buffer in L1 and adds each to the running
+/// sums of i (kept in registers while i's pairs last) and of j when j is in the block, in pair
+/// order: no flux is stored and read again for the sum of row j (as a gather did, from row i's
+/// part of a flux array, out of the cache). Only the pairs that leave their block are also
+/// computed first and stored: the block of j adds them before anything else, since a row's
+/// entries below its block come first in its order. So every row still sums in its entries'
+/// order, and any block length gives the same bits (a block of one row is the pass that stores
+/// every flux and gathers). Computing those pairs twice (3–6 % of the pairs with blocks of
+/// 12 800–25 600 rows at 102 400 particles) cost less than sending the block's pairs through
+/// [`FluxPass::compute`] without them (flux phase, medians of 6 runs, 1 thread: stored-then-
+/// gathered 3.70, without them 3.49, twice 3.20 µs per particle-step).
+#[allow(clippy::too_many_arguments)]
+fn flux_blocks<R: RiemannSolver, L: Limiter, V: Viscosity>(
+    ctx: &FluxPass<'_, R, L, V>,
+    nl: &NeighborList,
+    block: usize,
+    flux: &mut [PairFlux],
+    block_ptr: &mut Vec<usize>,
+    sums: &mut Vec<PairFlux>,
+    sink: &RowRates,
+    out: &mut Rates,
+) {
+    let n = out.vol.len();
+    let np = nl.pairs.len();
+    let pairs = &nl.pairs[..];
+    let nb = n.div_ceil(block);
+    // pairs are stored by their first rows: block c's are block_ptr[c]..block_ptr[c + 1]
+    resize_with_room(block_ptr, nb + 1, 0);
+    for (c, b) in block_ptr[..=nb].iter_mut().enumerate() {
+        let s = (c * block).min(n);
+        *b = pairs.partition_point(|p| (p[0] as usize) < s);
+    }
+    let block_ptr = &block_ptr[..=nb];
+    // 1. the pairs leaving their block
+    let mut none = vec![(); np];
+    crate::neighbors::for_each_row_mut2(&mut flux[..np], &mut none, block_ptr, 0..nb, 1, &|c, f, _| {
+        let e = ((c + 1) * block).min(n);
+        let p0 = block_ptr[c];
+        ctx.compute_dispatch((p0..block_ptr[c + 1]).filter(|&p| pairs[p][1] as usize >= e), p0, f);
+    });
+    // 2. by blocks: the entries below the block, then the block's pairs in order
+    let flux = &flux[..np];
+    let (col, pair_of) = (&nl.col[..], &nl.pair_of[..]);
+    resize_with_room(sums, n, PairFlux::ZERO);
+    out.vol
+        .par_chunks_mut(block)
+        .zip(out.mass.par_chunks_mut(block))
+        .zip(out.mom.par_chunks_mut(block))
+        .zip(sums[..n].par_chunks_mut(block))
+        .enumerate()
+        .for_each(|(c, (((dv, dm), dq), acc))| {
+            let s = c * block;
+            let e = s + acc.len();
+            for (i, a) in (s..e).zip(acc.iter_mut()) {
+                *a = PairFlux::ZERO;
+                for en in nl.row(i) {
+                    if (col[en] as usize) >= s {
+                        break;
+                    }
+                    let f = &flux[pair_of[en] as usize];
+                    a.vol += f.vol;
+                    a.mass += f.mass;
+                    a.mom += f.mom;
+                }
+            }
+            let mut done = s;
+            let mut local = [PairFlux::ZERO; FLUX_CHUNK];
+            let (b0, b1) = (block_ptr[c], block_ptr[c + 1]);
+            for q0 in (b0..b1).step_by(FLUX_CHUNK) {
+                let q1 = (q0 + FLUX_CHUNK).min(b1);
+                ctx.compute_dispatch(q0..q1, q0, &mut local);
+                // the row of the pairs at hand keeps its sum in registers (no row j > i writes it)
+                let (mut cur, mut own) = (pairs[q0][0] as usize, acc[pairs[q0][0] as usize - s]);
+                for (p, f) in (q0..q1).zip(&local) {
+                    let [a, b] = pairs[p];
+                    let (i, j) = (a as usize, b as usize);
+                    if i != cur {
+                        acc[cur - s] = own;
+                        (cur, own) = (i, acc[i - s]);
+                    }
+                    own.vol += f.vol;
+                    own.mass -= f.mass;
+                    own.mom -= f.mom;
+                    if j < e {
+                        let aj = &mut acc[j - s];
+                        aj.vol += f.vol;
+                        aj.mass += f.mass;
+                        aj.mom += f.mom;
+                    }
+                }
+                acc[cur - s] = own;
+                // the rows before the next pair's have all their entries
+                let ready = if q1 < b1 { pairs[q1][0] as usize } else { e };
+                for i in done..ready {
+                    (dv[i - s], dm[i - s], dq[i - s]) = sink.rates(i, &acc[i - s]);
+                }
+                done = ready;
+            }
+            for i in done..e {
+                (dv[i - s], dm[i - s], dq[i - s]) = sink.rates(i, &acc[i - s]);
+            }
+        });
+}
 
 /// What the pair fluxes (S-5b–d, S-6, S-8, S-9) read: the effects, the states and the pair
 /// geometry. Fluid–fluid pairs go four at a time through [`FluxPass::fluid4`] (crate::lanes),
@@ -569,35 +683,36 @@ struct FluxPass<'a, R, L, V> {
 }
 
 impl<R: RiemannSolver, L: Limiter, V: Viscosity> FluxPass<'_, R, L, V> {
-    /// [`FluxPass::chunk`] compiled for AVX2 where the processor has it, else for the baseline
+    /// [`FluxPass::compute`] compiled for AVX2 where the processor has it, else for the baseline
     /// target. Both compute the same operations in the same order — AVX2 brings no fused
     /// multiply–add and Rust never contracts — so both give the same bits.
     #[inline]
-    fn chunk_dispatch(&self, p0: usize, f: &mut [PairFlux]) {
+    fn compute_dispatch(&self, ps: impl Iterator<Item = usize>, p0: usize, f: &mut [PairFlux]) {
         // std detects the feature once and caches it
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the processor runs AVX2.
-            return unsafe { self.chunk_avx2(p0, f) };
+            return unsafe { self.compute_avx2(ps, p0, f) };
         }
-        self.chunk(p0, f)
+        self.compute(ps, p0, f)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    fn chunk_avx2(&self, p0: usize, f: &mut [PairFlux]) {
-        self.chunk(p0, f)
+    fn compute_avx2(&self, ps: impl Iterator<Item = usize>, p0: usize, f: &mut [PairFlux]) {
+        self.compute(ps, p0, f)
     }
 
-    /// The fluxes of pairs p0.. into f (mass and momentum leaving the pair's first particle, the
-    /// volume term of both): the fluid–fluid pairs gathered four at a time, the
-    /// last group padded by repeating its last pair (computed, not stored).
+    /// The fluxes of the pairs `ps` (increasing, from p0 on) into `f[p − p0]` (mass and momentum
+    /// leaving the pair's first particle, the volume term of both): the fluid–fluid pairs
+    /// gathered four at a time, the last group padded by repeating its last pair (computed, not
+    /// stored).
     #[inline(always)]
-    fn chunk(&self, p0: usize, f: &mut [PairFlux]) {
+    fn compute(&self, ps: impl Iterator<Item = usize>, p0: usize, f: &mut [PairFlux]) {
         let mut queue = [0usize; LANES];
         let mut queued = 0;
-        for k in 0..f.len() {
-            let p = p0 + k;
+        for p in ps {
+            let k = p - p0;
             let [a, b] = self.pairs[p];
             let (i, j) = (a as usize, b as usize);
             if self.fw[p] == 0.0 {
@@ -623,7 +738,7 @@ impl<R: RiemannSolver, L: Limiter, V: Viscosity> FluxPass<'_, R, L, V> {
     }
 
     /// The fluxes of the first n queued pairs (chunk offsets), stored; the lanes past n repeat
-    /// the last pair. A method, not a closure, so that it inlines into [`FluxPass::chunk_avx2`]
+    /// the last pair. A method, not a closure, so that it inlines into [`FluxPass::compute_avx2`]
     /// and gets its instruction set (a closure is compiled on its own, for the baseline target).
     #[inline(always)]
     fn flush(&self, p0: usize, queue: &[usize; LANES], n: usize, f: &mut [PairFlux]) {

@@ -184,3 +184,37 @@ fn loose_neighbour_list_is_the_exact_one_to_the_bit() {
         assert!(wider > steps / 2, "{file}: the loose list was wider at only {wider} of {steps} steps");
     }
 }
+
+/// The flux pass goes by blocks of rows and stores only the pairs that leave their block
+/// (`semidiscretization::flux_blocks`): any block length gives the same bits, a block of one row
+/// being the pass that stores every pair's flux and then gathers row by row. Through walls, a
+/// moving body, inflow, the free surface and IIPS activations.
+#[test]
+fn flux_pass_blocks_of_any_length_are_the_same_to_the_bit() {
+    for (file, sets, steps) in [
+        ("taylor_green.toml", vec!["resolution.dx=0.05", "setup.perturbation=0.2", "shifting.kind=iips-mls"], 30),
+        ("moving_box.toml", vec!["resolution.dx=0.1", "shifting.kind=iips-acs"], 150),
+        ("impinging_jet.toml", vec!["resolution.dx=0.2", "shifting.kind=iips-mls"], 60),
+    ] {
+        let mut sims: Vec<_> = [Some(1), Some(13), Some(128), None]
+            .into_iter()
+            .map(|b| {
+                let mut s = Simulation::new(common::load(file, &sets));
+                s.rhs.flux_block = b;
+                s
+            })
+            .collect();
+        for step in 0..steps {
+            for s in sims.iter_mut() {
+                s.step_once();
+            }
+            let (a, rest) = sims.split_first().unwrap();
+            for (k, b) in rest.iter().enumerate() {
+                assert!(rate_bits(&a.k0) == rate_bits(&b.k0), "{file}: rates of step {step} differ (block {k})");
+                let (x, y) = (&a.fluid.state, &b.fluid.state);
+                assert!(x == y, "{file}: step {step} differs (block {k})");
+            }
+        }
+        assert!(sims[0].shifting.as_ref().unwrap().totals.activations > 0, "{file}: no IIPS activation");
+    }
+}

@@ -13,12 +13,12 @@ pub const MAX_SNAPSHOTS: f64 = 1e5;
 pub const MAX_DISK_MB: f64 = 1e6;
 
 /// Memory of one particle [B]: the state and its Runge–Kutta copies, the auxiliary fields and
-/// gradients, the packed records of the flux and gradient passes and the gradient pass's running
-/// sums (≈ 1 050 B), and ≈ 46 B per neighbour for the neighbour lists and pair data. Measured on
-/// Taylor–Green (h/Δ = 2, ≈ 64 neighbours in the estimate's count): 4.18 kB per particle at
+/// gradients, the packed records of the flux and gradient passes and their running sums
+/// (≈ 1 080 B), and ≈ 46 B per neighbour for the neighbour lists and pair data. Measured on
+/// Taylor–Green (h/Δ = 2, ≈ 64 neighbours in the estimate's count): 4.22 kB per particle at
 /// 102 400 particles (`asphodel bench`, the growth of the peak resident set; the right-hand side's
 /// list reaches 1.04 × 2h, see crate::semidiscretization); this gives 4.0 kB.
-const BYTES_PER_PARTICLE: f64 = 1050.0;
+const BYTES_PER_PARTICLE: f64 = 1080.0;
 const BYTES_PER_NEIGHBOUR: f64 = 46.0;
 /// The IIPS matrix and Krylov vectors on top of that (2×2 blocks per pair).
 const IIPS_MEMORY_FACTOR: f64 = 1.3;
