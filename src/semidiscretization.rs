@@ -515,12 +515,18 @@ pub fn lattice_det_b(kernel: &WendlandC2, dx: f64) -> f64 {
 const FLUX_CHUNK: usize = 256;
 
 /// The flux pass's block of rows for n rows: four blocks a thread, so that the threads share the
-/// work out evenly, and as long as that allows, since a pair that leaves its block is stored and
-/// read again (a row's neighbours reach ~1 280 rows on at 102 400 particles: a fifth of the pairs
-/// leave blocks of 4 096 rows). The running sums that a block's pairs add to lie within that
+/// work out evenly, when that makes blocks of 4 096 rows or more; else 1 (every flux stored, then
+/// gathered). A pair that leaves its block is computed twice: a row's neighbours reach four
+/// lattice lines on (1 280 rows at 102 400 particles, where 3–6 % of the pairs leave blocks of
+/// 12 800–25 600 rows), and shorter blocks would compute a fifth of the pairs or more twice,
+/// while fewer blocks than threads leave threads idle (the jet's tests at ~1 300 particles took
+/// twice as long with one block). The running sums that a block's pairs add to lie within that
 /// reach of the pair at hand, so they stay in L2 whatever the length.
 fn flux_block_len(n: usize) -> usize {
-    (n / (4 * rayon::current_num_threads())).max(4096)
+    match n / (4 * rayon::current_num_threads()) {
+        b if b >= 4096 => b,
+        _ => 1,
+    }
 }
 
 /// How a row's sum of its pair fluxes becomes its rates: wall rows carry nothing, the inlet
@@ -565,10 +571,11 @@ impl RowRates<'_> {
 /// computed first and stored: the block of j adds them before anything else, since a row's
 /// entries below its block come first in its order. So every row still sums in its entries'
 /// order, and any block length gives the same bits (a block of one row is the pass that stores
-/// every flux and gathers). Computing those pairs twice (3–6 % of the pairs with blocks of
-/// 12 800–25 600 rows at 102 400 particles) cost less than sending the block's pairs through
-/// [`FluxPass::compute`] without them (flux phase, medians of 6 runs, 1 thread: stored-then-
-/// gathered 3.70, without them 3.49, twice 3.20 µs per particle-step).
+/// every flux and gathers, and runs as such, in parallel over pairs and rows). Computing those
+/// pairs twice (3–6 % of the pairs with blocks of 12 800–25 600 rows at 102 400 particles) cost
+/// less than sending the block's pairs through [`FluxPass::compute`] without them (flux phase,
+/// medians of 6 runs, 1 thread: stored-then-gathered 3.70, without them 3.49, twice 3.20 µs per
+/// particle-step).
 #[allow(clippy::too_many_arguments)]
 fn flux_blocks<R: RiemannSolver, L: Limiter, V: Viscosity>(
     ctx: &FluxPass<'_, R, L, V>,
@@ -582,6 +589,37 @@ fn flux_blocks<R: RiemannSolver, L: Limiter, V: Viscosity>(
 ) {
     let n = out.vol.len();
     let np = nl.pairs.len();
+    if block == 1 {
+        // blocks of one row: every flux stored, in parallel over the pairs, then each row's sum,
+        // in parallel over the rows
+        flux[..np].par_chunks_mut(FLUX_CHUNK).enumerate().for_each(|(c, f)| {
+            let p0 = c * FLUX_CHUNK;
+            ctx.compute_dispatch(p0..p0 + f.len(), p0, f)
+        });
+        let (flux, pair_of, nf) = (&flux[..np], &nl.pair_of[..], sink.layout.n_fluid);
+        out.vol.par_iter_mut().zip(out.mass.par_iter_mut()).zip(out.mom.par_iter_mut()).enumerate().for_each(
+            |(i, ((dv, dm), dq))| {
+                let mut a = PairFlux::ZERO;
+                if i < nf {
+                    let (lower, upper) = nl.split_row(i);
+                    for e in lower {
+                        let f = &flux[pair_of[e] as usize];
+                        a.vol += f.vol;
+                        a.mass += f.mass;
+                        a.mom += f.mom;
+                    }
+                    for e in upper {
+                        let f = &flux[pair_of[e] as usize];
+                        a.vol += f.vol;
+                        a.mass -= f.mass;
+                        a.mom -= f.mom;
+                    }
+                }
+                (*dv, *dm, *dq) = sink.rates(i, &a);
+            },
+        );
+        return;
+    }
     let pairs = &nl.pairs[..];
     let nb = n.div_ceil(block);
     // pairs are stored by their first rows: block c's are block_ptr[c]..block_ptr[c + 1]
