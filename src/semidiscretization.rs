@@ -115,6 +115,23 @@ struct PairFlux {
 
 impl PairFlux {
     const ZERO: PairFlux = PairFlux { mass: 0.0, vol: 0.0, mom: Vec2::new(0.0, 0.0) };
+
+    /// Adds the fluxes of a pair (j, i) to row i's running sum: they enter i.
+    #[inline(always)]
+    fn enter(&mut self, f: &PairFlux) {
+        self.vol += f.vol;
+        self.mass += f.mass;
+        self.mom += f.mom;
+    }
+
+    /// Adds the fluxes of a pair (i, j) to row i's running sum: they leave i (the volume term is
+    /// added to both rows).
+    #[inline(always)]
+    fn leave(&mut self, f: &PairFlux) {
+        self.vol += f.vol;
+        self.mass -= f.mass;
+        self.mom -= f.mom;
+    }
 }
 
 #[derive(Clone, Debug, Default)]
@@ -185,8 +202,8 @@ pub struct SemiDiscretization {
     /// The slack of the list as a fraction of R: `LOOSE_SLACK`, or 0 for the exact list at every
     /// stage (tests/determinism.rs compares the two).
     pub loose_slack: f64,
-    /// The flux pass's block of rows; `None`: [`crate::reconstruction::block_len`] (any length
-    /// gives the same bits, tests/determinism.rs compares them).
+    /// The flux pass's block of rows; `None`: `flux_block_len` (any length gives the same bits,
+    /// tests/determinism.rs compares them).
     pub flux_block: Option<usize>,
 }
 
@@ -603,16 +620,10 @@ fn flux_blocks<R: RiemannSolver, L: Limiter, V: Viscosity>(
                 if i < nf {
                     let (lower, upper) = nl.split_row(i);
                     for e in lower {
-                        let f = &flux[pair_of[e] as usize];
-                        a.vol += f.vol;
-                        a.mass += f.mass;
-                        a.mom += f.mom;
+                        a.enter(&flux[pair_of[e] as usize]);
                     }
                     for e in upper {
-                        let f = &flux[pair_of[e] as usize];
-                        a.vol += f.vol;
-                        a.mass -= f.mass;
-                        a.mom -= f.mom;
+                        a.leave(&flux[pair_of[e] as usize]);
                     }
                 }
                 (*dv, *dm, *dq) = sink.rates(i, &a);
@@ -655,10 +666,7 @@ fn flux_blocks<R: RiemannSolver, L: Limiter, V: Viscosity>(
                     if (col[en] as usize) >= s {
                         break;
                     }
-                    let f = &flux[pair_of[en] as usize];
-                    a.vol += f.vol;
-                    a.mass += f.mass;
-                    a.mom += f.mom;
+                    a.enter(&flux[pair_of[en] as usize]);
                 }
             }
             let mut done = s;
@@ -676,14 +684,9 @@ fn flux_blocks<R: RiemannSolver, L: Limiter, V: Viscosity>(
                         acc[cur - s] = own;
                         (cur, own) = (i, acc[i - s]);
                     }
-                    own.vol += f.vol;
-                    own.mass -= f.mass;
-                    own.mom -= f.mom;
+                    own.leave(f);
                     if j < e {
-                        let aj = &mut acc[j - s];
-                        aj.vol += f.vol;
-                        aj.mass += f.mass;
-                        aj.mom += f.mom;
+                        acc[j - s].enter(f);
                     }
                 }
                 acc[cur - s] = own;
