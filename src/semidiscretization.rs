@@ -34,6 +34,7 @@ use crate::timing::{Phase, PhaseTimers};
 use crate::walls::Walls;
 use crate::{Mat2, Vec2};
 use rayon::prelude::*;
+use std::ops::Range;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum RiemannKind {
@@ -611,7 +612,7 @@ fn flux_blocks<R: RiemannSolver, L: Limiter, V: Viscosity>(
         // in parallel over the rows
         flux[..np].par_chunks_mut(FLUX_CHUNK).enumerate().for_each(|(c, f)| {
             let p0 = c * FLUX_CHUNK;
-            ctx.compute_dispatch(p0..p0 + f.len(), p0, f)
+            ctx.compute_dispatch(p0..p0 + f.len(), 0, f)
         });
         let (flux, pair_of, nf) = (&flux[..np], &nl.pair_of[..], sink.layout.n_fluid);
         out.vol.par_iter_mut().zip(out.mass.par_iter_mut()).zip(out.mom.par_iter_mut()).enumerate().for_each(
@@ -644,8 +645,7 @@ fn flux_blocks<R: RiemannSolver, L: Limiter, V: Viscosity>(
     let mut none = vec![(); np];
     crate::neighbors::for_each_row_mut2(&mut flux[..np], &mut none, block_ptr, 0..nb, 1, &|c, f, _| {
         let e = ((c + 1) * block).min(n);
-        let p0 = block_ptr[c];
-        ctx.compute_dispatch((p0..block_ptr[c + 1]).filter(|&p| pairs[p][1] as usize >= e), p0, f);
+        ctx.compute_dispatch(block_ptr[c]..block_ptr[c + 1], e, f);
     });
     // 2. by blocks: the entries below the block, then the block's pairs in order
     let flux = &flux[..np];
@@ -674,7 +674,7 @@ fn flux_blocks<R: RiemannSolver, L: Limiter, V: Viscosity>(
             let (b0, b1) = (block_ptr[c], block_ptr[c + 1]);
             for q0 in (b0..b1).step_by(FLUX_CHUNK) {
                 let q1 = (q0 + FLUX_CHUNK).min(b1);
-                ctx.compute_dispatch(q0..q1, q0, &mut local);
+                ctx.compute_dispatch(q0..q1, 0, &mut local);
                 // the row of the pairs at hand keeps its sum in registers (no row j > i writes it)
                 let (mut cur, mut own) = (pairs[q0][0] as usize, acc[pairs[q0][0] as usize - s]);
                 for (p, f) in (q0..q1).zip(&local) {
@@ -728,34 +728,39 @@ impl<R: RiemannSolver, L: Limiter, V: Viscosity> FluxPass<'_, R, L, V> {
     /// target. Both compute the same operations in the same order — AVX2 brings no fused
     /// multiply–add and Rust never contracts — so both give the same bits.
     #[inline]
-    fn compute_dispatch(&self, ps: impl Iterator<Item = usize>, p0: usize, f: &mut [PairFlux]) {
+    fn compute_dispatch(&self, ps: Range<usize>, j_from: usize, f: &mut [PairFlux]) {
         // std detects the feature once and caches it
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the processor runs AVX2.
-            return unsafe { self.compute_avx2(ps, p0, f) };
+            return unsafe { self.compute_avx2(ps, j_from, f) };
         }
-        self.compute(ps, p0, f)
+        self.compute(ps, j_from, f)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    fn compute_avx2(&self, ps: impl Iterator<Item = usize>, p0: usize, f: &mut [PairFlux]) {
-        self.compute(ps, p0, f)
+    fn compute_avx2(&self, ps: Range<usize>, j_from: usize, f: &mut [PairFlux]) {
+        self.compute(ps, j_from, f)
     }
 
-    /// The fluxes of the pairs `ps` (increasing, from p0 on) into `f[p − p0]` (mass and momentum
-    /// leaving the pair's first particle, the volume term of both): the fluid–fluid pairs
-    /// gathered four at a time, the last group padded by repeating its last pair (computed, not
-    /// stored).
+    /// The fluxes of the pairs of `ps` whose second row is `j_from` or more into `f[p − ps.start]`
+    /// (mass and momentum leaving the pair's first particle, the volume term of both; the other
+    /// pairs' entries untouched): the fluid–fluid pairs gathered four at a time, the last group
+    /// padded by repeating its last pair (computed, not stored). One range and a bound, not any
+    /// iterator, so that the kernel is compiled once per effect set.
     #[inline(always)]
-    fn compute(&self, ps: impl Iterator<Item = usize>, p0: usize, f: &mut [PairFlux]) {
+    fn compute(&self, ps: Range<usize>, j_from: usize, f: &mut [PairFlux]) {
         let mut queue = [0usize; LANES];
         let mut queued = 0;
+        let p0 = ps.start;
         for p in ps {
             let k = p - p0;
             let [a, b] = self.pairs[p];
             let (i, j) = (a as usize, b as usize);
+            if j < j_from {
+                continue;
+            }
             if self.fw[p] == 0.0 {
                 // r ≥ R (a pair of the loose list, see `LOOSE_SLACK`): every term is an exact zero
                 f[k] = PairFlux::ZERO;
