@@ -56,7 +56,8 @@ impl FreeSurface {
     }
 
     /// Flags of every row into `out`; rows `n_free..` (inlet buffer, walls) are [`INTERIOR`].
-    /// `c` receives the kernel sums C_i; `grad_c` is ∇C of every row.
+    /// `c` receives the kernel sums C_i; `grad_c` is ∇C of every row; `scratch` is a buffer of
+    /// the pass (it is left holding F₀'s flags).
     #[allow(clippy::too_many_arguments)]
     pub fn detect(
         &self,
@@ -67,11 +68,13 @@ impl FreeSurface {
         kernel: &WendlandC2,
         n_free: usize,
         c: &mut Vec<f64>,
+        scratch: &mut Vec<u8>,
         out: &mut Vec<u8>,
     ) {
         let n = nl.len();
         c.resize(n, 0.0);
         out.resize(n, INTERIOR);
+        scratch.resize(n, INTERIOR);
         let w0 = kernel.w(0.0);
         c.par_iter_mut().enumerate().for_each(|(i, ci)| {
             let mut s = vol[i] * w0;
@@ -82,13 +85,21 @@ impl FreeSurface {
         });
         let (thr, gthr) = (self.c_threshold, self.grad_c_threshold / self.h);
         let c = &*c;
-        let surface = |i: usize| i < n_free && (c[i] < thr || grad_c[i].norm() > gthr);
+        // F₀ first, once per row: the band's test then reads a neighbour's flag, not its C and
+        // |∇C| (a square root at every entry of every row was a third of the detection's time)
+        scratch.par_iter_mut().enumerate().for_each(|(i, f)| {
+            *f = match i < n_free && (c[i] < thr || grad_c[i].norm() > gthr) {
+                true => SURFACE,
+                false => INTERIOR,
+            };
+        });
+        let f0 = &*scratch;
         out.par_iter_mut().enumerate().for_each(|(i, f)| {
-            *f = if i >= n_free {
-                INTERIOR
-            } else if surface(i) {
+            *f = if f0[i] == SURFACE {
                 SURFACE
-            } else if nl.row(i).any(|e| surface(nl.col[e] as usize) && geo.r[nl.pair_of[e] as usize] < self.band) {
+            } else if i < n_free
+                && nl.row(i).any(|e| f0[nl.col[e] as usize] == SURFACE && geo.r[nl.pair_of[e] as usize] < self.band)
+            {
                 BAND
             } else {
                 INTERIOR
@@ -125,7 +136,8 @@ mod tests {
         let vol = vec![dx * dx; x.len()];
         let (mut c, mut f, mut g) = (Vec::new(), Vec::new(), Vec::new());
         geo.grad_c(&nl, &vol, &mut g);
-        FreeSurface::new(0.85, 0.15, 1.5 * dx, dx).detect(&nl, &geo, &vol, &g, &kernel, x.len(), &mut c, &mut f);
+        let fs = FreeSurface::new(0.85, 0.15, 1.5 * dx, dx);
+        fs.detect(&nl, &geo, &vol, &g, &kernel, x.len(), &mut c, &mut Vec::new(), &mut f);
         let row = |j: usize| j * nx + nx / 2;
         assert!((c[row(0)] - 0.752).abs() < 5e-4, "C on the surface row: {}", c[row(0)]);
         assert!((c[row(1)] - 0.986).abs() < 5e-4, "C one row down: {}", c[row(1)]);

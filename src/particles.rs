@@ -162,6 +162,8 @@ pub struct Aux {
     pub surface: Vec<u8>,
     /// C_i = Σ_j ω_j W_ij (with j = i), when free-surface detection is on.
     pub kernel_sum: Vec<f64>,
+    /// The detection's buffer of F₀'s flags.
+    pub surface_scratch: Vec<u8>,
     /// c_i of `viscosity.second_moment_correction` (1 on wall rows); empty when it is off.
     pub visc_scale: Vec<f64>,
 }

@@ -390,6 +390,7 @@ impl SemiDiscretization {
                 &self.kernel,
                 n_free,
                 &mut aux.kernel_sum,
+                &mut aux.surface_scratch,
                 &mut aux.surface,
             ),
             None => aux.surface.clear(),

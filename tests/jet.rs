@@ -6,7 +6,6 @@ use asphodel::driver::{self, RunOptions};
 use serde_json::{json, Value};
 
 const REFERENCE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/jet_plate.json");
-const KINDS: [&str; 3] = ["explicit", "iips-acs", "iips-mls"];
 
 /// The plate profile kept as the regression quantity: x/H ∈ [−2, 2] (the stagnation region,
 /// where the film is several particles thick), every H/4.
@@ -24,7 +23,9 @@ fn run_jet(kind: &str, dir: &std::path::Path) -> Value {
     report.summary
 }
 
-/// A jet at H/Δ = 10 to tU/L = 3 for explicit shifting, IIPS-ACS and IIPS-MLS:
+/// A jet at H/Δ = 10 to tU/L = 3 for one kind of shifting (a test each for explicit shifting,
+/// IIPS-ACS and IIPS-MLS, so that two run at once: a run of ~3 300 particles keeps two cores
+/// only partly busy):
 /// * every step passes the guard (finite, density in band, nothing through the plate): the run
 ///   completes;
 /// * the mass balance M(t) − M(0) = M_in − M_out + ΔM_update closes to 1e-10 of M(0) (each term
@@ -39,29 +40,25 @@ fn run_jet(kind: &str, dir: &std::path::Path) -> Value {
 ///   the run passes through thresholds that amplify round-off (inlet creation, outlet removal,
 ///   free-surface detection, the IIPS trigger); the plain acoustic dissipation instead of the
 ///   limited one, a change of the scheme, moves it by up to 0.051. Thread counts do not move it
-///   at all (the run is bitwise the same). `ASPHODEL_BLESS=1` rewrites the reference.
-#[test]
-fn impinging_jet_coarse() {
+///   at all (the run is bitwise the same). `ASPHODEL_BLESS=1` rewrites the kind's reference.
+fn impinging_jet_coarse(kind: &str) {
     let tmp = tempfile::tempdir().unwrap();
-    let mut profiles = Vec::new();
-    for kind in KINDS {
-        let s = run_jet(kind, &tmp.path().join(kind));
-        let ob = &s["open_boundaries"];
-        let balance = ob["balance_error"].as_f64().unwrap();
-        let p0 = s["plate"]["stagnation_p_over_rho_u2"].as_f64().unwrap();
-        eprintln!(
-            "{kind}: balance {balance:.2e}, in {} out {} particles, P(0)/ρU² = {p0:.4}, wall {:.1} s",
-            ob["converted"], ob["removed"], s["wall_time_s"]
-        );
-        assert!(balance.abs() < 1e-10, "{kind}: mass balance off by {balance:e} of M(0)");
-        assert!(ob["converted"].as_u64().unwrap() > 0 && ob["removed"].as_u64().unwrap() > 0, "{kind}: {ob}");
-        if kind != "explicit" {
-            assert!((p0 - 0.5).abs() < 0.05 * 0.5, "{kind}: P(0)/ρU² = {p0}");
-        }
-        let csv = std::fs::read_to_string(tmp.path().join(kind).join("plate_pressure.csv")).unwrap();
-        assert_eq!(csv.lines().count(), 1 + 81, "{kind}: plate_pressure.csv rows");
-        profiles.push(profile(&s));
+    let s = run_jet(kind, &tmp.path().join(kind));
+    let ob = &s["open_boundaries"];
+    let balance = ob["balance_error"].as_f64().unwrap();
+    let p0 = s["plate"]["stagnation_p_over_rho_u2"].as_f64().unwrap();
+    eprintln!(
+        "{kind}: balance {balance:.2e}, in {} out {} particles, P(0)/ρU² = {p0:.4}, wall {:.1} s",
+        ob["converted"], ob["removed"], s["wall_time_s"]
+    );
+    assert!(balance.abs() < 1e-10, "{kind}: mass balance off by {balance:e} of M(0)");
+    assert!(ob["converted"].as_u64().unwrap() > 0 && ob["removed"].as_u64().unwrap() > 0, "{kind}: {ob}");
+    if kind != "explicit" {
+        assert!((p0 - 0.5).abs() < 0.05 * 0.5, "{kind}: P(0)/ρU² = {p0}");
     }
+    let csv = std::fs::read_to_string(tmp.path().join(kind).join("plate_pressure.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 81, "{kind}: plate_pressure.csv rows");
+    let p = profile(&s);
     let meta = json!({
         "version": env!("CARGO_PKG_VERSION"),
         "date": "2026-12-13",
@@ -69,13 +66,25 @@ fn impinging_jet_coarse() {
         "case": "cases/impinging_jet.toml (H/Δ = 10, to tU/L = 3)",
         "quantity": "p/(ρU²) on the plate averaged over tU/L ∈ [2, 3], at x/H = −2 … 2 every 0.25"
     });
-    let values: Vec<(&str, Value)> = KINDS.iter().zip(&profiles).map(|(k, p)| (*k, json!(p))).collect();
-    let Some(reference) = common::reference(REFERENCE, meta, &values) else { return };
-    for (k, p) in KINDS.iter().zip(&profiles) {
-        let r: Vec<(f64, f64)> = serde_json::from_value(reference[*k].clone()).unwrap();
-        assert_eq!(r.len(), p.len());
-        for ((x, a), (_, b)) in p.iter().zip(&r) {
-            assert!((a - b).abs() <= 0.025, "{k}: p/(ρU²) at x/H = {x}: {a} against the reference {b}");
-        }
+    let Some(reference) = common::reference(REFERENCE, meta, &[(kind, json!(p))]) else { return };
+    let r: Vec<(f64, f64)> = serde_json::from_value(reference[kind].clone()).unwrap();
+    assert_eq!(r.len(), p.len());
+    for ((x, a), (_, b)) in p.iter().zip(&r) {
+        assert!((a - b).abs() <= 0.025, "{kind}: p/(ρU²) at x/H = {x}: {a} against the reference {b}");
     }
+}
+
+#[test]
+fn impinging_jet_coarse_explicit() {
+    impinging_jet_coarse("explicit");
+}
+
+#[test]
+fn impinging_jet_coarse_iips_acs() {
+    impinging_jet_coarse("iips-acs");
+}
+
+#[test]
+fn impinging_jet_coarse_iips_mls() {
+    impinging_jet_coarse("iips-mls");
 }

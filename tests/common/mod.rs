@@ -31,15 +31,24 @@ pub fn run_to_end(case: Case) -> Simulation {
     sim
 }
 
-/// A stored regression reference: with `ASPHODEL_BLESS=1` writes `{meta, name: value…}` to `path`
-/// and returns `None` (the test then stops); otherwise returns the stored file.
+/// A stored regression reference: with `ASPHODEL_BLESS=1` sets `meta` and `name: value…` in the
+/// file at `path` (the other names it holds kept, so that tests of one name each can bless it in
+/// turn) and returns `None` (the test then stops); otherwise returns the stored file.
 pub fn reference(
     path: &str,
     meta: serde_json::Value,
     values: &[(&str, serde_json::Value)],
 ) -> Option<serde_json::Value> {
     if std::env::var("ASPHODEL_BLESS").is_ok() {
-        let mut v = serde_json::json!({ "meta": meta });
+        // the tests of one binary run in parallel: one at a time reads and writes the file
+        static FILE: std::sync::Mutex<()> = std::sync::Mutex::new(());
+        let _one = FILE.lock().unwrap_or_else(|e| e.into_inner());
+        let mut v = std::fs::read_to_string(path)
+            .ok()
+            .and_then(|s| serde_json::from_str::<serde_json::Value>(&s).ok())
+            .filter(|v| v.is_object())
+            .unwrap_or_else(|| serde_json::json!({}));
+        v["meta"] = meta;
         for (k, x) in values {
             v[*k] = x.clone();
         }
