@@ -16,7 +16,6 @@
 //! h|∇C| = 0.632 on its top row and 0.116 one row down (§8.7's table), so the default 0.15 adds
 //! nothing there.
 
-use crate::kernel::{Kernel, WendlandC2};
 use crate::neighbors::NeighborList;
 use crate::pairs::PairGeometry;
 use crate::Vec2;
@@ -56,35 +55,22 @@ impl FreeSurface {
     }
 
     /// Flags of every row into `out`; rows `n_free..` (inlet buffer, walls) are [`INTERIOR`].
-    /// `c` receives the kernel sums C_i; `grad_c` is ∇C of every row; `scratch` is a buffer of
-    /// the pass (it is left holding F₀'s flags).
-    #[allow(clippy::too_many_arguments)]
+    /// `c` holds the kernel sums C_i and `grad_c` ∇C of every row
+    /// ([`PairGeometry::grad_c_and_kernel_sum`]); `scratch` is a buffer of the pass (it is left
+    /// holding F₀'s flags).
     pub fn detect(
         &self,
         nl: &NeighborList,
         geo: &PairGeometry,
-        vol: &[f64],
-        grad_c: &[Vec2],
-        kernel: &WendlandC2,
+        (c, grad_c): (&[f64], &[Vec2]),
         n_free: usize,
-        c: &mut Vec<f64>,
         scratch: &mut Vec<u8>,
         out: &mut Vec<u8>,
     ) {
         let n = nl.len();
-        c.resize(n, 0.0);
         out.resize(n, INTERIOR);
         scratch.resize(n, INTERIOR);
-        let w0 = kernel.w(0.0);
-        c.par_iter_mut().enumerate().for_each(|(i, ci)| {
-            let mut s = vol[i] * w0;
-            for e in nl.row(i) {
-                s += vol[nl.col[e] as usize] * kernel.w(geo.r[nl.pair_of[e] as usize]);
-            }
-            *ci = s;
-        });
         let (thr, gthr) = (self.c_threshold, self.grad_c_threshold / self.h);
-        let c = &*c;
         // F₀ first, once per row: the band's test then reads a neighbour's flag, not its C and
         // |∇C| (a square root at every entry of every row was a third of the detection's time)
         scratch.par_iter_mut().enumerate().for_each(|(i, f)| {
@@ -112,6 +98,7 @@ impl FreeSurface {
 mod tests {
     use super::*;
     use crate::geometry::Domain;
+    use crate::kernel::{Kernel, WendlandC2};
 
     /// A half-space of lattice fluid y < 0 (rows y = −(k + ½)Δ): method.md §8.7's table gives
     /// C = 0.752 on the surface row and 0.986 one row down at h/Δ = 1.5, so only the top row is
@@ -135,9 +122,13 @@ mod tests {
         geo.compute(&nl, &x, &dom, &kernel);
         let vol = vec![dx * dx; x.len()];
         let (mut c, mut f, mut g) = (Vec::new(), Vec::new(), Vec::new());
-        geo.grad_c(&nl, &vol, &mut g);
+        geo.grad_c_and_kernel_sum(&nl, &vol, &kernel, &mut g, &mut c);
         let fs = FreeSurface::new(0.85, 0.15, 1.5 * dx, dx);
-        fs.detect(&nl, &geo, &vol, &g, &kernel, x.len(), &mut c, &mut Vec::new(), &mut f);
+        fs.detect(&nl, &geo, (&c, &g), x.len(), &mut Vec::new(), &mut f);
+        // ∇C of the fused pass is grad_c's
+        let mut g1 = Vec::new();
+        geo.grad_c(&nl, &vol, &mut g1);
+        assert!(g.iter().zip(&g1).all(|(a, b)| a[0].to_bits() == b[0].to_bits() && a[1].to_bits() == b[1].to_bits()));
         let row = |j: usize| j * nx + nx / 2;
         assert!((c[row(0)] - 0.752).abs() < 5e-4, "C on the surface row: {}", c[row(0)]);
         assert!((c[row(1)] - 0.986).abs() < 5e-4, "C one row down: {}", c[row(1)]);

@@ -65,6 +65,31 @@ impl PairGeometry {
             *g = acc;
         });
     }
+
+    /// [`PairGeometry::grad_c`] and the kernel sums C_i = ω_i W(0) + Σ_j ω_j W_ij in one pass over
+    /// the rows (the free-surface detection reads both), each sum in the order of its own pass.
+    pub fn grad_c_and_kernel_sum(
+        &self,
+        nl: &NeighborList,
+        vol: &[f64],
+        kernel: &impl Kernel,
+        grad_c: &mut Vec<Vec2>,
+        c: &mut Vec<f64>,
+    ) {
+        let n = nl.len();
+        grad_c.resize(n, Vec2::zeros());
+        c.resize(n, 0.0);
+        let w0 = kernel.w(0.0);
+        grad_c.par_iter_mut().zip(c.par_iter_mut()).enumerate().for_each(|(i, (g, ci))| {
+            let (mut acc, mut sum) = (Vec2::zeros(), vol[i] * w0);
+            for e in nl.row(i) {
+                let w = vol[nl.col[e] as usize];
+                acc += self.grad_w(nl, i, e) * w;
+                sum += w * kernel.w(self.r[nl.pair_of[e] as usize]);
+            }
+            (*g, *ci) = (acc, sum);
+        });
+    }
 }
 
 #[cfg(test)]

@@ -378,22 +378,19 @@ impl SemiDiscretization {
             w.set_time(self.t);
             w.ghost_values(nf, &self.nl, &pb.geo, &self.kernel, eos, self.scheme.gravity, aux);
         }
-        if grad_c {
-            pb.geo.grad_c(&self.nl, &s.vol, &mut aux.grad_c);
-        }
         match &self.free_surface {
-            Some(fs) => fs.detect(
-                &self.nl,
-                &pb.geo,
-                &s.vol,
-                &aux.grad_c,
-                &self.kernel,
-                n_free,
-                &mut aux.kernel_sum,
-                &mut aux.surface_scratch,
-                &mut aux.surface,
-            ),
-            None => aux.surface.clear(),
+            Some(fs) => {
+                // the detection needs ∇C before the gradient pass: with C, in one pass
+                pb.geo.grad_c_and_kernel_sum(&self.nl, &s.vol, &self.kernel, &mut aux.grad_c, &mut aux.kernel_sum);
+                let sums = (&aux.kernel_sum[..], &aux.grad_c[..]);
+                fs.detect(&self.nl, &pb.geo, sums, n_free, &mut aux.surface_scratch, &mut aux.surface)
+            }
+            None => {
+                if grad_c {
+                    pb.geo.grad_c(&self.nl, &s.vol, &mut aux.grad_c);
+                }
+                aux.surface.clear()
+            }
         }
         self.timers.stop(Phase::Gradients, t);
     }
