@@ -116,9 +116,9 @@ impl Inlet {
 pub struct Relayout {
     /// The new layout.
     pub layout: RowLayout,
-    /// The old row of every new row, when rows were only removed or reordered (`None` when new
-    /// rows were created).
-    pub old_of_new: Option<Vec<usize>>,
+    /// The old row of every new row, `None` for a created one (see
+    /// [`crate::neighbors::NeighborSearch::carry`]).
+    pub old_of_new: Vec<Option<usize>>,
 }
 
 impl OpenBoundaries {
@@ -275,8 +275,14 @@ impl OpenBoundaries {
         let layout = RowLayout { n_free: new_free, n_fluid: new_fluid, n: out.len() };
         fluid.state = out;
         fluid.id = id;
-        // old row of each new row, when no row was created
-        let old_of_new = new_rows.is_empty().then(|| keep.iter().copied().chain(n_fluid..n).collect());
+        // old row of each new row: the kept free and buffer rows, the created ones, the walls
+        let created = new_fluid - keep.len();
+        let old_of_new = keep
+            .iter()
+            .map(|&i| Some(i))
+            .chain(std::iter::repeat_n(None, created))
+            .chain((n_fluid..n).map(Some))
+            .collect();
         Some(Relayout { layout, old_of_new })
     }
 }
@@ -333,7 +339,20 @@ mod tests {
         f.state.mass[2] -= 1e-3;
         ob.restore(&mut f.state, &layout, true);
         assert!((ob.flow.mass_in - 1e-3).abs() < 1e-15);
-        let new = ob.update(&mut f, &layout).unwrap().layout;
+        let x_old = f.state.x.clone();
+        let relayout = ob.update(&mut f, &layout).unwrap();
+        let new = relayout.layout;
+        // the kept rows map to their old rows, in order, the created ones to none, the wall last
+        let old: Vec<Option<usize>> = relayout.old_of_new;
+        assert_eq!(old.len(), new.n);
+        assert_eq!(old.iter().filter(|o| o.is_none()).count(), 4);
+        assert!(old[new.n_fluid - 4..new.n_fluid].iter().all(|o| o.is_none()));
+        assert_eq!(old[new.n - 1], Some(layout.n - 1));
+        for (i, o) in old.iter().enumerate() {
+            if let Some(o) = *o {
+                assert_eq!(f.state.x[i], x_old[o], "row {i} is not old row {o}");
+            }
+        }
         assert_eq!(ob.flow.removed, 1);
         assert_eq!(ob.flow.converted, 4);
         assert_eq!(ob.flow.created, 4);

@@ -329,12 +329,10 @@ impl Simulation {
             if let Some(r) = ob.update(&mut self.fluid, &self.rhs.layout) {
                 self.rhs.layout = r.layout;
                 // the neighbour candidates are indexed by row: carried through a removal (nearly
-                // every step once particles leave), rebuilt after a creation; every stage's
-                // list is filtered from them, so this is the one place a re-layout touches
-                match &r.old_of_new {
-                    Some(map) => self.rhs.search.relabel(map),
-                    None => self.rhs.search.invalidate(),
-                }
+                // every step once particles leave) and a creation (the created rows' candidates
+                // searched at their positions); every stage's list is filtered from them, so
+                // this is the one place a re-layout touches
+                self.rhs.search.carry(&r.old_of_new, &self.fluid.state.x, &self.rhs.domain);
             }
         }
         let inner = self.rhs.timers.since(&before, &[Phase::Neighbours, Phase::Gradients, Phase::Fluxes]);
