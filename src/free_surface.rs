@@ -129,6 +129,14 @@ mod tests {
         let mut g1 = Vec::new();
         geo.grad_c(&nl, &vol, &mut g1);
         assert!(g.iter().zip(&g1).all(|(a, b)| a[0].to_bits() == b[0].to_bits() && a[1].to_bits() == b[1].to_bits()));
+        // and C is the row's sum of the scalar kernel in its entries' order, to the bit
+        for (i, &ci) in c.iter().enumerate() {
+            let mut sum = vol[i] * kernel.w(0.0);
+            for e in nl.row(i) {
+                sum += vol[nl.col[e] as usize] * kernel.w(geo.r[nl.pair_of[e] as usize]);
+            }
+            assert_eq!(ci.to_bits(), sum.to_bits(), "C at row {i}");
+        }
         let row = |j: usize| j * nx + nx / 2;
         assert!((c[row(0)] - 0.752).abs() < 5e-4, "C on the surface row: {}", c[row(0)]);
         assert!((c[row(1)] - 0.986).abs() < 5e-4, "C one row down: {}", c[row(1)]);

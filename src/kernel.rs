@@ -24,6 +24,11 @@ pub trait Kernel: Sync + Send {
     fn dw_over_r4(&self, r: F4) -> F4 {
         r.map(|r| self.dw_over_r(r))
     }
+    /// `w` of four lanes, each the scalar result to the bit.
+    #[inline(always)]
+    fn w4(&self, r: F4) -> F4 {
+        r.map(|r| self.w(r))
+    }
 
     /// ∇_i W(x_i − x_j) = (W'/r) x_ij (S-2). Points from i towards j because W' < 0.
     #[inline]
@@ -94,6 +99,12 @@ impl Kernel for WendlandC2 {
         // the scalar product is evaluated left to right, so its constant head is one f64
         let c = -5.0 * self.alpha * self.inv_h * self.inv_h;
         q.ge(F4::splat(2.0)).select(F4::splat(0.0), c * a * a * a)
+    }
+    #[inline(always)]
+    fn w4(&self, r: F4) -> F4 {
+        let q = r * self.inv_h;
+        let a = 1.0 - 0.5 * q;
+        q.ge(F4::splat(2.0)).select(F4::splat(0.0), self.alpha * a * a * a * a * (2.0 * q + 1.0))
     }
     #[inline]
     fn d2w(&self, r: f64) -> f64 {

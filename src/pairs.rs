@@ -3,7 +3,7 @@
 
 use crate::geometry::Domain;
 use crate::kernel::Kernel;
-use crate::lanes::{LANES, V4};
+use crate::lanes::{F4, LANES, V4};
 use crate::neighbors::{resize_with_room, NeighborList};
 use crate::Vec2;
 use rayon::prelude::*;
@@ -15,6 +15,9 @@ pub struct PairGeometry {
     pub r: Vec<f64>,
     /// W'(r)/r, so that ∇_i W_ij = fw · x_ij.
     pub fw: Vec<f64>,
+    /// W(r) of each pair: a buffer of [`PairGeometry::grad_c_and_kernel_sum`], the one pass that
+    /// reads it (valid after that pass only).
+    w: Vec<f64>,
 }
 
 impl PairGeometry {
@@ -68,8 +71,11 @@ impl PairGeometry {
 
     /// [`PairGeometry::grad_c`] and the kernel sums C_i = ω_i W(0) + Σ_j ω_j W_ij in one pass over
     /// the rows (the free-surface detection reads both), each sum in the order of its own pass.
+    /// W_ij is evaluated once per pair, four at a time, before the rows read it from both ends
+    /// (evaluated at each of a row's entries, with a branch at the support's edge, it took more
+    /// than the pair geometry's whole pass in a profile of the jet).
     pub fn grad_c_and_kernel_sum(
-        &self,
+        &mut self,
         nl: &NeighborList,
         vol: &[f64],
         kernel: &impl Kernel,
@@ -79,13 +85,25 @@ impl PairGeometry {
         let n = nl.len();
         grad_c.resize(n, Vec2::zeros());
         c.resize(n, 0.0);
+        let np = self.r.len();
+        resize_with_room(&mut self.w, np, 0.0);
+        const CHUNK: usize = 256;
+        self.w.par_chunks_mut(CHUNK).zip(self.r.par_chunks(CHUNK)).for_each(|(ws, rs)| {
+            for k0 in (0..rs.len()).step_by(LANES) {
+                let w = kernel.w4(F4::from_fn(|l| rs[(k0 + l).min(rs.len() - 1)]));
+                for l in 0..LANES.min(rs.len() - k0) {
+                    ws[k0 + l] = w.0[l];
+                }
+            }
+        });
         let w0 = kernel.w(0.0);
+        let this = &*self;
         grad_c.par_iter_mut().zip(c.par_iter_mut()).enumerate().for_each(|(i, (g, ci))| {
             let (mut acc, mut sum) = (Vec2::zeros(), vol[i] * w0);
             for e in nl.row(i) {
                 let w = vol[nl.col[e] as usize];
-                acc += self.grad_w(nl, i, e) * w;
-                sum += w * kernel.w(self.r[nl.pair_of[e] as usize]);
+                acc += this.grad_w(nl, i, e) * w;
+                sum += w * this.w[nl.pair_of[e] as usize];
             }
             (*g, *ci) = (acc, sum);
         });
@@ -96,7 +114,6 @@ impl PairGeometry {
 mod tests {
     use super::*;
     use crate::kernel::WendlandC2;
-    use crate::lanes::F4;
     use crate::rng::SplitMix64;
 
     /// The four-lane pass gives every pair the scalar x_ij, r_ij and W'/r to the bit, across the
@@ -123,11 +140,13 @@ mod tests {
                 assert_eq!(geo.fw[p].to_bits(), kernel.dw_over_r(r).to_bits(), "pair {p}");
             }
         }
-        // W'/r beyond the support, at its edge and at NaN
-        let r = F4([0.0999999, 0.1, 0.25, f64::NAN]);
-        let fw = kernel.dw_over_r4(r);
-        for l in 0..LANES {
-            assert_eq!(fw.0[l].to_bits(), kernel.dw_over_r(r.0[l]).to_bits(), "r = {}", r.0[l]);
+        // W'/r and W inside the support, beyond it, at its edge and at NaN
+        for r in [F4([0.0999999, 0.1, 0.25, f64::NAN]), F4([0.0, 0.013, 0.05, 0.0731])] {
+            let (fw, w) = (kernel.dw_over_r4(r), kernel.w4(r));
+            for l in 0..LANES {
+                assert_eq!(fw.0[l].to_bits(), kernel.dw_over_r(r.0[l]).to_bits(), "r = {}", r.0[l]);
+                assert_eq!(w.0[l].to_bits(), kernel.w(r.0[l]).to_bits(), "r = {}", r.0[l]);
+            }
         }
     }
 }
