@@ -46,7 +46,7 @@ fn memory(n: u64, seed: f64) -> f64 {
 }
 
 /// Seconds for `threads` threads each running `f(n, ·)` at once.
-fn time(f: fn(u64, f64) -> f64, n: u64, threads: usize) -> f64 {
+fn time(f: Work, n: u64, threads: usize) -> f64 {
     let t0 = Instant::now();
     let handles: Vec<_> = (0..threads).map(|k| std::thread::spawn(move || f(n, k as f64 + 0.5))).collect();
     let s: f64 = handles.into_iter().map(|h| h.join().unwrap()).sum();
@@ -54,9 +54,12 @@ fn time(f: fn(u64, f64) -> f64, n: u64, threads: usize) -> f64 {
     t0.elapsed().as_secs_f64()
 }
 
+/// A kernel: `f(n, seed)` does n rounds of its work.
+type Work = fn(u64, f64) -> f64;
+
 fn main() {
     let repeats: usize = std::env::args().nth(1).map(|s| s.parse().expect("REPEATS: a count")).unwrap_or(5);
-    let kernels: [(&str, fn(u64, f64) -> f64, u64); 3] =
+    let kernels: [(&str, Work, u64); 3] =
         [("compute", compute, 60_000_000), ("cache", cache, 12_000), ("memory", memory, 25)];
     for (name, f, n) in kernels {
         let (mut best1, mut best2, mut each) = (f64::MAX, f64::MAX, Vec::new());

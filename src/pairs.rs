@@ -91,9 +91,8 @@ impl PairGeometry {
         self.w.par_chunks_mut(CHUNK).zip(self.r.par_chunks(CHUNK)).for_each(|(ws, rs)| {
             for k0 in (0..rs.len()).step_by(LANES) {
                 let w = kernel.w4(F4::from_fn(|l| rs[(k0 + l).min(rs.len() - 1)]));
-                for l in 0..LANES.min(rs.len() - k0) {
-                    ws[k0 + l] = w.0[l];
-                }
+                let m = LANES.min(rs.len() - k0);
+                ws[k0..k0 + m].copy_from_slice(&w.0[..m]);
             }
         });
         let w0 = kernel.w(0.0);
