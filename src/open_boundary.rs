@@ -342,7 +342,7 @@ mod tests {
         let x_old = f.state.x.clone();
         let relayout = ob.update(&mut f, &layout).unwrap();
         let new = relayout.layout;
-        // the kept rows map to their old rows, in order, the created ones to none, the wall last
+        // the kept rows map to their old rows, the created ones to none, the wall last
         let old: Vec<Option<usize>> = relayout.old_of_new;
         assert_eq!(old.len(), new.n);
         assert_eq!(old.iter().filter(|o| o.is_none()).count(), 4);

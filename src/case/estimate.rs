@@ -20,6 +20,8 @@ pub const MAX_DISK_MB: f64 = 1e6;
 /// list reaches 1.04 × 2h, see crate::semidiscretization); this gives 4.0 kB.
 const BYTES_PER_PARTICLE: f64 = 1080.0;
 const BYTES_PER_NEIGHBOUR: f64 = 46.0;
+/// A free-surface case's kernel value per pair on top of that (8 B per pair).
+const FREE_SURFACE_BYTES_PER_NEIGHBOUR: f64 = 4.0;
 /// The IIPS matrix and Krylov vectors on top of that (2×2 blocks per pair).
 const IIPS_MEMORY_FACTOR: f64 = 1.3;
 /// The process itself (binary, libraries, thread stacks) [B].
@@ -71,8 +73,10 @@ pub fn estimate(case: &Case) -> Estimate {
     let snapshots = snapshot_count(case.t_end, case.output_dt);
     let steps = (case.t_end / dt).ceil() + snapshots - 1.0;
     let neighbours = std::f64::consts::PI * (2.0 * h / dx + 0.5).powi(2);
-    let per_particle = (BYTES_PER_PARTICLE + BYTES_PER_NEIGHBOUR * neighbours)
-        * if case.iips.is_some() { IIPS_MEMORY_FACTOR } else { 1.0 };
+    let per_neighbour =
+        BYTES_PER_NEIGHBOUR + if case.free_surface.is_some() { FREE_SURFACE_BYTES_PER_NEIGHBOUR } else { 0.0 };
+    let per_particle =
+        (BYTES_PER_PARTICLE + per_neighbour * neighbours) * if case.iips.is_some() { IIPS_MEMORY_FACTOR } else { 1.0 };
     let memory_mb = (BASE_BYTES + peak_particles * per_particle) / 1e6;
     let bodies = match &case.setup {
         Setup::Tank(t) => t.bodies.len() as f64,
