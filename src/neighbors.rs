@@ -16,7 +16,7 @@
 //! for (the right-hand side's, IIPS's, ACS's and MLS's, each for its own positions and into its
 //! own reused buffer). The cell list is rebuilt only when some particle has moved further than
 //! half the margin since, so every list is exactly the list of a fresh build. A re-layout of the
-//! rows goes through [`NeighborSearch::relabel`] or [`NeighborSearch::invalidate`], once, for
+//! rows goes through [`NeighborSearch::carry`] or [`NeighborSearch::invalidate`], once, for
 //! every stage. With warm buffers a filter allocates nothing (tests/allocations.rs).
 
 use crate::geometry::Domain;
@@ -612,26 +612,16 @@ impl NeighborSearch {
         self.loose_ref.clear();
     }
 
-    /// Carries the candidate list through a re-layout of the rows that removes and reorders but
-    /// adds none: new row i was old row `old_of_new[i]`. Rows stay candidates of each other, so
-    /// the list of the next update is still exactly a fresh build's.
-    pub fn relabel(&mut self, old_of_new: &[usize]) {
-        self.remap(old_of_new.len(), |i| Some(old_of_new[i]), &[], None);
-    }
-
-    /// Carries the candidate list through a re-layout that also adds rows (a rank's rows after
-    /// an exchange): new row i was old row `old_of_new[i]`, or is new (`None`) at `x[i]`. A new
-    /// row's candidates are the rows within the candidate radius of it at the reference
-    /// positions (the kept rows' positions of the last build, its own now), found in a cell list
-    /// of those and added to both rows; then no pair closer than the call's radius is missing
+    /// Carries the candidate list through a re-layout of the rows that may remove, reorder and
+    /// add rows (an inlet's or outlet's step, a rank's rows after an exchange): new row i was old
+    /// row `old_of_new[i]`, or is new (`None`) at `x[i]`. Kept rows stay candidates of each
+    /// other. A new row's candidates are the rows within the candidate radius of it at the
+    /// reference positions (the kept rows' positions of the last build, its own now), found in a
+    /// cell list of those and added to both rows; then no pair closer than the call's radius is missing
     /// while no row has moved by more than the margin from its reference position, the test
     /// [`NeighborSearch::update`] makes, so its list is still exactly a fresh build's.
     pub fn carry(&mut self, old_of_new: &[Option<usize>], x: &[Vec2], domain: &Domain) {
-        self.remap(old_of_new.len(), |i| old_of_new[i], x, Some(domain));
-    }
-
-    /// The re-layout to `n` rows, new row i being old row `old(i)` or new.
-    fn remap(&mut self, n: usize, old: impl Fn(usize) -> Option<usize>, x: &[Vec2], domain: Option<&Domain>) {
+        let (n, old) = (old_of_new.len(), |i: usize| old_of_new[i]);
         // the rows the loose list numbers are gone
         self.loose_ref.clear();
         let n_old = self.x_ref.len();
@@ -656,7 +646,6 @@ impl NeighborSearch {
         // the new rows' candidates, as (row, column) entries of both rows
         s.added.clear();
         if (0..n).any(|i| old(i).is_none()) {
-            let domain = domain.expect("new rows are searched in the domain");
             let r2 = self.radius * self.radius;
             c.bin(&s.x, domain, self.radius);
             let (xr, added) = (&s.x, &mut s.added);
@@ -701,7 +690,7 @@ impl NeighborSearch {
     }
 }
 
-/// Buffers of [`NeighborSearch::relabel`] and [`NeighborSearch::carry`], kept between calls.
+/// Buffers of [`NeighborSearch::carry`], kept between calls.
 #[derive(Default, Clone, Debug)]
 struct RelabelScratch {
     new_of_old: Vec<u32>,
@@ -731,10 +720,10 @@ mod tests {
         ((*seed >> 11) as f64) / ((1u64 << 53) as f64)
     }
 
-    /// After removing and reordering rows, a relabelled Verlet list gives exactly the list of a
+    /// After removing and reordering rows, a carried Verlet list gives exactly the list of a
     /// fresh build, without a cell-list rebuild.
     #[test]
-    fn relabel_after_removal_is_exact() {
+    fn carry_through_removal_and_reordering_is_exact() {
         let d = Domain { lo: Vec2::zeros(), hi: Vec2::new(1.0, 1.0), periodic: [false, false] };
         let mut seed = 7u64;
         let x: Vec<Vec2> = (0..400).map(|_| Vec2::new(lcg(&mut seed), lcg(&mut seed))).collect();
@@ -746,9 +735,9 @@ mod tests {
         order.rotate_right(20);
         let y: Vec<Vec2> = order.iter().map(|&o| x[o] + Vec2::new(0.001, -0.002)).collect();
         let before = v.rebuilds;
-        v.relabel(&order);
+        v.carry(&order.iter().map(|&o| Some(o)).collect::<Vec<_>>(), &y, &d);
         v.update(&y, &d, r, &mut list);
-        assert_eq!(v.rebuilds, before, "relabel forced a rebuild");
+        assert_eq!(v.rebuilds, before, "carry forced a rebuild");
         let b = brute(&y, &d, r);
         for i in 0..y.len() {
             assert_eq!(&list.col[list.row(i)], &b[i][..], "row {i}");
@@ -968,7 +957,7 @@ mod tests {
         wide.build(&z, &d, r + slack);
         assert_same(&out, &wide);
         // a re-layout forgets it, and so does another radius
-        search.relabel(&(0..z.len()).collect::<Vec<_>>());
+        search.carry(&(0..z.len()).map(Some).collect::<Vec<_>>(), &z, &d);
         assert!(search.update_loose(&z, &d, r, slack, &mut out));
         assert!(search.update_loose(&z, &d, r, 2.0 * slack, &mut out));
         assert!(!search.update_loose(&z, &d, r, 2.0 * slack, &mut out));
