@@ -21,6 +21,11 @@ reps=${2:-2}
 out=${3:-out/rhs_speedup}
 root=$(cd "$(dirname "$0")/.." && pwd)
 new=${ASPHODEL:-$root/target/release/asphodel}
+# run_tg BINARY THREADS OUT: the measured run
+run_tg() {
+  "$1" -q run "$root/cases/taylor_green.toml" --set resolution.dx=0.003125 --set shifting.kind=explicit \
+    --set time.t_end=0.0095 --set output.dt=0.0095 --threads "$2" --out "$3" >/dev/null
+}
 for r in $(seq 1 "$reps"); do
   for b in base new; do
     bin=$base
@@ -30,8 +35,7 @@ for r in $(seq 1 "$reps"); do
       [ -f "$d/summary.json" ] && continue
       rm -rf "$d"
       s0=$(awk '/^cpu /{print $9}' /proc/stat)
-      "$bin" -q run "$root/cases/taylor_green.toml" --set resolution.dx=0.003125 --set shifting.kind=explicit \
-        --set time.t_end=0.0095 --set output.dt=0.0095 --threads "$t" --out "$d" >/dev/null
+      run_tg "$bin" "$t" "$d"
       s1=$(awk '/^cpu /{print $9}' /proc/stat)
       echo $((s1 - s0)) > "$d/steal_ticks"
     done
@@ -41,8 +45,7 @@ for r in $(seq 1 "$reps"); do
   if [ ! -f "$d/b/summary.json" ]; then
     rm -rf "$d"
     for k in a b; do
-      "$new" -q run "$root/cases/taylor_green.toml" --set resolution.dx=0.003125 --set shifting.kind=explicit \
-        --set time.t_end=0.0095 --set output.dt=0.0095 --threads 1 --out "$d/$k" >/dev/null &
+      run_tg "$new" 1 "$d/$k" &
     done
     wait
   fi
