@@ -139,7 +139,10 @@ const REFERENCE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/moving_
 /// the IIPS kinds by up to 0.21 (8.6 %, iips-acs at t = 1.4 s): the IIPS trigger is a threshold,
 /// so round-off shifts the activations and the force spikes they make; their 0.4 s means moved
 /// by at most 0.019 (0.8 %). Scheme changes move them by more (explicit against iips-acs: up to
-/// 0.68 over 0.4 s). Thread counts move nothing (the runs are bitwise the same).
+/// 0.68 over 0.4 s). Thread counts move nothing (the runs are bitwise the same). Blessed again
+/// on 2026-12-23 when the case file took `shifting.inner_goal = 0.9` and `max_inner = 1000`: a
+/// solver setting, which moved the IIPS kinds' 0.4 s means by up to 0.116 (iips-acs over
+/// [0.8, 1.2) s, 4.2 %) and left explicit shifting's the same to the bit.
 /// `ASPHODEL_BLESS=1` rewrites the reference (the 0.1 s windows of every kind).
 #[test]
 fn moving_box_coarse() {
@@ -169,7 +172,7 @@ fn moving_box_coarse() {
     let windows: Vec<Vec<f64>> = runs.iter().map(|r| cd_windows(&r.cd, t_end)).collect();
     let meta = json!({
         "version": env!("CARGO_PKG_VERSION"),
-        "date": "2026-12-13",
+        "date": "2026-12-23",
         "produced_by": "ASPHODEL_BLESS=1 cargo test --release --test walls moving_box_coarse",
         "case": "cases/moving_box.toml --set resolution.dx=0.05 --set time.t_end=2.0",
         "quantity": "mean of C_D over each 0.1 s window [k·0.1, (k+1)·0.1)"
@@ -216,7 +219,18 @@ fn acs_keeps_a_uniform_field_uniform_at_walls() {
     shift[..nf].iter_mut().for_each(|x| *x = s);
     let x0 = st.x.clone();
     let dom = sim.rhs.domain;
-    Acs::default().apply(&mut sim.rhs.search, st, nf, &shift, 1, AcsLines::All, &dom, &sim.rhs.kernel, &mut |_| {});
+    Acs::default().apply(
+        &mut sim.rhs.search,
+        st,
+        nf,
+        &shift,
+        1,
+        AcsLines::All,
+        &dom,
+        &sim.rhs.kernel,
+        None,
+        &mut |_| {},
+    );
     let (mut worst_rho, mut worst_v, mut count): (f64, f64, usize) = (0.0, 0.0, 0);
     for i in 0..nf {
         let x = x0[i];
