@@ -26,6 +26,7 @@ fn bench(c: &mut Criterion) {
                     AcsLines::All,
                     &dom,
                     &s.rhs.kernel,
+                    None,
                     &mut |_| {},
                 )
             })

@@ -59,7 +59,10 @@ pub fn substeps(largest: f64, cfl: f64, dx: f64) -> usize {
 
 impl Acs {
     /// Applies the displacement `shift` to the fluid rows `0..n_fluid` of `state` in `n`
-    /// sub-steps; positions end wrapped. Neighbours come from `search`. `between` runs before
+    /// sub-steps; positions end wrapped. Neighbours come from `search`; `first`, when given, is
+    /// the exact list of `state.x` for the kernel's support and its pair geometry (what the
+    /// right-hand side has just computed), used for the first sub-step instead of filtering and
+    /// computing them again: the same list and geometry, so the same bits. `between` runs before
     /// every sub-step after the first (a rank refreshes its halo there,
     /// [`crate::shifting::pass::refresh_state`]).
     #[allow(clippy::too_many_arguments)]
@@ -73,6 +76,7 @@ impl Acs {
         lines: AcsLines,
         domain: &Domain,
         kernel: &WendlandC2,
+        first: Option<(&NeighborList, &PairGeometry)>,
         between: &mut dyn FnMut(&mut State),
     ) {
         use crate::kernel::Kernel;
@@ -83,14 +87,18 @@ impl Acs {
             if sub > 0 {
                 between(state);
             }
-            search.update(&state.x, domain, kernel.support(), &mut self.nl);
-            let nl = &self.nl;
-            self.geo.compute(nl, &state.x, domain, kernel);
+            let (nl, geo) = match first {
+                Some(f) if sub == 0 => f,
+                _ => {
+                    search.update(&state.x, domain, kernel.support(), &mut self.nl);
+                    self.geo.compute(&self.nl, &state.x, domain, kernel);
+                    (&self.nl, &self.geo)
+                }
+            };
             let npairs = nl.pairs.len();
             self.pair_vol.resize(npairs, 0.0);
             self.pair_mass.resize(npairs, 0.0);
             self.pair_mom.resize(npairs, Vec2::zeros());
-            let geo = &self.geo;
             let st = &*state;
             let s = &s;
             self.pair_vol
@@ -202,6 +210,7 @@ mod tests {
             AcsLines::All,
             &dom,
             &k,
+            None,
             &mut |_| {},
         );
         let exact = g.dot(&s) * dx * dx;
@@ -236,6 +245,26 @@ mod tests {
         let n = substeps(shift.iter().map(|v| v.norm()).fold(0.0, f64::max), 0.4, dx);
         assert!(n >= 1);
         let nf = st.len();
+        let k = WendlandC2::new(2.0 * dx);
+        // the caller's list and geometry of the first sub-step give the same bits as its own
+        let mut given = st.clone();
+        let mut nl = NeighborList::default();
+        NeighborSearch::default().update(&st.x, &dom, k.support(), &mut nl);
+        let mut geo = PairGeometry::default();
+        geo.compute(&nl, &st.x, &dom, &k);
+        let first = Some((&nl, &geo));
+        Acs::default().apply(
+            &mut NeighborSearch::default(),
+            &mut given,
+            nf,
+            &shift,
+            n,
+            AcsLines::All,
+            &dom,
+            &k,
+            first,
+            &mut |_| {},
+        );
         Acs::default().apply(
             &mut NeighborSearch::default(),
             &mut st,
@@ -244,9 +273,20 @@ mod tests {
             n,
             AcsLines::All,
             &dom,
-            &WendlandC2::new(2.0 * dx),
+            &k,
+            None,
             &mut |_| {},
         );
+        assert!(n >= 2, "{n} sub-steps: the later sub-steps' own lists would go unchecked");
+        let bits = |s: &State| -> Vec<u64> {
+            s.x.iter()
+                .chain(&s.mom)
+                .flat_map(|v| [v[0], v[1]])
+                .chain(s.vol.iter().chain(&s.mass).copied())
+                .map(f64::to_bits)
+                .collect()
+        };
+        assert_eq!(bits(&given), bits(&st), "the given first list changed the result");
         let m1: f64 = st.mass.iter().sum();
         let q1 = st.mom.iter().fold(Vec2::zeros(), |a, b| a + b);
         assert!(((m1 - m0) / m0).abs() < 1e-12);

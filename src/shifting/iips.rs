@@ -129,6 +129,71 @@ fn hess_entries(k: &WendlandC2, x: Vec2, r: f64) -> [f64; 3] {
     [h[(0, 0)], h[(0, 1)], h[(1, 1)]]
 }
 
+/// Assembles S (S-13, row-scaled by ω) into `mat` on the neighbour pattern `nl` (with its pair
+/// geometry `geo`) of the current positions: block row k (unknown k = particle `actives[k]`, numbered by
+/// [`Iips::number_unknowns`]) holds the blocks of its active neighbours and its diagonal
+/// block, block columns ascending. The rows of the unknowns `red` does not count are empty
+/// (another process assembles them).
+#[allow(clippy::too_many_arguments)]
+fn assemble(
+    hess: &mut Vec<[f64; 3]>,
+    mat: &mut BlockSym,
+    actives: &[usize],
+    (nl, geo, k): (&NeighborList, &PairGeometry, &WendlandC2),
+    vol: &[f64],
+    active: &[bool],
+    unk: &[u32],
+    red: &Reductions,
+) {
+    hess.resize(nl.pairs.len(), [0.0; 3]);
+    hess.par_iter_mut()
+        .zip(geo.x.par_iter().zip(geo.r.par_iter()))
+        .for_each(|(hp, (&x, &r))| *hp = hess_entries(k, x, r));
+    let hess = &*hess;
+    mat.set_layout(actives.iter().enumerate().map(|(kk, &i)| {
+        if red.counts(kk) {
+            1 + nl.col[nl.row(i)].iter().filter(|&&j| active[j as usize]).count()
+        } else {
+            0
+        }
+    }));
+    mat.fill_rows(&|kk, row: &mut [Block]| {
+        if row.is_empty() {
+            return;
+        }
+        let i = actives[kk];
+        // Diagonal block ω_i Σ_j ω_j H_ij over all neighbours (active or not).
+        let mut diag = [0.0f64; 3];
+        for e in nl.row(i) {
+            let h = hess[nl.pair_of[e] as usize];
+            let w = vol[nl.col[e] as usize];
+            (0..3).for_each(|c| diag[c] += h[c] * w);
+        }
+        diag.iter_mut().for_each(|d| *d *= vol[i]);
+        let ki = unk[i];
+        let mut slot = 0;
+        let mut diag_done = false;
+        for e in nl.row(i) {
+            let j = nl.col[e] as usize;
+            if !active[j] {
+                continue;
+            }
+            let kj = unk[j];
+            if !diag_done && kj > ki {
+                row[slot] = Block { v: diag, col: ki };
+                slot += 1;
+                diag_done = true;
+            }
+            let (h, w) = (hess[nl.pair_of[e] as usize], -vol[i] * vol[j]);
+            row[slot] = Block { v: [h[0] * w, h[1] * w, h[2] * w], col: kj };
+            slot += 1;
+        }
+        if !diag_done {
+            row[slot] = Block { v: diag, col: ki };
+        }
+    });
+}
+
 impl Iips {
     pub fn new(params: IipsParams, kernel: WendlandC2) -> Self {
         Self {
@@ -194,17 +259,14 @@ impl Iips {
         let mut rep = IipsReport::default();
         self.y.clear();
         self.y.extend_from_slice(x);
-        match start {
-            Some(s) => {
-                debug_assert_eq!(s.grad_c.len(), n);
-                self.nl.clone_from(s.nl);
-                self.geo.clone_from(s.geo);
-                self.g.clear();
-                self.g.extend_from_slice(s.grad_c);
-            }
+        // the first outer iteration reads the start where there is one (no copy); every update
+        // after it writes this workspace's own list, geometry and ∇C
+        let mut start = start;
+        match &start {
+            Some(s) => debug_assert_eq!(s.grad_c.len(), n),
             None => self.update_grad_c(search, domain, vol),
         }
-        rep.before = self.h_linf(&self.g, active, across);
+        rep.before = self.h_linf(start.as_ref().map_or(&self.g[..], |s| s.grad_c), active, across);
         let mut cur = rep.before;
         let unk = self.number_unknowns(active);
         // the unknowns this process owns (all in one process): its rows of S and its reductions
@@ -219,7 +281,7 @@ impl Iips {
         }
         while cur >= p.stop && rep.outer < p.max_outer {
             rep.outer += 1;
-            self.newton_step(vol, active, &unk, domain, remove_mean, &red, &mut rep);
+            self.newton_step(start.take(), vol, active, &unk, domain, remove_mean, &red, &mut rep);
             self.update_grad_c(search, domain, vol);
             let prev = cur;
             cur = self.h_linf(&self.g, active, across);
@@ -244,11 +306,13 @@ impl Iips {
 
     /// One outer iteration on the unknowns `active` (numbered `unk`, [`Iips::number_unknowns`]) from
     /// the current positions `y` and their ∇C `g`: assemble S, solve S d = −ω∘g, remove the mean
-    /// (`remove_mean`), cap by the trust region, move `y`. The caller updates ∇C. With `red`
-    /// over several processes, the unknowns of the others take their owners' displacements.
+    /// (`remove_mean`), cap by the trust region, move `y`. The list, geometry and ∇C of `y` are
+    /// `start`'s when given, else this workspace's. The caller updates ∇C. With `red` over
+    /// several processes, the unknowns of the others take their owners' displacements.
     #[allow(clippy::too_many_arguments)]
     fn newton_step(
         &mut self,
+        start: Option<Start>,
         vol: &[f64],
         active: &[bool],
         unk: &[u32],
@@ -259,15 +323,20 @@ impl Iips {
     ) {
         let p = self.params;
         let (n, na) = (active.len(), self.actives.len());
+        let (nl, geo, g) = match start {
+            Some(s) => (s.nl, s.geo, s.grad_c),
+            None => (&self.nl, &self.geo, &self.g[..]),
+        };
         let t = Instant::now();
-        self.assemble(vol, active, unk, red);
+        let kernel = self.kernel;
+        assemble(&mut self.hess, &mut self.mat, &self.actives, (nl, geo, &kernel), vol, active, unk, red);
         rep.t_assemble += t.elapsed().as_secs_f64();
         // b = −ω∘g on the unknowns.
         self.rhs.clear();
         self.rhs.resize(2 * na, 0.0);
         for (k, &i) in self.actives.iter().enumerate() {
-            self.rhs[2 * k] = -vol[i] * self.g[i][0];
-            self.rhs[2 * k + 1] = -vol[i] * self.g[i][1];
+            self.rhs[2 * k] = -vol[i] * g[i][0];
+            self.rhs[2 * k + 1] = -vol[i] * g[i][1];
         }
         self.sol.clear();
         self.sol.resize(2 * na, 0.0);
@@ -309,66 +378,6 @@ impl Iips {
         unk
     }
 
-    /// Assembles S (S-13, row-scaled by ω) into `self.mat` on the neighbour pattern of the
-    /// current positions: block row k (unknown k = particle `actives[k]`, numbered by
-    /// [`Iips::number_unknowns`]) holds the blocks of its active neighbours and its diagonal
-    /// block, block columns ascending. The rows of the unknowns `red` does not count are empty
-    /// (another process assembles them).
-    fn assemble(&mut self, vol: &[f64], active: &[bool], unk: &[u32], red: &Reductions) {
-        let nl = &self.nl;
-        let k = self.kernel;
-        let geo = &self.geo;
-        self.hess.resize(nl.pairs.len(), [0.0; 3]);
-        self.hess
-            .par_iter_mut()
-            .zip(geo.x.par_iter().zip(geo.r.par_iter()))
-            .for_each(|(hp, (&x, &r))| *hp = hess_entries(&k, x, r));
-        let hess = &self.hess;
-        let actives = &self.actives;
-        self.mat.set_layout(actives.iter().enumerate().map(|(kk, &i)| {
-            if red.counts(kk) {
-                1 + nl.col[nl.row(i)].iter().filter(|&&j| active[j as usize]).count()
-            } else {
-                0
-            }
-        }));
-        self.mat.fill_rows(&|kk, row: &mut [Block]| {
-            if row.is_empty() {
-                return;
-            }
-            let i = actives[kk];
-            // Diagonal block ω_i Σ_j ω_j H_ij over all neighbours (active or not).
-            let mut diag = [0.0f64; 3];
-            for e in nl.row(i) {
-                let h = hess[nl.pair_of[e] as usize];
-                let w = vol[nl.col[e] as usize];
-                (0..3).for_each(|c| diag[c] += h[c] * w);
-            }
-            diag.iter_mut().for_each(|d| *d *= vol[i]);
-            let ki = unk[i];
-            let mut slot = 0;
-            let mut diag_done = false;
-            for e in nl.row(i) {
-                let j = nl.col[e] as usize;
-                if !active[j] {
-                    continue;
-                }
-                let kj = unk[j];
-                if !diag_done && kj > ki {
-                    row[slot] = Block { v: diag, col: ki };
-                    slot += 1;
-                    diag_done = true;
-                }
-                let (h, w) = (hess[nl.pair_of[e] as usize], -vol[i] * vol[j]);
-                row[slot] = Block { v: [h[0] * w, h[1] * w, h[2] * w], col: kj };
-                slot += 1;
-            }
-            if !diag_done {
-                row[slot] = Block { v: diag, col: ki };
-            }
-        });
-    }
-
     /// Solves S sol = rhs for the assembled S; returns (iterations, true relative residual).
     /// `sync` refreshes the entries of other processes' unknowns before each product.
     fn inner_solve(&mut self, red: &Reductions, sync: &dyn Fn(&mut [f64])) -> (usize, f64) {
@@ -386,13 +395,9 @@ impl Iips {
         self.y.clear();
         self.y.extend_from_slice(x);
         self.update_grad_c(search, domain, vol);
-        self.assemble(vol, &active, &unk, &Reductions::default());
+        let src = (&self.nl, &self.geo, &self.kernel);
+        assemble(&mut self.hess, &mut self.mat, &self.actives, src, vol, &active, &unk, &Reductions::default());
         &self.mat
-    }
-
-    /// ∇C of the final positions of the last solve (valid after [`Iips::solve`]).
-    pub fn grad_c(&self) -> &[Vec2] {
-        &self.g
     }
 }
 

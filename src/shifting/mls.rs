@@ -25,6 +25,7 @@ pub struct MlsReport {
     pub shepard: usize,
 }
 
+#[derive(Clone, Copy)]
 enum Fit {
     Second,
     First,
@@ -80,41 +81,76 @@ pub struct Cloud<'a> {
     pub vel: &'a [Vec2],
 }
 
-/// Fit of (ρ, v_x, v_y) at `point` over the old particles `cands`, with the fall-backs.
-fn fit(point: Vec2, cands: &[usize], c: &Cloud, domain: &Domain, kernel: &WendlandC2, own: usize) -> ([f64; 3], Fit) {
+/// The moment sums of a fit at one point: the upper triangle of M = Σ ω_j W ψ ψᵀ and the three
+/// b = Σ ω_j W φ_j ψ, and the count of neighbours with W > 0. The first-order system and the
+/// Shepard sums are parts of these: ψ_0 = 1 and the first-order basis is ψ_0..ψ_2, so each of
+/// their entries is summed here from the same products in the same order (the same bits as
+/// summing them apart, which the tests check).
+struct Moments {
+    m: [[f64; 6]; 6],
+    b: [[f64; 6]; 3],
+    count: usize,
+}
+
+fn moments(
+    point: Vec2,
+    cands: impl Iterator<Item = usize>,
+    c: &Cloud,
+    domain: &Domain,
+    kernel: &WendlandC2,
+) -> Moments {
     let h = kernel.h();
-    let mut m6 = SMatrix::<f64, 6, 6>::zeros();
-    let mut b6 = [SVector::<f64, 6>::zeros(); 3];
-    let mut m3 = SMatrix::<f64, 3, 3>::zeros();
-    let mut b3 = [SVector::<f64, 3>::zeros(); 3];
-    let (mut sw, mut swphi) = (0.0, [0.0; 3]);
-    let mut count = 0;
-    for &j in cands {
+    let mut mo = Moments { m: [[0.0; 6]; 6], b: [[0.0; 6]; 3], count: 0 };
+    for j in cands {
         let d = domain.min_image(point - c.x[j]);
         let w = kernel.w(d.norm());
         if w <= 0.0 {
             continue;
         }
-        count += 1;
+        mo.count += 1;
         let ww = c.vol[j] * w;
         let (dx, dy) = (d[0] / h, d[1] / h);
-        let psi = SVector::<f64, 6>::from([1.0, dx, dy, dx * dy, dx * dx, dy * dy]);
-        let psi3 = SVector::<f64, 3>::from([1.0, dx, dy]);
+        let psi = [1.0, dx, dy, dx * dy, dx * dx, dy * dy];
         let phi = [c.rho[j], c.vel[j][0], c.vel[j][1]];
-        m6 += psi * psi.transpose() * ww;
-        m3 += psi3 * psi3.transpose() * ww;
-        for f in 0..3 {
-            b6[f] += psi * (ww * phi[f]);
-            b3[f] += psi3 * (ww * phi[f]);
-            swphi[f] += ww * phi[f];
+        for (a, row) in mo.m.iter_mut().enumerate() {
+            for b in a..6 {
+                row[b] += psi[a] * psi[b] * ww;
+            }
         }
-        sw += ww;
+        for (bf, &p) in mo.b.iter_mut().zip(&phi) {
+            let wp = ww * p;
+            for (ba, &s) in bf.iter_mut().zip(&psi) {
+                *ba += s * wp;
+            }
+        }
     }
-    match (count >= 6).then(|| solve(m6, b6, 1e-6)).flatten() {
+    mo
+}
+
+/// The symmetric N×N matrix of the leading block of the upper triangle `m`.
+fn leading<const N: usize>(m: &[[f64; 6]; 6]) -> SMatrix<f64, N, N> {
+    SMatrix::from_fn(|a, b| m[a.min(b)][a.max(b)])
+}
+
+/// Fit of (ρ, v_x, v_y) at `point` over the old particles `cands`, with the fall-backs.
+fn fit(
+    point: Vec2,
+    cands: impl Iterator<Item = usize>,
+    c: &Cloud,
+    domain: &Domain,
+    kernel: &WendlandC2,
+    own: usize,
+) -> ([f64; 3], Fit) {
+    let mo = moments(point, cands, c, domain, kernel);
+    let b = |f: usize| SVector::<f64, 6>::from(mo.b[f]);
+    let b3 = |f: usize| SVector::<f64, 3>::from([mo.b[f][0], mo.b[f][1], mo.b[f][2]]);
+    // ψ_0 = 1: the Shepard sums Σ ω_j W and Σ ω_j W φ_j are M_00 and b_0
+    let sw = mo.m[0][0];
+    match (mo.count >= 6).then(|| solve(leading::<6>(&mo.m), [b(0), b(1), b(2)], 1e-6)).flatten() {
         Some(v) => (v, Fit::Second),
-        None => match (count >= 3).then(|| solve(m3, b3, 1e-8)).flatten() {
+        None => match (mo.count >= 3).then(|| solve(leading::<3>(&mo.m), [b3(0), b3(1), b3(2)], 1e-8)).flatten() {
             Some(v) => (v, Fit::First),
-            None if sw > 0.0 => ([swphi[0] / sw, swphi[1] / sw, swphi[2] / sw], Fit::Shepard),
+            None if sw > 0.0 => ([mo.b[0][0] / sw, mo.b[1][0] / sw, mo.b[2][0] / sw], Fit::Shepard),
             None => ([c.rho[own], c.vel[own][0], c.vel[own][1]], Fit::Shepard),
         },
     }
@@ -139,12 +175,12 @@ pub fn remap(
             if !moved[i] {
                 return (c.rho[i], c.vel[i], Fit::Second);
             }
-            let cands: Vec<usize> = std::iter::once(i).chain(nl.col[nl.row(i)].iter().map(|&j| j as usize)).collect();
-            let (new, f_new) = fit(x_new[i], &cands, c, domain, kernel, i);
+            let cands = || std::iter::once(i).chain(nl.col[nl.row(i)].iter().map(|&j| j as usize));
+            let (new, f_new) = fit(x_new[i], cands(), c, domain, kernel, i);
             let (vals, f) = match form {
                 MlsForm::Value => (new, f_new),
                 MlsForm::Increment => {
-                    let (old, f_old) = fit(c.x[i], &cands, c, domain, kernel, i);
+                    let (old, f_old) = fit(c.x[i], cands(), c, domain, kernel, i);
                     let own = [c.rho[i], c.vel[i][0], c.vel[i][1]];
                     let worst = if matches!(f_new, Fit::Shepard) || matches!(f_old, Fit::Shepard) {
                         Fit::Shepard
@@ -223,6 +259,96 @@ mod tests {
         }
         assert!(worst < 1e-10, "max error {worst}");
         assert_eq!(rep.shepard, 0);
+    }
+
+    /// The fit as it was first written: the second-order, first-order and Shepard sums each
+    /// accumulated on their own, with nalgebra's outer products.
+    fn fit_separate(
+        point: Vec2,
+        cands: &[usize],
+        c: &Cloud,
+        domain: &Domain,
+        kernel: &WendlandC2,
+        own: usize,
+    ) -> [f64; 3] {
+        let h = kernel.h();
+        let mut m6 = SMatrix::<f64, 6, 6>::zeros();
+        let mut b6 = [SVector::<f64, 6>::zeros(); 3];
+        let mut m3 = SMatrix::<f64, 3, 3>::zeros();
+        let mut b3 = [SVector::<f64, 3>::zeros(); 3];
+        let (mut sw, mut swphi) = (0.0, [0.0; 3]);
+        let mut count = 0;
+        for &j in cands {
+            let d = domain.min_image(point - c.x[j]);
+            let w = kernel.w(d.norm());
+            if w <= 0.0 {
+                continue;
+            }
+            count += 1;
+            let ww = c.vol[j] * w;
+            let (dx, dy) = (d[0] / h, d[1] / h);
+            let psi = SVector::<f64, 6>::from([1.0, dx, dy, dx * dy, dx * dx, dy * dy]);
+            let psi3 = SVector::<f64, 3>::from([1.0, dx, dy]);
+            let phi = [c.rho[j], c.vel[j][0], c.vel[j][1]];
+            m6 += psi * psi.transpose() * ww;
+            m3 += psi3 * psi3.transpose() * ww;
+            for f in 0..3 {
+                b6[f] += psi * (ww * phi[f]);
+                b3[f] += psi3 * (ww * phi[f]);
+                swphi[f] += ww * phi[f];
+            }
+            sw += ww;
+        }
+        match (count >= 6).then(|| solve(m6, b6, 1e-6)).flatten() {
+            Some(v) => v,
+            None => match (count >= 3).then(|| solve(m3, b3, 1e-8)).flatten() {
+                Some(v) => v,
+                None if sw > 0.0 => [swphi[0] / sw, swphi[1] / sw, swphi[2] / sw],
+                None => [c.rho[own], c.vel[own][0], c.vel[own][1]],
+            },
+        }
+    }
+
+    /// The shared moment sums give the separate sums' fits to the bit: on a disordered lattice
+    /// (second order), on thinned clouds (first order, Shepard) and on a lone particle.
+    #[test]
+    fn shared_moments_equal_separate_sums_to_the_bit() {
+        let dx = 0.1;
+        let n = 16;
+        let dom = Domain { lo: Vec2::zeros(), hi: Vec2::new(1.6, 1.6), periodic: [true, false] };
+        let k = WendlandC2::new(1.5 * dx);
+        let mut r = SplitMix64(7);
+        let (mut fits, mut kinds) = (0, [0usize; 3]);
+        for keep in [1.0, 0.3, 0.12, 0.05] {
+            let mut x = Vec::new();
+            for i in 0..n * n {
+                let p = Vec2::new(((i % n) as f64 + 0.5) * dx, ((i / n) as f64 + 0.5) * dx)
+                    + Vec2::new(r.uniform_pm1(), r.uniform_pm1()) * (0.3 * dx);
+                if r.uniform_pm1().abs() <= keep {
+                    x.push(p);
+                }
+            }
+            let m = x.len();
+            let rho: Vec<f64> = (0..m).map(|_| 1000.0 + r.uniform_pm1()).collect();
+            let vel: Vec<Vec2> = (0..m).map(|_| Vec2::new(r.uniform_pm1(), r.uniform_pm1())).collect();
+            let vol: Vec<f64> = (0..m).map(|_| dx * dx * (1.0 + 0.1 * r.uniform_pm1())).collect();
+            let cloud = Cloud { x: &x, vol: &vol, rho: &rho, vel: &vel };
+            let nl = list(&x, &dom, &k, 0.3 * dx);
+            for (i, &xi) in x.iter().enumerate() {
+                let cands: Vec<usize> =
+                    std::iter::once(i).chain(nl.col[nl.row(i)].iter().map(|&j| j as usize)).collect();
+                let p = xi + Vec2::new(r.uniform_pm1(), r.uniform_pm1()) * (0.3 * dx);
+                let (a, kind) = fit(p, cands.iter().copied(), &cloud, &dom, &k, i);
+                let b = fit_separate(p, &cands, &cloud, &dom, &k, i);
+                assert_eq!(a.map(f64::to_bits), b.map(f64::to_bits), "particle {i} of {m}: {a:?} against {b:?}");
+                fits += 1;
+                kinds[kind as usize] += 1;
+            }
+        }
+        assert!(
+            fits > 300 && kinds.iter().all(|&c| c > 0),
+            "{fits} fits of kinds {kinds:?}: not every fall-back reached"
+        );
     }
 
     /// A particle with fewer than 6 neighbours falls back (first order, then Shepard) without NaN.

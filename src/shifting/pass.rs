@@ -364,7 +364,9 @@ impl ShiftingPass {
                 let n = substeps(&shift, across, (cx.cfl, cx.dx), nf);
                 let before = fluid_mass(st, nf, across);
                 let between = &mut |s: &mut State| refresh_state(across, s);
-                sp.acs.apply(&mut cx.rhs.search, st, nf, &shift, n, AcsLines::All, &dom, &kernel, between);
+                // the tightened list and geometry of the current positions serve the first sub-step
+                let (search, nl, geo, _) = cx.rhs.prepared_parts();
+                sp.acs.apply(search, st, nf, &shift, n, AcsLines::All, &dom, &kernel, Some((nl, geo)), between);
                 // pairs among fluid and buffer rows conserve mass; the wall terms (§9.1) do not
                 act.mass_change = fluid_mass(st, nf, across) - before;
                 act.acs_substeps = n;
@@ -390,7 +392,8 @@ impl ShiftingPass {
                         let n = substeps(&shift, across, (cx.cfl, cx.dx), nf);
                         let between = &mut |s: &mut State| refresh_state(across, s);
                         let lines = AcsLines::VolumeOnly;
-                        sp.acs.apply(&mut cx.rhs.search, st, nf, &shift, n, lines, &dom, &kernel, between);
+                        let (search, nl, geo, _) = cx.rhs.prepared_parts();
+                        sp.acs.apply(search, st, nf, &shift, n, lines, &dom, &kernel, Some((nl, geo)), between);
                         n
                     }
                     // the volumes IIPS made ∇C vanish with stay, so the update does not re-create it
