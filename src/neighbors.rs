@@ -599,6 +599,31 @@ impl NeighborSearch {
         true
     }
 
+    /// A list whose row i holds, in ascending order, every j ≠ i with |p_i − q_j| < `radius`, and
+    /// possibly more (up to the candidates' radius): the candidates as they are, when they hold
+    /// all such pairs, else the candidates rebuilt at `q`. For a caller that tests the distance of
+    /// each entry itself: the MLS fit at moved positions `p` over the old positions `q`. Every
+    /// such pair is a candidate when max_i |p_i − x_ref,i| + max_j |q_j − x_ref,j| + radius is
+    /// below the candidates' radius (the triangle inequality).
+    pub fn covering(&mut self, p: &[Vec2], q: &[Vec2], domain: &Domain, radius: f64) -> &NeighborList {
+        debug_assert_eq!(p.len(), q.len());
+        let far = |y: &[Vec2], z: &[Vec2]| {
+            y.par_iter().zip(z.par_iter()).map(|(a, b)| domain.min_image(a - b).norm()).reduce(|| 0.0, f64::max)
+        };
+        let held = self.x_ref.len() == q.len()
+            && far(p, &self.x_ref) + far(q, &self.x_ref) < (self.radius - radius) * (1.0 - 1e-9);
+        if !held {
+            // at q, as wide as the farthest pair asked for (and the loose list)
+            let rc = (radius + far(p, q)).max(self.loose_radius) * (1.0 + Self::SKIN);
+            self.candidates.build(q, domain, rc);
+            self.x_ref.clear();
+            self.x_ref.extend_from_slice(q);
+            self.radius = rc;
+            self.rebuilds += 1;
+        }
+        &self.candidates
+    }
+
     /// Forgets the list of [`NeighborSearch::update_loose`]: its next call filters again (for a
     /// caller that has written another list into it).
     pub fn forget_loose(&mut self) {
@@ -915,6 +940,42 @@ mod tests {
             }
         }
         assert!(search.rebuilds > 1 && search.rebuilds < 30, "rebuilds {}", search.rebuilds);
+    }
+
+    /// `covering`: every pair (i, j) with |p_i − q_j| < r is in row i, rows ascending, both while
+    /// the candidates built earlier hold it (no rebuild) and when they do not (a rebuild at q).
+    #[test]
+    fn covering_holds_every_old_neighbour_of_the_moved_positions() {
+        let d = Domain { lo: Vec2::new(0.0, 0.0), hi: Vec2::new(1.0, 1.0), periodic: [true, false] };
+        let mut s = 17;
+        let r = 0.1;
+        let x: Vec<Vec2> = (0..600).map(|_| Vec2::new(lcg(&mut s), lcg(&mut s))).collect();
+        let (mut search, mut out) = (NeighborSearch::default(), NeighborList::default());
+        search.update(&x, &d, r, &mut out);
+        let built = search.rebuilds;
+        let check = |list: &NeighborList, p: &[Vec2], q: &[Vec2]| {
+            for (i, pi) in p.iter().enumerate() {
+                let row = &list.col[list.row(i)];
+                assert!(row.windows(2).all(|w| w[0] < w[1]), "row {i} not ascending");
+                for (j, qj) in q.iter().enumerate() {
+                    if j != i && d.min_image(pi - qj).norm() < r {
+                        assert!(row.binary_search(&(j as u32)).is_ok(), "row {i} lacks {j}");
+                    }
+                }
+            }
+        };
+        // old positions drifted a little from the build, new ones a little more: held as they are
+        let shift = |z: &[Vec2], s: &mut u64, by: f64| -> Vec<Vec2> {
+            z.iter().map(|a| d.wrap(a + Vec2::new(lcg(s) - 0.5, lcg(s) - 0.5) * by)).collect()
+        };
+        let q = shift(&x, &mut s, 0.004);
+        let p = shift(&q, &mut s, 0.008);
+        check(search.covering(&p, &q, &d, r), &p, &q);
+        assert_eq!(search.rebuilds, built, "held by the candidates, yet rebuilt");
+        // moved by more than the skin: rebuilt at q, and it still holds them
+        let p = shift(&q, &mut s, 0.08);
+        check(search.covering(&p, &q, &d, r), &p, &q);
+        assert_eq!(search.rebuilds, built + 1);
     }
 
     /// The right-hand side's loose list: the list of r + slack when filtered; kept while no

@@ -157,9 +157,10 @@ fn fit(
 }
 
 /// Remaps (ρ, v) from the old cloud to the new positions `x_new` of the particles with
-/// `moved[i]`; the others keep their values. `nl` is the neighbour list of the old positions
-/// for a radius of at least R + max|x_new − x_old|, so that it holds the old neighbours within R
-/// of every x̄_i.
+/// `moved[i]`; the others keep their values. Row i of `nl` holds, in ascending order, every old
+/// particle j ≠ i within R of x̄_i, and may hold more (the fit skips those: W = 0): the list of the
+/// old positions for a radius of R + max|x_new − x_old|, or a candidate list that covers it
+/// ([`crate::neighbors::NeighborSearch::covering`]), gives the same sums in the same order.
 pub fn remap(
     c: &Cloud,
     x_new: &[Vec2],

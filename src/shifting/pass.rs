@@ -26,7 +26,6 @@ pub struct ShiftingPass {
     pub max_rounds: usize,
     pub(crate) acs: Acs,
     /// The neighbour list MLS II fits on (old positions, radius R + max|δx|).
-    mls_nl: crate::neighbors::NeighborList,
     /// Unknowns of the IIPS: the fluid rows outside the free-surface band, set at each trigger
     /// test (all fluid particles in the periodic cases).
     pub(crate) active: Vec<bool>,
@@ -66,7 +65,6 @@ impl ShiftingPass {
             mls_volume: case.mls_volume,
             max_rounds: case.iips_rounds,
             acs: Acs::default(),
-            mls_nl: Default::default(),
             active: (0..layout.n).map(|i| i < layout.n_free).collect(),
             remove_mean: periodic,
             localise: case.localise,
@@ -379,12 +377,12 @@ impl ShiftingPass {
                 let aux = &cx.rhs.aux;
                 let x_new: Vec<_> = st.x.iter().zip(&shift).map(|(x, s)| dom.wrap(x + s)).collect();
                 let cloud = mls::Cloud { x: &st.x, vol: &st.vol, rho: &aux.rho, vel: &aux.vel };
-                // the old neighbours within R of x̄_i are within R + max|δx| of x_i
-                let radius = crate::kernel::Kernel::support(&kernel) + report.max_shift * (1.0 + 1e-9);
-                cx.rhs.search.update(&st.x, &dom, radius, &mut sp.mls_nl);
+                // the old neighbours within R of each x̄_i, from the candidates where they hold them
+                let support = crate::kernel::Kernel::support(&kernel);
+                let nl = cx.rhs.search.covering(&x_new, &st.x, &dom, support);
                 // the rows this rank owns (the halo takes its owners' values after the update)
                 let mine: Vec<bool> = (0..unknowns.len()).map(|i| unknowns[i] && owns(across, i)).collect();
-                let (rho, vel, mut rep) = mls::remap(&cloud, &x_new, &mine, &sp.mls_nl, sp.mls_form, &dom, &kernel);
+                let (rho, vel, mut rep) = mls::remap(&cloud, &x_new, &mine, nl, sp.mls_form, &dom, &kernel);
                 rep.first_order = across.count(rep.first_order as u64) as usize;
                 rep.shepard = across.count(rep.shepard as u64) as usize;
                 act.acs_substeps = match sp.mls_volume {
