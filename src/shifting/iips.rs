@@ -130,9 +130,9 @@ fn hess_entries(k: &WendlandC2, x: Vec2, r: f64) -> [f64; 3] {
 }
 
 /// Assembles S (S-13, row-scaled by ω) into `mat` on the neighbour pattern `nl` (with its pair
-/// geometry `geo`) of the current positions: block row k (unknown k = particle `actives[k]`, numbered by
-/// [`Iips::number_unknowns`]) holds the blocks of its active neighbours and its diagonal
-/// block, block columns ascending. The rows of the unknowns `red` does not count are empty
+/// geometry `geo`) of the current positions: block row k (unknown k = particle `actives[k]`,
+/// numbered by [`Iips::number_unknowns`]) holds the blocks of its active neighbours and its
+/// diagonal block, block columns ascending. The rows of the unknowns `red` does not count are empty
 /// (another process assembles them).
 #[allow(clippy::too_many_arguments)]
 fn assemble(

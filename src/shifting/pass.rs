@@ -25,7 +25,6 @@ pub struct ShiftingPass {
     /// IIPS + update rounds per activation (`shifting.max_rounds`).
     pub max_rounds: usize,
     pub(crate) acs: Acs,
-    /// The neighbour list MLS II fits on (old positions, radius R + max|δx|).
     /// Unknowns of the IIPS: the fluid rows outside the free-surface band, set at each trigger
     /// test (all fluid particles in the periodic cases).
     pub(crate) active: Vec<bool>,
