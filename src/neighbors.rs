@@ -559,14 +559,7 @@ impl NeighborSearch {
         let margin = 0.5 * (self.radius - radius);
         let stale = margin < 0.0 || moved_beyond(x, &self.x_ref, domain, margin);
         if stale {
-            // every rebuild at least as wide as the loose list's, whoever asks: the candidates
-            // (and the buffers sized by them) do not depend on which caller found them stale
-            let rc = radius.max(self.loose_radius) * (1.0 + Self::SKIN);
-            self.candidates.build(x, domain, rc);
-            self.x_ref.clear();
-            self.x_ref.extend_from_slice(x);
-            self.radius = rc;
-            self.rebuilds += 1;
+            self.rebuild(x, domain, radius);
         }
         out.filter_from(&self.candidates, &mut self.filter, x, domain, radius);
     }
@@ -613,15 +606,23 @@ impl NeighborSearch {
         let held = self.x_ref.len() == q.len()
             && far(p, &self.x_ref) + far(q, &self.x_ref) < (self.radius - radius) * (1.0 - 1e-9);
         if !held {
-            // at q, as wide as the farthest pair asked for (and the loose list)
-            let rc = (radius + far(p, q)).max(self.loose_radius) * (1.0 + Self::SKIN);
-            self.candidates.build(q, domain, rc);
-            self.x_ref.clear();
-            self.x_ref.extend_from_slice(q);
-            self.radius = rc;
-            self.rebuilds += 1;
+            // at q, as wide as the farthest pair asked for
+            self.rebuild(q, domain, radius + far(p, q));
         }
         &self.candidates
+    }
+
+    /// Rebuilds the candidates at `x` for pairs up to `reach`, with the skin: R_c = (1 + SKIN)·
+    /// max(reach, the loose list's radius). Every rebuild is at least as wide as the loose list's,
+    /// whoever asks: the candidates (and the buffers sized by them) do not depend on which caller
+    /// found them stale.
+    fn rebuild(&mut self, x: &[Vec2], domain: &Domain, reach: f64) {
+        let rc = reach.max(self.loose_radius) * (1.0 + Self::SKIN);
+        self.candidates.build(x, domain, rc);
+        self.x_ref.clear();
+        self.x_ref.extend_from_slice(x);
+        self.radius = rc;
+        self.rebuilds += 1;
     }
 
     /// Forgets the list of [`NeighborSearch::update_loose`]: its next call filters again (for a
