@@ -48,9 +48,10 @@
 //! halo's depth less one support as room ([`pass_room`]), and a pass that moves particles
 //! further runs again from its start on a deeper halo (crate::distributed). Every sum of the
 //! pass is exact before its one rounding (crate::shifting::exact_sum), so the order of the
-//! terms does not matter: the result is the serial run's to the bit on any rank count. The
-//! cases the split pass does not cover (the
-//! solvers other than MINRES, the polish, localised unknowns) run it on the whole state, the
+//! terms does not matter: the result is the serial run's to the bit on any rank count
+//! (localised unknowns too: the halo takes its owners' marks after the seeds and after each
+//! ring). The cases the split pass does not cover (the solvers other than MINRES, the polish)
+//! run it on the whole state, the
 //! same on every rank: when the trigger level h·L∞(∇C) (the largest over the ranks' owned
 //! unknowns, [`Rank::iips_level`]) passes the threshold, every rank gathers all owned
 //! particles, regularises that global state with the serial pass ([`regularise_global`]) and
@@ -536,13 +537,13 @@ fn particle(sim: &Simulation, i: usize) -> Particle {
 /// Whether a decomposed run splits the IIPS pass of `global` over its ranks
 /// ([`crate::shifting::across`]): every rank its rows, the reductions exact over the ranks, so
 /// the result is the serial run's to the bit (the inlet buffer's rows are owned by position
-/// too, and ACS's exchanges with them are settled over the ranks like a step's). The solvers
-/// other than MINRES, the polish (an order-dependent sweep) and localised unknowns run on the
-/// gathered state instead.
+/// too, and ACS's exchanges with them are settled over the ranks like a step's; localised
+/// unknowns take their owners' marks between the rings). The solvers other than MINRES and the
+/// polish (an order-dependent sweep) run on the gathered state instead.
 pub fn split_iips(global: &Simulation) -> bool {
     global.shifting.as_ref().is_some_and(|sp| {
         let p = &sp.iips.params;
-        p.solver == crate::shifting::krylov::KrylovSolver::Minres && !p.polish && sp.localise.is_none()
+        p.solver == crate::shifting::krylov::KrylovSolver::Minres && !p.polish
     })
 }
 

@@ -313,6 +313,21 @@ fn iips_split_over_two_and_three_ranks_equals_the_serial_run_to_the_bit() {
     });
 }
 
+/// Localised IIPS split over the ranks (each rank marks the seeds and grows the rings on its
+/// rows, its halo taking the owners' marks between the rings): the moving square at Δ/L = 0.1
+/// to t = 1 s, IIPS-ACS with `shifting.localise`, the unknowns a part of the fluid.
+#[test]
+fn localised_iips_split_over_two_and_three_ranks_equals_the_serial_run_to_the_bit() {
+    let sets =
+        ["resolution.dx=0.1", "shifting.kind=iips-acs", "shifting.localise=true", "time.t_end=1.0", "output.dt=0.5"];
+    agrees_on_two_and_three_ranks("moving_box.toml", &sets, "localised IIPS-ACS, moving square", |d| {
+        let iips = &summary(d)["iips"];
+        assert!(iips["activations"].as_u64().is_some_and(|a| a > 0), "the serial run made no activations");
+        let (unknowns, eligible) = (iips["unknowns"].as_u64().unwrap(), iips["eligible"].as_u64().unwrap());
+        assert!(unknowns < eligible / 2, "not localised: {unknowns} unknowns of {eligible} eligible");
+    });
+}
+
 /// IIPS-MLS split over the ranks with walls and a moving body: the moving square at Δ/L = 0.1
 /// to t = 1 s (10 activations), the MLS fit and its volume line on each rank's rows.
 #[test]

@@ -280,11 +280,21 @@ impl ShiftingPass {
     /// With `localise`, marks in `unknowns` the seeds h|∇C_i| > fraction × threshold among the
     /// active particles and `rings` rings of their neighbours in `nl` (the list of the current
     /// positions), and returns true; without, returns false (every active particle is one).
-    fn choose_unknowns(&mut self, grad_c: &[crate::Vec2], nl: &crate::neighbors::NeighborList) -> bool {
+    /// Split over ranks, the rows another rank owns take its marks after the seeds and after
+    /// each ring: a halo row's ∇C and neighbour row are truncated, its owner's are whole, and an
+    /// owned row's ring reads its neighbours' marks (so the mask of every row within one
+    /// support of an owned one is the serial run's).
+    fn choose_unknowns(
+        &mut self,
+        grad_c: &[crate::Vec2],
+        nl: &crate::neighbors::NeighborList,
+        across: &dyn Across,
+    ) -> bool {
         let Some(l) = self.localise else { return false };
         let level = l.fraction * self.iips.params.threshold / crate::kernel::Kernel::h(&self.iips.kernel);
         self.unknowns.clear();
         self.unknowns.extend(self.active.iter().zip(grad_c).map(|(&a, g)| a && g.norm() > level));
+        refresh_mask(across, &mut self.unknowns);
         for _ in 0..l.rings {
             self.grown.clone_from(&self.unknowns);
             let (grown, active) = (&self.grown, &self.active);
@@ -293,6 +303,7 @@ impl ShiftingPass {
                     *u = true;
                 }
             }
+            refresh_mask(across, &mut self.unknowns);
         }
         true
     }
@@ -305,7 +316,7 @@ impl ShiftingPass {
         let st = &mut *cx.state;
         // the rings, the pattern and the wall clip read the list as neighbours, not as kernel sums
         cx.rhs.tighten(st);
-        let localised = sp.choose_unknowns(&cx.rhs.aux.grad_c, &cx.rhs.nl);
+        let localised = sp.choose_unknowns(&cx.rhs.aux.grad_c, &cx.rhs.nl, cx.across);
         let unknowns = if localised { &sp.unknowns } else { &sp.active };
         let across = cx.across;
         let (n_unknowns, eligible) = (count(unknowns, across), count(&sp.active, across));
