@@ -188,6 +188,37 @@ fn moved_beyond(x: &[Vec2], reference: &[Vec2], domain: &Domain, d: f64) -> bool
         || x.par_iter().zip(reference.par_iter()).any(|(a, b)| domain.min_image(a - b).norm_squared() > d * d)
 }
 
+/// The rows within `radius` of a marked row (the marked rows among them), in ascending order,
+/// written to `rows`: the marked positions binned in cells of `radius`, every row tested
+/// against those of its cell's stencil. Its cost is a pass over the rows, whatever the
+/// neighbour service holds. `radius` is below half a periodic box.
+pub fn rows_near(x: &[Vec2], domain: &Domain, marked: &[bool], radius: f64, rows: &mut Vec<usize>) {
+    debug_assert_eq!(marked.len(), x.len());
+    let ids: Vec<usize> = (0..x.len()).filter(|&i| marked[i]).collect();
+    rows.clear();
+    if ids.is_empty() {
+        return;
+    }
+    let xm: Vec<Vec2> = ids.iter().map(|&i| x[i]).collect();
+    let mut grid = CellGrid::default();
+    grid.bin(&xm, domain, radius);
+    let r2 = radius * radius;
+    let within: Vec<bool> = x
+        .par_iter()
+        .enumerate()
+        .map(|(k, p)| {
+            let mut hit = marked[k];
+            if !hit {
+                grid.for_each_in_stencil(grid.locate(*p, domain), &mut |u| {
+                    hit = hit || domain.min_image(p - xm[u]).norm_squared() < r2;
+                });
+            }
+            hit
+        })
+        .collect();
+    rows.extend((0..x.len()).filter(|&k| within[k]));
+}
+
 /// Candidate pairs per parallel task of [`NeighborList::filter_from`].
 const FILTER_CHUNK: usize = 4096;
 /// `pair_new` of a candidate pair that is not kept.
@@ -410,7 +441,15 @@ impl NeighborList {
     }
 
     fn bin(&mut self, x: &[Vec2], domain: &Domain, radius: f64) {
-        let g = &mut self.cells;
+        self.cells.bin(x, domain, radius);
+    }
+}
+
+impl CellGrid {
+    /// Bins `x` into cells of at least `radius` (the box on periodic axes, the positions' span
+    /// on the others), in index order within a cell.
+    fn bin(&mut self, x: &[Vec2], domain: &Domain, radius: f64) {
+        let g = self;
         let mut lo = domain.lo;
         let mut hi = domain.hi;
         for a in 0..2 {
@@ -430,13 +469,10 @@ impl NeighborList {
         }
         g.origin = lo;
         let ncell = g.n[0] * g.n[1];
-        g.cell_of.clear();
-        g.cell_of.extend(x.iter().map(|p| {
-            let p = domain.wrap(*p);
-            let cx = (((p[0] - lo[0]) / g.size[0]).floor().max(0.0) as usize).min(g.n[0] - 1);
-            let cy = (((p[1] - lo[1]) / g.size[1]).floor().max(0.0) as usize).min(g.n[1] - 1);
-            (cx + g.n[0] * cy) as u32
-        }));
+        let mut cells = std::mem::take(&mut g.cell_of);
+        cells.clear();
+        cells.extend(x.iter().map(|p| g.locate(*p, domain) as u32));
+        g.cell_of = cells;
         // Counting sort into cells.
         g.start.clear();
         g.start.resize(ncell + 1, 0);
@@ -459,12 +495,21 @@ impl NeighborList {
         g.xs.clear();
         g.xs.extend(g.items.iter().map(|&i| domain.wrap(x[i as usize])));
     }
-}
 
-impl CellGrid {
+    /// The cell of `p`: wrapped on periodic axes, the nearest one off the grid's span on the
+    /// others (a cell is at least the binning radius wide, so every binned position within
+    /// that radius of `p` is in its stencil).
     #[inline]
-    fn for_each_candidate(&self, i: usize, f: &mut dyn FnMut(usize)) {
-        let c = self.cell_of[i] as usize;
+    fn locate(&self, p: Vec2, domain: &Domain) -> usize {
+        let p = domain.wrap(p);
+        let cx = (((p[0] - self.origin[0]) / self.size[0]).floor().max(0.0) as usize).min(self.n[0] - 1);
+        let cy = (((p[1] - self.origin[1]) / self.size[1]).floor().max(0.0) as usize).min(self.n[1] - 1);
+        cx + self.n[0] * cy
+    }
+
+    /// Calls `f(j)` for every binned j in the 3 × 3 stencil of cell `c`.
+    #[inline]
+    fn for_each_in_stencil(&self, c: usize, f: &mut dyn FnMut(usize)) {
         let (cx, cy) = (c % self.n[0], c / self.n[0]);
         let (xs, nx) = self.axis_cells(0, cx);
         let (ys, ny) = self.axis_cells(1, cy);
@@ -476,6 +521,12 @@ impl CellGrid {
                 }
             }
         }
+    }
+
+    /// Calls `f(j)` for every candidate j of binned position i (its cell's stencil).
+    #[inline]
+    fn for_each_candidate(&self, i: usize, f: &mut dyn FnMut(usize)) {
+        self.for_each_in_stencil(self.cell_of[i] as usize, f)
     }
 
     /// Whether the stencil k−1, k, k+1 holds three distinct cells on every periodic axis (the
@@ -977,6 +1028,25 @@ mod tests {
         let p = shift(&q, &mut s, 0.08);
         check(search.covering(&p, &q, &d, r), &p, &q);
         assert_eq!(search.rebuilds, built + 1);
+    }
+
+    /// `rows_near` holds exactly the rows within its radius of a marked row, in ascending
+    /// order, in a box periodic on one axis, with marked rows by both edges.
+    #[test]
+    fn rows_near_are_the_rows_within_the_radius_of_a_marked_one() {
+        let d = Domain { lo: Vec2::new(0.0, 0.0), hi: Vec2::new(1.0, 1.0), periodic: [true, false] };
+        let mut s = 23;
+        let x: Vec<Vec2> = (0..800).map(|_| Vec2::new(lcg(&mut s), lcg(&mut s))).collect();
+        let marked: Vec<bool> = x.iter().map(|p| p[0] < 0.05 || p[0] > 0.97 || (p[1] > 0.6 && p[1] < 0.65)).collect();
+        let mut rows = Vec::new();
+        for r in [0.03, 0.11] {
+            rows_near(&x, &d, &marked, r, &mut rows);
+            let want: Vec<usize> = (0..x.len())
+                .filter(|&k| marked[k] || (0..x.len()).any(|u| marked[u] && d.min_image(x[u] - x[k]).norm() < r))
+                .collect();
+            assert_eq!(rows, want, "radius {r}");
+            assert!(rows.len() < x.len());
+        }
     }
 
     /// The right-hand side's loose list: the list of r + slack when filtered; kept while no

@@ -27,12 +27,12 @@
 //! 1.17Δ on smooth disorder; BiCGSTAB did not converge on random 20 %; LSMR converges but needs
 //! 4–10× MINRES's inner iterations (two mat-vecs each).
 
-use super::across::{owns, Across};
+use super::across::{owns, Across, OneProcess};
 use super::blockmat::{Block, BlockSym};
 use super::krylov::{self, InnerSettings, KrylovSolver, LinfGoal, MinresWorkspace, Reductions};
 use crate::geometry::Domain;
 use crate::kernel::{Kernel, WendlandC2};
-use crate::neighbors::{NeighborList, NeighborSearch};
+use crate::neighbors::{rows_near, NeighborList, NeighborSearch};
 use crate::pairs::PairGeometry;
 use crate::Vec2;
 use rayon::prelude::*;
@@ -115,7 +115,18 @@ pub struct Iips {
     /// h/ω of each unknown (the inner goal's scale), set once per [`Iips::solve`].
     goal_scale: Vec<f64>,
     ws: MinresWorkspace,
+    /// The neighbour service of a solve on the rows near its unknowns ([`Iips::solve`]), and
+    /// those rows.
+    near: NeighborSearch,
+    near_rows: Vec<usize>,
 }
+
+/// A solve runs on the rows near its unknowns when those are fewer than this share of all rows.
+const NEAR_SHARE: f64 = 0.5;
+/// How far an unknown may move from its start in a solve on the rows near it, in trust-region
+/// steps (the rows within the support and this of every unknown are held). The square's
+/// localised activations at Δ/L = 0.025 move their unknowns by up to 0.6 Δ (2.4 steps).
+const NEAR_STEPS: f64 = 3.0;
 
 /// The active rows this process owns (all of them in one process).
 fn counted_rows<'a>(active: &'a [bool], across: &'a dyn Across) -> impl Iterator<Item = usize> + 'a {
@@ -210,6 +221,8 @@ impl Iips {
             sol: Vec::new(),
             goal_scale: Vec::new(),
             ws: MinresWorkspace::default(),
+            near: NeighborSearch::default(),
+            near_rows: Vec::new(),
         }
     }
 
@@ -242,8 +255,83 @@ impl Iips {
     /// holds, as their owners mark them; the rows of the unknowns this one owns are assembled
     /// and reduced, the others take their owners' values at each product and displacement
     /// ([`Across::refresh`]). The polish is one process's only.
+    ///
+    /// In one process, when the unknowns are few (a localised activation), the solve runs on
+    /// the rows near them only ([`Iips::solve_near`]): the same bits at a fraction of the cost.
     #[allow(clippy::too_many_arguments)]
     pub fn solve(
+        &mut self,
+        search: &mut NeighborSearch,
+        x: &[Vec2],
+        vol: &[f64],
+        active: &[bool],
+        domain: &Domain,
+        remove_mean: bool,
+        start: Option<Start>,
+        across: &dyn Across,
+    ) -> (Vec<Vec2>, IipsReport) {
+        let few = (active.iter().filter(|&&a| a).count() as f64) < NEAR_SHARE * x.len() as f64;
+        if across.owned().is_none() && !self.params.polish && few {
+            if let Some(done) = self.solve_near(x, vol, active, domain, remove_mean) {
+                return done;
+            }
+        }
+        self.solve_on(search, x, vol, active, domain, remove_mean, start, across)
+    }
+
+    /// [`Iips::solve`] in one process on the rows within the support and an allowance of an
+    /// unknown ([`rows_near`]), in their order. Every row is sorted, so while no unknown has
+    /// moved further than the allowance each unknown's neighbour row holds the same entries in
+    /// the same order as over all rows: its ∇C, its rows of S and the solve are the same to
+    /// the bit (the other rows' ∇C is not read). The allowance is [`NEAR_STEPS`] trust-region
+    /// steps; a solve whose unknowns went further is done again once with twice their
+    /// excursion. `None` when the rows are not few, or when that too fell short (then the
+    /// caller solves over all rows).
+    fn solve_near(
+        &mut self,
+        x: &[Vec2],
+        vol: &[f64],
+        active: &[bool],
+        domain: &Domain,
+        remove_mean: bool,
+    ) -> Option<(Vec<Vec2>, IipsReport)> {
+        let support = self.kernel.support();
+        let box_len = domain.length();
+        let mut allowance = NEAR_STEPS * self.params.trust_region;
+        let mut rows = std::mem::take(&mut self.near_rows);
+        let mut result = None;
+        for _ in 0..2 {
+            let radius = support + allowance;
+            let narrow = (0..2).any(|a| domain.periodic[a] && 2.0 * radius >= box_len[a]);
+            if narrow {
+                break;
+            }
+            rows_near(x, domain, active, radius, &mut rows);
+            if rows.len() as f64 >= NEAR_SHARE * x.len() as f64 {
+                break;
+            }
+            let xs: Vec<Vec2> = rows.iter().map(|&i| x[i]).collect();
+            let vs: Vec<f64> = rows.iter().map(|&i| vol[i]).collect();
+            let act: Vec<bool> = rows.iter().map(|&i| active[i]).collect();
+            // other rows than the last solve's: the service builds its cell list again
+            let mut near = std::mem::take(&mut self.near);
+            near.invalidate();
+            let (s, rep) = self.solve_on(&mut near, &xs, &vs, &act, domain, remove_mean, None, &OneProcess);
+            self.near = near;
+            if support + rep.max_excursion < radius * (1.0 - 1e-9) {
+                let mut shift = vec![Vec2::zeros(); x.len()];
+                rows.iter().zip(s).for_each(|(&i, d)| shift[i] = d);
+                result = Some((shift, rep));
+                break;
+            }
+            allowance = 2.0 * rep.max_excursion;
+        }
+        self.near_rows = rows;
+        result
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn solve_on(
         &mut self,
         search: &mut NeighborSearch,
         x: &[Vec2],
@@ -405,7 +493,6 @@ impl Iips {
 mod tests {
     use super::*;
     use crate::rng::SplitMix64;
-    use crate::shifting::across::OneProcess;
     use faer::sparse::SparseColMat;
 
     fn cloud(n: usize, jitter: f64, seed: u64) -> (Vec<Vec2>, Vec<f64>, Domain, f64) {
@@ -561,6 +648,33 @@ mod tests {
         eprintln!("without goal: {plain:?}\nwith goal 0.9: {goal:?}");
         assert!(plain.converged && goal.converged && goal.after < 5e-4, "{goal:?}");
         assert!(goal.inner < plain.inner, "inner {} with the goal, {} without", goal.inner, plain.inner);
+    }
+
+    /// A localised solve (unknowns: the particles of a disordered disc in a perfect lattice)
+    /// runs on the rows near its unknowns, and gives the same shift and report, to the bit, as
+    /// the solve over all rows.
+    #[test]
+    fn a_solve_on_the_rows_near_its_unknowns_is_the_solve_over_all_rows() {
+        let n = 40;
+        let (lattice, vol, dom, dx) = cloud(n, 0.0, 1);
+        let (jittered, ..) = cloud(n, 0.15, 11);
+        let c = Vec2::new(0.5, 0.5);
+        let inside = |p: &Vec2| (p - c).norm() < 0.15;
+        let x: Vec<Vec2> = lattice.iter().zip(&jittered).map(|(a, b)| if inside(a) { *b } else { *a }).collect();
+        let active: Vec<bool> = lattice.iter().map(|a| (a - c).norm() < 0.2).collect();
+        let mut near = iips(dx, 1.5);
+        let (s1, r1) = near.solve(&mut NeighborSearch::default(), &x, &vol, &active, &dom, false, None, &OneProcess);
+        let rows = near.near_rows.len();
+        assert!(rows > 0 && rows < x.len() / 2, "solved on {rows} of {} rows", x.len());
+        assert!(r1.outer > 0 && r1.converged, "{r1:?}");
+        let mut all = iips(dx, 1.5);
+        let (s2, r2) = all.solve_on(&mut NeighborSearch::default(), &x, &vol, &active, &dom, false, None, &OneProcess);
+        assert!(s1.iter().zip(&s2).all(|(a, b)| a[0].to_bits() == b[0].to_bits() && a[1].to_bits() == b[1].to_bits()));
+        assert_eq!((r1.outer, r1.inner, r1.converged), (r2.outer, r2.inner, r2.converged));
+        let bits = |r: &IipsReport| {
+            [r.before, r.after, r.max_shift, r.max_excursion, r.worst_inner_residual].map(f64::to_bits)
+        };
+        assert_eq!(bits(&r1), bits(&r2));
     }
 
     /// A perfect lattice has ∇C = 0: no outer iteration and no shift.
