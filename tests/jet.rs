@@ -40,7 +40,10 @@ fn run_jet(kind: &str, dir: &std::path::Path) -> Value {
 ///   the run passes through thresholds that amplify round-off (inlet creation, outlet removal,
 ///   free-surface detection, the IIPS trigger); the plain acoustic dissipation instead of the
 ///   limited one, a change of the scheme, moves it by up to 0.051. Thread counts do not move it
-///   at all (the run is bitwise the same). `ASPHODEL_BLESS=1` rewrites the kind's reference.
+///   at all (the run is bitwise the same). The IIPS kinds were blessed again on 2026-12-25 when
+///   the case file took `shifting.inner_goal = 0.9` and `max_inner = 1000`, a solver setting
+///   that moved iips-acs by up to 0.029 (x/H = −2, the film's edge) and iips-mls by 0.009.
+///   `ASPHODEL_BLESS=1` rewrites the kind's reference.
 fn impinging_jet_coarse(kind: &str) {
     let tmp = tempfile::tempdir().unwrap();
     let s = run_jet(kind, &tmp.path().join(kind));
@@ -61,7 +64,7 @@ fn impinging_jet_coarse(kind: &str) {
     let p = profile(&s);
     let meta = json!({
         "version": env!("CARGO_PKG_VERSION"),
-        "date": "2026-12-13",
+        "date": "2026-12-25",
         "produced_by": "ASPHODEL_BLESS=1 cargo test --release --test jet impinging_jet_coarse",
         "case": "cases/impinging_jet.toml (H/Δ = 10, to tU/L = 3)",
         "quantity": "p/(ρU²) on the plate averaged over tU/L ∈ [2, 3], at x/H = −2 … 2 every 0.25"

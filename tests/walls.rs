@@ -142,7 +142,9 @@ const REFERENCE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/moving_
 /// 0.68 over 0.4 s). Thread counts move nothing (the runs are bitwise the same). Blessed again
 /// on 2026-12-23 when the case file took `shifting.inner_goal = 0.9` and `max_inner = 1000`: a
 /// solver setting, which moved the IIPS kinds' 0.4 s means by up to 0.116 (iips-acs over
-/// [0.8, 1.2) s, 4.2 %) and left explicit shifting's the same to the bit.
+/// [0.8, 1.2) s, 4.2 %) and left explicit shifting's the same to the bit; and on 2026-12-25
+/// when it took `shifting.localise = true`, which moved them by up to 0.094 (iips-acs over
+/// [0.4, 0.8) s, 0.9 %; iips-mls 0.077), within the tolerance, so the old reference held too.
 /// `ASPHODEL_BLESS=1` rewrites the reference (the 0.1 s windows of every kind).
 #[test]
 fn moving_box_coarse() {
@@ -172,7 +174,7 @@ fn moving_box_coarse() {
     let windows: Vec<Vec<f64>> = runs.iter().map(|r| cd_windows(&r.cd, t_end)).collect();
     let meta = json!({
         "version": env!("CARGO_PKG_VERSION"),
-        "date": "2026-12-23",
+        "date": "2026-12-25",
         "produced_by": "ASPHODEL_BLESS=1 cargo test --release --test walls moving_box_coarse",
         "case": "cases/moving_box.toml --set resolution.dx=0.05 --set time.t_end=2.0",
         "quantity": "mean of C_D over each 0.1 s window [k·0.1, (k+1)·0.1)"
