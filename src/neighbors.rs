@@ -194,29 +194,25 @@ fn moved_beyond(x: &[Vec2], reference: &[Vec2], domain: &Domain, d: f64) -> bool
 /// neighbour service holds. `radius` is below half a periodic box.
 pub fn rows_near(x: &[Vec2], domain: &Domain, marked: &[bool], radius: f64, rows: &mut Vec<usize>) {
     debug_assert_eq!(marked.len(), x.len());
-    let ids: Vec<usize> = (0..x.len()).filter(|&i| marked[i]).collect();
     rows.clear();
-    if ids.is_empty() {
+    let xm: Vec<Vec2> = x.iter().zip(marked).filter(|&(_, &m)| m).map(|(p, _)| *p).collect();
+    if xm.is_empty() {
         return;
     }
-    let xm: Vec<Vec2> = ids.iter().map(|&i| x[i]).collect();
     let mut grid = CellGrid::default();
     grid.bin(&xm, domain, radius);
     let r2 = radius * radius;
-    let within: Vec<bool> = x
-        .par_iter()
-        .enumerate()
-        .map(|(k, p)| {
-            let mut hit = marked[k];
-            if !hit {
-                grid.for_each_in_stencil(grid.locate(*p, domain), &mut |u| {
-                    hit = hit || domain.min_image(p - xm[u]).norm_squared() < r2;
-                });
-            }
-            hit
-        })
-        .collect();
-    rows.extend((0..x.len()).filter(|&k| within[k]));
+    let near = |k: usize| {
+        let mut hit = marked[k];
+        if !hit {
+            grid.for_each_in_stencil(grid.locate(x[k], domain), &mut |u| {
+                hit = hit || domain.min_image(x[k] - xm[u]).norm_squared() < r2;
+            });
+        }
+        hit
+    };
+    // rayon keeps the order of a filtered range: the rows stay ascending
+    rows.par_extend((0..x.len()).into_par_iter().filter(|&k| near(k)));
 }
 
 /// Candidate pairs per parallel task of [`NeighborList::filter_from`].
@@ -256,7 +252,7 @@ impl NeighborList {
 
     /// Rebuilds the list for positions `x` and cut-off radius `radius` from a cell list.
     pub fn build(&mut self, x: &[Vec2], domain: &Domain, radius: f64) {
-        self.bin(x, domain, radius);
+        self.cells.bin(x, domain, radius);
         let grid = std::mem::take(&mut self.cells);
         if grid.stencil_is_distinct() {
             self.fill_scan(x.len(), &CellScan::new(&grid, x, domain, radius));
@@ -438,10 +434,6 @@ impl NeighborList {
                 };
             }
         });
-    }
-
-    fn bin(&mut self, x: &[Vec2], domain: &Domain, radius: f64) {
-        self.cells.bin(x, domain, radius);
     }
 }
 
@@ -724,7 +716,7 @@ impl NeighborSearch {
         s.added.clear();
         if (0..n).any(|i| old(i).is_none()) {
             let r2 = self.radius * self.radius;
-            c.bin(&s.x, domain, self.radius);
+            c.cells.bin(&s.x, domain, self.radius);
             let (xr, added) = (&s.x, &mut s.added);
             for i in (0..n).filter(|&i| old(i).is_none()) {
                 c.cells.for_each_candidate(i, &mut |j| {
